@@ -1,0 +1,112 @@
+//! Lower-layer components: the reference, controller states, set-points, rotor commands.
+
+use bevy_ecs::prelude::*;
+
+use crate::mpc::lower::{AttitudeTarget, RotationalState, SolvePath, TranslationalReference, TranslationalState};
+use crate::mpc::quadrotor::Actuation;
+use crate::stats::TimingHistogram;
+
+/// What the position MPC tracks now: p_r, v_r, a_r.
+#[derive(Component, Debug, Clone, Copy, Default, PartialEq)]
+pub struct TrackingReference(pub TranslationalReference);
+
+/// Translational MPC state: integrators and the cached xy gain.
+#[derive(Component, Debug, Clone, Default)]
+pub struct PositionController(pub TranslationalState);
+
+/// Output of the position MPC: thrust and roll/pitch/yaw references.
+#[derive(Component, Debug, Clone, Copy, Default, PartialEq)]
+pub struct AttitudeSetpoint(pub AttitudeTarget);
+
+/// Rotational MPC state: integrators.
+#[derive(Component, Debug, Clone, Copy, Default)]
+pub struct AttitudeController(pub RotationalState);
+
+/// Commanded actuator vector U1..U4 (before the rotor limits).
+#[derive(Component, Debug, Clone, Copy, Default, PartialEq)]
+pub struct RotorCommand {
+    /// U1 [N].
+    pub u1_n: f64,
+    /// U2 [N].
+    pub u2_n: f64,
+    /// U3 [N].
+    pub u3_n: f64,
+    /// U4 [N·m].
+    pub u4_nm: f64,
+}
+
+/// Rotor speeds after clamping and the actuation they produce: what reaches the plant.
+#[derive(Component, Debug, Clone, Copy, Default, PartialEq)]
+pub struct RotorSpeeds {
+    /// Ω1..Ω4 [rad/s].
+    pub omega_radps: [f64; 4],
+    /// U1..U4 and Ωr recomputed from the clamped speeds.
+    pub actuation: Actuation,
+}
+
+/// Position-MPC solve counts and timings of one vehicle (merged into the summary).
+#[derive(Component, Debug, Clone, Default)]
+pub struct PositionMpcStats(pub LayerStats);
+
+/// Attitude-MPC solve counts and timings of one vehicle.
+#[derive(Component, Debug, Clone, Default)]
+pub struct AttitudeMpcStats(pub LayerStats);
+
+/// Planner solve counts and timings of one vehicle.
+#[derive(Component, Debug, Clone, Default)]
+pub struct PlannerStats(pub LayerStats);
+
+/// Counts and timings of one layer.
+#[derive(Debug, Clone, Default)]
+pub struct LayerStats {
+    /// Controller evaluations.
+    pub solves: u64,
+    /// Loop evaluations answered in closed form.
+    pub closed_form: u64,
+    /// Loop evaluations that needed clarabel.
+    pub constrained: u64,
+    /// Failed QPs.
+    pub failures: u64,
+    /// Fallbacks taken.
+    pub fallbacks: u64,
+    /// Wall time per evaluation [µs].
+    pub time_us: TimingHistogram,
+    /// Total wall time of all evaluations [s].
+    pub total_s: f64,
+    /// Wall time of the evaluations that called clarabel [µs].
+    pub constrained_time_us: TimingHistogram,
+}
+
+impl LayerStats {
+    /// Records one evaluation's wall time [µs].
+    pub fn record_time(&mut self, us: f64) {
+        self.solves += 1;
+        self.time_us.record(us);
+        self.total_s += us * 1e-6;
+    }
+
+    /// Counts one loop's path.
+    pub fn count_path(&mut self, path: SolvePath) {
+        match path {
+            SolvePath::ClosedForm => self.closed_form += 1,
+            SolvePath::Constrained => self.constrained += 1,
+            SolvePath::Fallback => {
+                self.constrained += 1;
+                self.failures += 1;
+                self.fallbacks += 1;
+            }
+        }
+    }
+
+    /// Adds another vehicle's stats.
+    pub fn merge(&mut self, o: &Self) {
+        self.solves += o.solves;
+        self.closed_form += o.closed_form;
+        self.constrained += o.constrained;
+        self.failures += o.failures;
+        self.fallbacks += o.fallbacks;
+        self.time_us.merge(&o.time_us);
+        self.total_s += o.total_s;
+        self.constrained_time_us.merge(&o.constrained_time_us);
+    }
+}

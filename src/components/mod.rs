@@ -1,0 +1,13 @@
+//! Plain data attached to entities: vehicles, formations, obstacles, plans and set-points.
+
+mod control;
+mod formation;
+mod obstacle;
+mod plan;
+mod vehicle;
+
+pub use control::*;
+pub use formation::*;
+pub use obstacle::*;
+pub use plan::*;
+pub use vehicle::*;

@@ -1,0 +1,25 @@
+#![doc = include_str!("../README.md")]
+#![warn(missing_docs)]
+
+pub mod bench;
+pub mod components;
+pub mod mpc;
+pub mod plugins;
+pub mod resources;
+pub mod scenario;
+pub mod sim;
+pub mod spatial;
+pub mod stats;
+pub mod summary;
+pub mod systems;
+
+/// The types most users need.
+pub mod prelude {
+    pub use crate::components::*;
+    pub use crate::mpc::planner::{PlannerParams, PlannerRole, PlannerTerm, QpBuilder, Quantity, TermContext};
+    pub use crate::plugins::*;
+    pub use crate::resources::*;
+    pub use crate::scenario::{Scenario, ScenarioError, ValidScenario};
+    pub use crate::sim::{SimOptions, Simulation};
+    pub use crate::summary::Summary;
+}

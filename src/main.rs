@@ -1,0 +1,186 @@
+//! The `quadswarm` command line: run, validate and benchmark scenarios.
+
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use clap::{Parser, Subcommand};
+use quadswarm::bench;
+use quadswarm::prelude::*;
+
+/// Cooperative formation flight of quadrotor swarms under hierarchical MPC.
+#[derive(Parser, Debug)]
+#[command(name = "quadswarm", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a scenario and print (or write) its summary.
+    Run {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// Override the simulated time [s].
+        #[arg(long)]
+        duration_s: Option<f64>,
+        /// Write the JSON summary to PATH ("-" for standard output).
+        #[arg(long, value_name = "PATH|-")]
+        summary: Option<String>,
+        /// No progress bar and no table.
+        #[arg(long)]
+        quiet: bool,
+        /// Worker threads for the per-vehicle loops (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Check a scenario file and report the first problem.
+    Validate {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+    },
+    /// Measure real-time factor and per-layer cost per vehicle.
+    Bench {
+        /// Simulated seconds per case.
+        #[arg(long, default_value_t = 10.0)]
+        duration_s: f64,
+        /// Vehicle counts of the lower-layer-only cases.
+        #[arg(long, value_delimiter = ',', default_value = "3,50")]
+        vehicles: Vec<usize>,
+        /// Also run the paper scenario files (both formulations), from this folder.
+        #[arg(long, value_name = "DIR")]
+        paper: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+}
+
+/// Bad input: the message names the field and the value.
+fn bad_input(msg: impl std::fmt::Display) -> ExitCode {
+    eprintln!("error: {msg}");
+    ExitCode::from(2)
+}
+
+fn load(path: &PathBuf) -> Result<ValidScenario, ScenarioError> {
+    Scenario::load(path)?.validate()
+}
+
+fn check_duration(d: Option<f64>) -> Result<(), String> {
+    match d {
+        Some(v) if !(v.is_finite() && v > 0.0 && v <= quadswarm::scenario::validate::MAX_DURATION_S) => {
+            Err(format!("--duration-s must be a number in (0, {}], got {v}", quadswarm::scenario::validate::MAX_DURATION_S))
+        }
+        _ => Ok(()),
+    }
+}
+
+fn check_threads(t: Option<usize>) -> Result<(), String> {
+    match t {
+        Some(n) if n == 0 || n > 1024 => Err(format!("--threads must be between 1 and 1024, got {n}")),
+        _ => Ok(()),
+    }
+}
+
+fn run(path: PathBuf, duration_s: Option<f64>, summary: Option<String>, quiet: bool, threads: Option<usize>) -> ExitCode {
+    if let Err(e) = check_duration(duration_s).and(check_threads(threads)) {
+        return bad_input(e);
+    }
+    let scenario = match load(&path) {
+        Ok(s) => s,
+        Err(e) => return bad_input(e),
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        // A second Ctrl-C while stopping ends the process the usual way.
+        let _ = ctrlc::set_handler(move || {
+            if stop.swap(true, Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+        });
+    }
+    let mut sim = Simulation::new(&scenario, &SimOptions { duration_s, threads });
+    let show_bar = !quiet && std::io::stderr().is_terminal();
+    let bar = indicatif::ProgressBar::new(sim.total_ticks());
+    if show_bar {
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {percent:>3}% sim {msg} eta {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+    } else {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let dt = scenario.scenario.sim.dt_s;
+    let started = std::time::Instant::now();
+    let stopped = sim.run(Some(&stop), |done, _| {
+        // Show the bar only for runs that last more than ~2 s of wall time.
+        if show_bar && started.elapsed().as_secs_f64() > 2.0 {
+            bar.set_position(done);
+            bar.set_message(format!("{:.1} s", done as f64 * dt));
+        }
+    });
+    bar.finish_and_clear();
+    if stopped {
+        eprintln!("interrupted at t = {:.3} s; summary of the run so far:", sim.tick() as f64 * dt);
+    }
+    let s = sim.summary();
+    if !quiet {
+        eprint!("{}", s.table());
+    }
+    match summary.as_deref() {
+        None => {}
+        Some("-") => {
+            let text = serde_json::to_string_pretty(&s).expect("summary serialises");
+            let mut out = std::io::stdout().lock();
+            if writeln!(out, "{text}").is_err() {
+                return ExitCode::from(1);
+            }
+        }
+        Some(file) => {
+            let text = serde_json::to_string_pretty(&s).expect("summary serialises");
+            if let Err(e) = std::fs::write(file, text + "\n") {
+                eprintln!("error: cannot write summary to {file}: {e}");
+                return ExitCode::from(1);
+            }
+        }
+    }
+    if s.nonfinite_states > 0 {
+        eprintln!("error: the run produced non-finite states");
+        return ExitCode::from(1);
+    }
+    ExitCode::SUCCESS
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run { scenario, duration_s, summary, quiet, threads } => run(scenario, duration_s, summary, quiet, threads),
+        Command::Validate { scenario } => match load(&scenario) {
+            Ok(v) => {
+                let n: usize = v.formations.iter().map(|f| f.offsets.len()).sum();
+                println!("{}: ok ({} vehicles, {} obstacles, {} ticks)", scenario.display(), n, v.obstacles.len(), v.rates.total_ticks);
+                ExitCode::SUCCESS
+            }
+            Err(e) => bad_input(e),
+        },
+        Command::Bench { duration_s, vehicles, paper, threads } => {
+            if let Err(e) = check_duration(Some(duration_s)).and(check_threads(threads)) {
+                return bad_input(e);
+            }
+            if let Some(bad) = vehicles.iter().find(|n| **n == 0 || **n > 100_000) {
+                return bad_input(format!("--vehicles must be between 1 and 100000, got {bad}"));
+            }
+            match bench::run(&bench::BenchOptions { duration_s, vehicles, paper_dir: paper, threads }) {
+                Ok(report) => {
+                    println!("{report}");
+                    ExitCode::SUCCESS
+                }
+                Err(e) => bad_input(e),
+            }
+        }
+    }
+}

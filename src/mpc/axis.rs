@@ -1,0 +1,161 @@
+//! The per-axis integral error-model MPC of spec §2.1, shared by all six lower-layer loops.
+//!
+//! Error state `e = [q − q_r, q̇ − q̇_r, ξ]`, Euler model `A = [[1,Δt,0],[0,1,0],[Δt,0,1]]`,
+//! `B = [0, βΔt, 0]ᵀ`, prediction `X̂ = F e + H û` over `N` steps with `N` moves, cost
+//! `(Hû + Fe)ᵀ R̄ (Hû + Fe) + ûᵀ Q̄ û`. The unconstrained optimum is `û = −G e`; its first row
+//! is the constant gain `K`.
+
+use super::dense::Mat;
+
+/// Weights and horizon of one axis loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisWeights {
+    /// Sample time Δt [s].
+    pub dt_s: f64,
+    /// Prediction and control horizon N (N2 = N3).
+    pub horizon: usize,
+    /// Input weight Q (Q̄ = Q·I).
+    pub input_weight: f64,
+    /// Tracking weight R (R̄ = I ⊗ R·diag(w)).
+    pub tracking_weight: f64,
+    /// Per-state spread w = (error, rate, integral) of the tracking weight.
+    pub state_weights: [f64; 3],
+}
+
+/// The precomputed condensed problem of one axis loop for one input gain β.
+#[derive(Debug, Clone)]
+pub struct AxisMpc {
+    /// Input gain β the matrices were built for.
+    pub beta: f64,
+    /// Sample time Δt [s].
+    pub dt_s: f64,
+    /// Horizon N.
+    pub horizon: usize,
+    /// Hessian `HᵀR̄H + Q̄` (N×N).
+    pub hessian: Mat,
+    /// `HᵀR̄F` (N×3): the linear term is `HᵀR̄F e`.
+    pub cross: Mat,
+    /// `G = hessian⁻¹ · cross` (N×3): the unconstrained moves are `−G e`.
+    pub gain_sequence: Mat,
+}
+
+/// Prediction matrices `(F, H)` of the Euler error model (spec §2.1, eq. 6).
+pub fn prediction_matrices(dt: f64, beta: f64, n: usize) -> (Mat, Mat) {
+    let a = Mat::from_rows(&[[1.0, dt, 0.0], [0.0, 1.0, 0.0], [dt, 0.0, 1.0]]);
+    let b = Mat::from_rows(&[[0.0], [beta * dt], [0.0]]);
+    let mut f = Mat::zeros(3 * n, 3);
+    let mut h = Mat::zeros(3 * n, n);
+    // powers[p] = A^p · B
+    let mut apb = vec![b.clone()];
+    for p in 1..n {
+        apb.push(a.mul(&apb[p - 1]));
+    }
+    let mut ap = Mat::identity(3);
+    for j in 0..n {
+        ap = a.mul(&ap);
+        for r in 0..3 {
+            for c in 0..3 {
+                f[(3 * j + r, c)] = ap[(r, c)];
+            }
+        }
+        for i in 0..=j {
+            for r in 0..3 {
+                h[(3 * j + r, i)] = apb[j - i][(r, 0)];
+            }
+        }
+    }
+    (f, h)
+}
+
+impl AxisMpc {
+    /// Builds the condensed problem; `None` if the Hessian is not positive definite (a weight
+    /// or gain that makes no sense).
+    pub fn new(w: &AxisWeights, beta: f64) -> Option<Self> {
+        let n = w.horizon;
+        let (f, h) = prediction_matrices(w.dt_s, beta, n);
+        let mut rbar_h = h.clone();
+        for j in 0..n {
+            for r in 0..3 {
+                let wr = w.tracking_weight * w.state_weights[r];
+                for c in 0..n {
+                    rbar_h[(3 * j + r, c)] *= wr;
+                }
+            }
+        }
+        // rbar_h = R̄ H, so Hᵀ R̄ H = (R̄H)ᵀ H and Hᵀ R̄ F = (R̄H)ᵀ F.
+        let rht = rbar_h.t();
+        let hessian = rht.mul(&h).add_scaled(&Mat::identity(n), w.input_weight);
+        let cross = rht.mul(&f);
+        let gain_sequence = hessian.spd_solve(&cross)?;
+        Some(Self { beta, dt_s: w.dt_s, horizon: n, hessian, cross, gain_sequence })
+    }
+
+    /// The receding-horizon gain K (first row of G): `δ = −K e`.
+    pub fn gain(&self) -> [f64; 3] {
+        [self.gain_sequence[(0, 0)], self.gain_sequence[(0, 1)], self.gain_sequence[(0, 2)]]
+    }
+
+    /// Unconstrained optimal move sequence `−G e` written into `out` (length N).
+    pub fn unconstrained_moves(&self, e: [f64; 3], out: &mut [f64]) {
+        self.gain_sequence.mul_vec(&e, out);
+        for v in out.iter_mut() {
+            *v = -*v;
+        }
+    }
+
+    /// Linear term `HᵀR̄F e` of the QP `½ûᵀ(2·hessian)û + 2(HᵀR̄Fe)ᵀû` (scaled by ½).
+    pub fn linear_term(&self, e: [f64; 3], out: &mut [f64]) {
+        self.cross.mul_vec(&e, out);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn weights(dt: f64, n: usize, q: f64, r: f64, w: [f64; 3]) -> AxisWeights {
+        AxisWeights { dt_s: dt, horizon: n, input_weight: q, tracking_weight: r, state_weights: w }
+    }
+
+    fn assert_gain(k: [f64; 3], want: [f64; 3]) {
+        for i in 0..3 {
+            assert!((k[i] - want[i]).abs() < 1e-4, "K = {k:?}, want {want:?}");
+        }
+    }
+
+    /// The reference gains of spec §2.6's table.
+    #[test]
+    fn reproduces_spec_gain_table() {
+        let m = 0.74;
+        let z = AxisMpc::new(&weights(0.09, 3, 10.0, 1e4, [1.0, 0.1, 0.1]), 1.0 / m).unwrap();
+        assert_gain(z.gain(), [7.17203, 6.50237, 0.02834]);
+        let z_lit = AxisMpc::new(&weights(0.09, 3, 10.0, 1e4, [1.0; 3]), 1.0 / m).unwrap();
+        assert_gain(z_lit.gain(), [1.33811, 7.85814, 0.05800]);
+        let xy = AxisMpc::new(&weights(0.09, 10, 10.0, 1e4, [1.0, 0.1, 0.1]), 9.81).unwrap();
+        assert_gain(xy.gain(), [3.09508, 1.39931, 0.14774]);
+        let xy_lit = AxisMpc::new(&weights(0.09, 10, 10.0, 1e4, [1.0; 3]), 9.81).unwrap();
+        assert_gain(xy_lit.gain(), [0.89786, 1.20988, 0.27262]);
+        let rp = AxisMpc::new(&weights(0.01, 10, 1.0, 1e4, [1.0, 0.0, 1.0]), 52.5).unwrap();
+        assert_gain(rp.gain(), [59.4139, 1.82942, 4.09273]);
+        let yaw = AxisMpc::new(&weights(0.01, 10, 1.0, 1e4, [1.0, 0.0, 1.0]), 1.0 / 0.0084).unwrap();
+        assert_gain(yaw.gain(), [44.83935, 1.11993, 3.34869]);
+        let roll_lit = AxisMpc::new(&weights(0.09, 10, 1.0, 1e4, [1.0; 3]), 52.5).unwrap();
+        assert_gain(roll_lit.gain(), [0.16800, 0.22635, 0.05102]);
+    }
+
+    #[test]
+    fn prediction_matrices_shape_and_values() {
+        let (f, h) = prediction_matrices(0.09, 1.0 / 0.74, 3);
+        assert_eq!((f.rows, f.cols, h.rows, h.cols), (9, 3, 9, 3));
+        // F's first block is A; B_z = [0, 0.121622, 0].
+        assert_eq!(f[(0, 1)], 0.09);
+        assert_eq!(f[(2, 0)], 0.09);
+        assert!((h[(1, 0)] - 0.121622).abs() < 1e-6);
+        // Block lower triangular: no effect of move 2 on step 1.
+        assert_eq!(h[(1, 2)], 0.0);
+        // A² rows: x(2) = x + 2Δt ẋ.
+        assert!((f[(3, 1)] - 0.18).abs() < 1e-12);
+        // Step 2, position from move 0: A B = [Δt·βΔt, βΔt, 0].
+        assert!((h[(3, 0)] - 0.09 * 0.121622).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,172 @@
+//! Small dense row-major matrices: just what condensing and gain computation need.
+
+/// A dense row-major matrix of f64.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mat {
+    /// Row count.
+    pub rows: usize,
+    /// Column count.
+    pub cols: usize,
+    /// Entries, row-major.
+    pub data: Vec<f64>,
+}
+
+impl Mat {
+    /// All zeros.
+    pub fn zeros(rows: usize, cols: usize) -> Self {
+        Self { rows, cols, data: vec![0.0; rows * cols] }
+    }
+
+    /// The identity.
+    pub fn identity(n: usize) -> Self {
+        let mut m = Self::zeros(n, n);
+        for i in 0..n {
+            m[(i, i)] = 1.0;
+        }
+        m
+    }
+
+    /// Builds from nested rows.
+    pub fn from_rows<const C: usize>(rows: &[[f64; C]]) -> Self {
+        Self { rows: rows.len(), cols: C, data: rows.iter().flatten().copied().collect() }
+    }
+
+    /// The transpose.
+    pub fn t(&self) -> Self {
+        let mut out = Self::zeros(self.cols, self.rows);
+        for r in 0..self.rows {
+            for c in 0..self.cols {
+                out[(c, r)] = self[(r, c)];
+            }
+        }
+        out
+    }
+
+    /// Matrix product `self · rhs`.
+    pub fn mul(&self, rhs: &Mat) -> Mat {
+        assert_eq!(self.cols, rhs.rows, "matrix shapes do not match");
+        let mut out = Mat::zeros(self.rows, rhs.cols);
+        for r in 0..self.rows {
+            for k in 0..self.cols {
+                let a = self[(r, k)];
+                if a == 0.0 {
+                    continue;
+                }
+                for c in 0..rhs.cols {
+                    out.data[r * rhs.cols + c] += a * rhs.data[k * rhs.cols + c];
+                }
+            }
+        }
+        out
+    }
+
+    /// Matrix-vector product.
+    pub fn mul_vec(&self, v: &[f64], out: &mut [f64]) {
+        for r in 0..self.rows {
+            let row = &self.data[r * self.cols..(r + 1) * self.cols];
+            out[r] = row.iter().zip(v).map(|(a, b)| a * b).sum();
+        }
+    }
+
+    /// Sum of `self` and `rhs`, scaled: `self + s·rhs`.
+    pub fn add_scaled(&self, rhs: &Mat, s: f64) -> Mat {
+        let mut out = self.clone();
+        for (a, b) in out.data.iter_mut().zip(&rhs.data) {
+            *a += s * b;
+        }
+        out
+    }
+
+    /// Cholesky factor L (lower) of a symmetric positive-definite matrix, or `None`.
+    pub fn cholesky(&self) -> Option<Mat> {
+        let n = self.rows;
+        let mut l = Mat::zeros(n, n);
+        for j in 0..n {
+            let mut d = self[(j, j)];
+            for k in 0..j {
+                d -= l[(j, k)] * l[(j, k)];
+            }
+            if !(d > 0.0) {
+                return None;
+            }
+            let d = d.sqrt();
+            l[(j, j)] = d;
+            for i in j + 1..n {
+                let mut s = self[(i, j)];
+                for k in 0..j {
+                    s -= l[(i, k)] * l[(j, k)];
+                }
+                l[(i, j)] = s / d;
+            }
+        }
+        Some(l)
+    }
+
+    /// Solves `L Lᵀ x = b` in place, with `self` the Cholesky factor L.
+    pub fn cholesky_solve_in_place(&self, b: &mut [f64]) {
+        let n = self.rows;
+        for i in 0..n {
+            let mut s = b[i];
+            for k in 0..i {
+                s -= self[(i, k)] * b[k];
+            }
+            b[i] = s / self[(i, i)];
+        }
+        for i in (0..n).rev() {
+            let mut s = b[i];
+            for k in i + 1..n {
+                s -= self[(k, i)] * b[k];
+            }
+            b[i] = s / self[(i, i)];
+        }
+    }
+
+    /// Solves `self · X = rhs` for symmetric positive-definite `self`, or `None`.
+    pub fn spd_solve(&self, rhs: &Mat) -> Option<Mat> {
+        let l = self.cholesky()?;
+        let mut out = Mat::zeros(rhs.rows, rhs.cols);
+        let mut col = vec![0.0; rhs.rows];
+        for c in 0..rhs.cols {
+            for r in 0..rhs.rows {
+                col[r] = rhs[(r, c)];
+            }
+            l.cholesky_solve_in_place(&mut col);
+            for r in 0..rhs.rows {
+                out[(r, c)] = col[r];
+            }
+        }
+        Some(out)
+    }
+}
+
+impl std::ops::Index<(usize, usize)> for Mat {
+    type Output = f64;
+    fn index(&self, (r, c): (usize, usize)) -> &f64 {
+        &self.data[r * self.cols + c]
+    }
+}
+
+impl std::ops::IndexMut<(usize, usize)> for Mat {
+    fn index_mut(&mut self, (r, c): (usize, usize)) -> &mut f64 {
+        &mut self.data[r * self.cols + c]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spd_solve_inverts() {
+        let a = Mat::from_rows(&[[4.0, 1.0, 0.5], [1.0, 3.0, 0.2], [0.5, 0.2, 2.0]]);
+        let x = a.spd_solve(&Mat::identity(3)).unwrap();
+        let id = a.mul(&x);
+        for r in 0..3 {
+            for c in 0..3 {
+                let e = if r == c { 1.0 } else { 0.0 };
+                assert!((id[(r, c)] - e).abs() < 1e-12);
+            }
+        }
+        assert!(Mat::from_rows(&[[1.0, 2.0], [2.0, 1.0]]).cholesky().is_none());
+    }
+}

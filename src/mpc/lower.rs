@@ -1,0 +1,300 @@
+//! The lower layer of spec §2 as pure functions: the translational MPC (z, then xy with a
+//! time-varying input gain), the roll/pitch reference extraction (§2.4), and the rotational MPC.
+//!
+//! Each loop takes the closed-form optimum when its whole move sequence satisfies the loop's
+//! limits (then it *is* the constrained optimum) and solves the constrained QP with clarabel
+//! otherwise (§2.7). A failed QP falls back to the closed-form move clipped to the limits.
+
+use glam::DVec3;
+
+use super::axis::{AxisMpc, AxisWeights};
+use super::qp;
+use super::quadrotor::{Airframe, GRAVITY, QuadState};
+
+/// How one loop's command was obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SolvePath {
+    /// The unconstrained optimum satisfied every limit.
+    ClosedForm,
+    /// A limit would bind: clarabel solved the constrained QP.
+    Constrained,
+    /// The constrained QP failed; the closed-form move was clipped instead.
+    Fallback,
+}
+
+/// A reference point for the translational loops: position, velocity, acceleration.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TranslationalReference {
+    /// Position [m].
+    pub position: DVec3,
+    /// Velocity [m/s].
+    pub velocity: DVec3,
+    /// Acceleration feed-forward [m/s²].
+    pub acceleration: DVec3,
+}
+
+/// Output of the translational MPC: thrust and attitude references.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AttitudeTarget {
+    /// Total thrust U1 [N].
+    pub thrust_n: f64,
+    /// Roll, pitch, yaw references [rad].
+    pub attitude_rad: DVec3,
+}
+
+/// Precomputed lower-layer gains that do not depend on the vehicle's state.
+#[derive(Debug, Clone)]
+pub struct LowerLayerModel {
+    /// Airframe the gains were built for.
+    pub frame: Airframe,
+    /// z loop (β = 1/m).
+    pub z: AxisMpc,
+    /// xy loop weights (β varies with U1).
+    pub xy_weights: AxisWeights,
+    /// Roll, pitch and yaw loops.
+    pub attitude: [AxisMpc; 3],
+    /// Tilt limit θ_max [rad].
+    pub tilt_max_rad: f64,
+    /// Grid on which the xy gain is cached [m/s²].
+    pub beta_resolution: f64,
+}
+
+impl LowerLayerModel {
+    /// Builds every gain once; `None` if a weight set gives a non-positive-definite Hessian.
+    pub fn new(
+        frame: Airframe,
+        z: AxisWeights,
+        xy: AxisWeights,
+        attitude: AxisWeights,
+        tilt_max_rad: f64,
+    ) -> Option<Self> {
+        let i = frame.inertia_kgm2;
+        Some(Self {
+            z: AxisMpc::new(&z, 1.0 / frame.mass_kg)?,
+            xy_weights: xy,
+            attitude: [
+                AxisMpc::new(&attitude, frame.arm_m / i.x)?,
+                AxisMpc::new(&attitude, frame.arm_m / i.y)?,
+                AxisMpc::new(&attitude, 1.0 / i.z)?,
+            ],
+            frame,
+            tilt_max_rad,
+            beta_resolution: 0.01,
+        })
+    }
+}
+
+/// Per-vehicle translational controller state: integrators and the cached xy gain.
+#[derive(Debug, Clone, Default)]
+pub struct TranslationalState {
+    /// Integral of the position error ξ [m·s].
+    pub integral: DVec3,
+    /// xy condensed problem for the last quantised β.
+    pub xy_cache: Option<AxisMpc>,
+}
+
+/// Per-vehicle rotational controller state.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RotationalState {
+    /// Integral of the angle error ξ [rad·s].
+    pub integral: DVec3,
+}
+
+fn within(moves: &[f64], lo: f64, hi: f64) -> bool {
+    const TOL: f64 = 1e-9;
+    moves.iter().all(|m| *m >= lo - TOL && *m <= hi + TOL)
+}
+
+/// One box-limited axis move: closed form when it fits, else clarabel.
+fn box_limited_move(mpc: &AxisMpc, e: [f64; 3], lo: f64, hi: f64, buf: &mut [f64]) -> (f64, SolvePath) {
+    let n = mpc.horizon;
+    mpc.unconstrained_moves(e, &mut buf[..n]);
+    if within(&buf[..n], lo, hi) {
+        return (buf[0], SolvePath::ClosedForm);
+    }
+    let first = buf[0];
+    mpc.linear_term(e, &mut buf[..n]);
+    match qp::solve_box(&mpc.hessian, &buf[..n], lo, hi) {
+        Ok(x) => (x[0].clamp(lo, hi), SolvePath::Constrained),
+        Err(_) => (first.clamp(lo, hi), SolvePath::Fallback),
+    }
+}
+
+/// The translational MPC of §2.2-2.4: altitude loop, then the xy loop with β = U1/m.
+/// Updates the integrators after the command (forward Euler). Returns the target and the
+/// paths taken by the z and xy loops.
+pub fn translational_step(
+    model: &LowerLayerModel,
+    state: &mut TranslationalState,
+    s: &QuadState,
+    r: &TranslationalReference,
+) -> (AttitudeTarget, [SolvePath; 2]) {
+    let frame = &model.frame;
+    let m = frame.mass_kg;
+    let dt = model.xy_weights.dt_s;
+    let mut buf = [0.0; 64];
+    let err = s.position - r.position;
+    let derr = s.velocity - r.velocity;
+
+    // z loop (§2.2): U1 = (m(g + z̈_r) + δ) / max(cos θmax, cφcθ), U1 ∈ [0, U1_max].
+    let tilt_cos = (s.attitude.x.cos() * s.attitude.y.cos()).max(model.tilt_max_rad.cos());
+    let ff = m * (GRAVITY + r.acceleration.z);
+    let u1_max = frame.max_thrust_n();
+    let e_z = [err.z, derr.z, state.integral.z];
+    let (dz, z_path) = box_limited_move(&model.z, e_z, -ff, u1_max * tilt_cos - ff, &mut buf);
+    let u1 = ((ff + dz) / tilt_cos).clamp(0.0, u1_max);
+
+    // xy loop (§2.3): β = U1/m, gain cached on a β grid.
+    let beta_q = ((u1 / m) / model.beta_resolution).round().max(1.0) * model.beta_resolution;
+    let cached = state.xy_cache.as_ref().is_some_and(|c| c.beta == beta_q);
+    if !cached {
+        state.xy_cache = AxisMpc::new(&model.xy_weights, beta_q);
+    }
+    let limit = model.tilt_max_rad.sin();
+    let u1_safe = u1.max(1e-3);
+    let ffx = (m * r.acceleration.x / u1_safe).clamp(-1.0, 1.0);
+    let ffy = (m * r.acceleration.y / u1_safe).clamp(-1.0, 1.0);
+    let (ux, uy, xy_path) = match state.xy_cache.as_ref() {
+        Some(xy) => xy_moves(xy, [err.x, derr.x, state.integral.x], [err.y, derr.y, state.integral.y], (ffx, ffy), limit),
+        None => (ffx, ffy, SolvePath::Fallback),
+    };
+    // Final guard: the tilt limit holds whatever path was taken.
+    let norm = (ux * ux + uy * uy).sqrt();
+    let scale = if norm > limit { limit / norm } else { 1.0 };
+    let (ux, uy) = (ux * scale, uy * scale);
+
+    // §2.4: exact inverse of the thrust direction for the current yaw.
+    let (spsi, cpsi) = s.attitude.z.sin_cos();
+    let roll = (ux * spsi - uy * cpsi).clamp(-1.0, 1.0).asin();
+    let pitch = ((ux * cpsi + uy * spsi) / roll.cos()).clamp(-1.0, 1.0).asin();
+
+    state.integral += err * dt;
+    let target = AttitudeTarget { thrust_n: u1, attitude_rad: DVec3::new(roll, pitch, 0.0) };
+    (target, [z_path, xy_path])
+}
+
+fn xy_moves(
+    xy: &AxisMpc,
+    ex: [f64; 3],
+    ey: [f64; 3],
+    ff: (f64, f64),
+    limit: f64,
+) -> (f64, f64, SolvePath) {
+    let n = xy.horizon;
+    let mut mx = [0.0; 32];
+    let mut my = [0.0; 32];
+    xy.unconstrained_moves(ex, &mut mx[..n]);
+    xy.unconstrained_moves(ey, &mut my[..n]);
+    let fits = (0..n).all(|k| (ff.0 + mx[k]).hypot(ff.1 + my[k]) <= limit + 1e-9);
+    if fits {
+        return (ff.0 + mx[0], ff.1 + my[0], SolvePath::ClosedForm);
+    }
+    let mut gx = [0.0; 32];
+    let mut gy = [0.0; 32];
+    xy.linear_term(ex, &mut gx[..n]);
+    xy.linear_term(ey, &mut gy[..n]);
+    match qp::solve_pair_norm(&xy.hessian, &gx[..n], &gy[..n], ff, limit) {
+        Ok((dx, dy)) => (ff.0 + dx[0], ff.1 + dy[0], SolvePath::Constrained),
+        Err(_) => (ff.0 + mx[0], ff.1 + my[0], SolvePath::Fallback),
+    }
+}
+
+/// Rotational command: U2, U3 [N], U4 [N·m] and the paths of the three loops.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TorqueCommand {
+    /// Roll force difference U2 [N].
+    pub u2_n: f64,
+    /// Pitch force difference U3 [N].
+    pub u3_n: f64,
+    /// Yaw torque U4 [N·m].
+    pub u4_nm: f64,
+}
+
+/// Bounds on U2/U3 and U4 that the rotors can deliver at thrust `u1` (with the other torques
+/// zero): keeps every Ωᵢ² within [0, Ω_max²].
+pub fn torque_limits(frame: &Airframe, u1: f64) -> (f64, f64) {
+    let b = frame.thrust_coeff;
+    let w2max = frame.rotor_speed_max_radps.powi(2);
+    let base = u1 / (4.0 * b);
+    let force = (u1 / 2.0).min(2.0 * b * w2max - u1 / 2.0).max(0.0);
+    let yaw = (4.0 * frame.drag_coeff * base.min(w2max - base)).max(0.0);
+    (force, yaw)
+}
+
+/// The rotational MPC of §2.5 for one vehicle. Updates the integrators after the command.
+pub fn rotational_step(
+    model: &LowerLayerModel,
+    state: &mut RotationalState,
+    s: &QuadState,
+    target: &AttitudeTarget,
+    dt: f64,
+) -> (TorqueCommand, [SolvePath; 3]) {
+    let (force_lim, yaw_lim) = torque_limits(&model.frame, target.thrust_n);
+    let err = s.attitude - target.attitude_rad;
+    let mut buf = [0.0; 64];
+    let mut out = [0.0; 3];
+    let mut paths = [SolvePath::ClosedForm; 3];
+    for axis in 0..3 {
+        let e = [err[axis], s.rates[axis], state.integral[axis]];
+        let lim = if axis == 2 { yaw_lim } else { force_lim };
+        let (u, path) = box_limited_move(&model.attitude[axis], e, -lim, lim, &mut buf);
+        out[axis] = u;
+        paths[axis] = path;
+    }
+    state.integral += err * dt;
+    (TorqueCommand { u2_n: out[0], u3_n: out[1], u4_nm: out[2] }, paths)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model() -> LowerLayerModel {
+        let t = |dt, n, q, r, w| AxisWeights { dt_s: dt, horizon: n, input_weight: q, tracking_weight: r, state_weights: w };
+        LowerLayerModel::new(
+            Airframe::default(),
+            t(0.09, 3, 10.0, 1e4, [1.0, 0.1, 0.1]),
+            t(0.09, 10, 10.0, 1e4, [1.0, 0.1, 0.1]),
+            t(0.01, 10, 1.0, 1e4, [1.0, 0.0, 1.0]),
+            30f64.to_radians(),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn hover_on_reference_commands_hover() {
+        let m = model();
+        let mut st = TranslationalState::default();
+        let s = QuadState::at_rest(DVec3::new(0.0, 0.0, 1.0));
+        let r = TranslationalReference { position: s.position, ..Default::default() };
+        let (t, paths) = translational_step(&m, &mut st, &s, &r);
+        assert!((t.thrust_n - 0.74 * GRAVITY).abs() < 1e-9);
+        assert_eq!(t.attitude_rad, DVec3::ZERO);
+        assert_eq!(paths, [SolvePath::ClosedForm; 2]);
+    }
+
+    #[test]
+    fn large_error_takes_the_constrained_path_and_respects_limits() {
+        let m = model();
+        let mut st = TranslationalState::default();
+        let s = QuadState::at_rest(DVec3::new(0.0, 0.0, 1.0));
+        let r = TranslationalReference { position: DVec3::new(5.0, 5.0, 3.0), ..Default::default() };
+        let (t, paths) = translational_step(&m, &mut st, &s, &r);
+        assert!(t.thrust_n <= m.frame.max_thrust_n() + 1e-9);
+        let tilt = (t.attitude_rad.x.cos() * t.attitude_rad.y.cos()).acos();
+        assert!(tilt <= 30f64.to_radians() + 1e-6, "tilt {tilt}");
+        assert_eq!(paths[1], SolvePath::Constrained);
+        // Heading for +x,+y: pitch forward (+θ) and roll towards +y (−φ).
+        assert!(t.attitude_rad.y > 0.0 && t.attitude_rad.x < 0.0);
+    }
+
+    #[test]
+    fn torque_limits_keep_rotors_in_range() {
+        let m = model();
+        let u1 = 0.74 * GRAVITY;
+        let (f, y) = torque_limits(&m.frame, u1);
+        let w = super::super::quadrotor::rotor_speeds_from_commands(&m.frame, u1, f, 0.0, 0.0);
+        assert!(w[1] >= 0.0 && w[3] <= 340.0 + 1e-9);
+        assert!(f > 0.0 && y > 0.0);
+    }
+}

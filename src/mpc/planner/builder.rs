@@ -1,0 +1,240 @@
+//! The planner QP being assembled for one vehicle and one tick, in the terms a cost term
+//! thinks in: quadratic and linear costs on predicted positions, velocities and accelerations
+//! at horizon steps, and linear inequality rows on them, hard or with slack.
+//!
+//! Cost convention: the QP minimises `½xᵀPx + qᵀx` over the accelerations x (axis-major, see
+//! [`Prediction`]). A row is `gᵀx ≤ h`; a soft row gets its own slack σ ≥ 0 (`gᵀx − σ ≤ h`),
+//! priced `ρσ + ½σ²` (an exact penalty: σ = 0 whenever the row can hold).
+
+use glam::DVec3;
+
+use super::prediction::Prediction;
+use crate::mpc::dense::Mat;
+
+/// One inequality row `gᵀx ≤ h` (dense over the accelerations).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// Coefficients on the accelerations.
+    pub g: Vec<f64>,
+    /// Right-hand side.
+    pub h: f64,
+}
+
+/// Accumulates P, q and the rows of one planner QP. Buffers are reused across ticks.
+#[derive(Debug, Clone)]
+pub struct QpBuilder {
+    pred: Prediction,
+    p0: DVec3,
+    v0: DVec3,
+    /// Hessian on the accelerations (3N×3N, symmetric).
+    pub hessian: Mat,
+    /// Linear term on the accelerations (3N).
+    pub linear: Vec<f64>,
+    /// Hard rows.
+    pub hard: Vec<Row>,
+    /// Soft rows (one slack each).
+    pub soft: Vec<Row>,
+    hard_len: usize,
+    soft_len: usize,
+}
+
+impl QpBuilder {
+    /// An empty builder for this prediction model.
+    pub fn new(pred: Prediction) -> Self {
+        let n = pred.vars();
+        Self {
+            pred,
+            p0: DVec3::ZERO,
+            v0: DVec3::ZERO,
+            hessian: Mat::zeros(n, n),
+            linear: vec![0.0; n],
+            hard: Vec::new(),
+            soft: Vec::new(),
+            hard_len: 0,
+            soft_len: 0,
+        }
+    }
+
+    /// Clears the QP and sets the measured initial state.
+    pub fn reset(&mut self, p0: DVec3, v0: DVec3) {
+        self.p0 = p0;
+        self.v0 = v0;
+        self.hessian.data.fill(0.0);
+        self.linear.fill(0.0);
+        self.hard_len = 0;
+        self.soft_len = 0;
+    }
+
+    /// The prediction model.
+    pub fn prediction(&self) -> &Prediction {
+        &self.pred
+    }
+
+    /// Horizon N.
+    pub fn horizon(&self) -> usize {
+        self.pred.horizon
+    }
+
+    /// Measured initial position.
+    pub fn initial_position(&self) -> DVec3 {
+        self.p0
+    }
+
+    /// Measured initial velocity.
+    pub fn initial_velocity(&self) -> DVec3 {
+        self.v0
+    }
+
+    /// The hard rows added this tick.
+    pub fn hard_rows(&self) -> &[Row] {
+        &self.hard[..self.hard_len]
+    }
+
+    /// The soft rows added this tick.
+    pub fn soft_rows(&self) -> &[Row] {
+        &self.soft[..self.soft_len]
+    }
+
+    /// Affine map of one predicted quantity along `dir`: `dirᵀ·quantity = c + gᵀx`, with
+    /// `which` = position or velocity at step s (1-based), written into `g`; returns `c`.
+    fn affine(&self, quantity: Quantity, s: usize, dir: DVec3, g: &mut [f64]) -> f64 {
+        let n = self.pred.horizon;
+        g.fill(0.0);
+        let (mat, c) = match quantity {
+            Quantity::Position => (&self.pred.gamma, self.pred.free_position(self.p0, self.v0, s)),
+            Quantity::Velocity => (&self.pred.lambda, self.v0),
+            Quantity::Acceleration => {
+                for axis in 0..3 {
+                    g[axis * n + (s - 1)] = dir[axis];
+                }
+                return 0.0;
+            }
+        };
+        for m in 0..n {
+            let coef = mat[(s - 1, m)];
+            if coef != 0.0 {
+                for axis in 0..3 {
+                    g[axis * n + m] = coef * dir[axis];
+                }
+            }
+        }
+        dir.dot(c)
+    }
+
+    /// Adds `weight·‖q − target‖²` for the quantity at step s (accelerations: s = m + 1).
+    pub fn add_tracking(&mut self, quantity: Quantity, s: usize, weight: f64, target: DVec3) {
+        let n = self.pred.horizon;
+        let mut g = [0.0; 96];
+        for axis in 0..3 {
+            let dir = DVec3::AXES[axis];
+            let c = self.affine(quantity, s, dir, &mut g[..3 * n]) - target[axis];
+            // weight (c + gᵀx)² = weight xᵀggᵀx + 2 weight c gᵀx + const
+            for i in 0..3 * n {
+                if g[i] == 0.0 {
+                    continue;
+                }
+                self.linear[i] += 2.0 * weight * c * g[i];
+                for j in 0..3 * n {
+                    if g[j] != 0.0 {
+                        self.hessian[(i, j)] += 2.0 * weight * g[i] * g[j];
+                    }
+                }
+            }
+        }
+    }
+
+    /// Adds the linear cost `gradᵀ q` for the quantity at step s.
+    pub fn add_linear(&mut self, quantity: Quantity, s: usize, grad: DVec3) {
+        let n = self.pred.horizon;
+        let mut g = [0.0; 96];
+        let len = grad.length();
+        if len == 0.0 {
+            return;
+        }
+        self.affine(quantity, s, grad / len, &mut g[..3 * n]);
+        for i in 0..3 * n {
+            self.linear[i] += len * g[i];
+        }
+    }
+
+    /// Adds the row `dirᵀ q ≥ bound` for the quantity at step s, hard or soft.
+    pub fn add_lower_bound(&mut self, quantity: Quantity, s: usize, dir: DVec3, bound: f64, soft: bool) {
+        let n = self.pred.horizon;
+        let mut g = [0.0; 96];
+        let c = self.affine(quantity, s, dir, &mut g[..3 * n]);
+        // dirᵀq = c + gᵀx ≥ bound  ⇔  −gᵀx ≤ c − bound
+        let (rows, len) = if soft { (&mut self.soft, &mut self.soft_len) } else { (&mut self.hard, &mut self.hard_len) };
+        if rows.len() <= *len {
+            rows.push(Row { g: vec![0.0; 3 * n], h: 0.0 });
+        }
+        let row = &mut rows[*len];
+        for i in 0..3 * n {
+            row.g[i] = -g[i];
+        }
+        row.h = c - bound;
+        *len += 1;
+    }
+
+    /// Value of the QP cost part `½xᵀPx + qᵀx` at `x`.
+    pub fn cost(&self, x: &[f64]) -> f64 {
+        let n = x.len();
+        let mut v = 0.0;
+        for i in 0..n {
+            v += self.linear[i] * x[i];
+            for j in 0..n {
+                v += 0.5 * x[i] * self.hessian[(i, j)] * x[j];
+            }
+        }
+        v
+    }
+}
+
+/// Which predicted quantity a term or row speaks about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Quantity {
+    /// Position p(k+s), s = 1..N.
+    Position,
+    /// Velocity v(k+s), s = 1..N.
+    Velocity,
+    /// Acceleration a(k+s−1), s = 1..N.
+    Acceleration,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tracking_hessian_matches_gamma_form() {
+        let pred = Prediction::new(0.35, 5);
+        let mut b = QpBuilder::new(pred.clone());
+        b.reset(DVec3::ZERO, DVec3::ZERO);
+        for s in 1..=5 {
+            b.add_tracking(Quantity::Position, s, 10.0, DVec3::X);
+        }
+        // P_J = 2 Q_t ΓᵀΓ per axis.
+        let gtg = pred.gamma.t().mul(&pred.gamma);
+        for i in 0..5 {
+            for j in 0..5 {
+                assert!((b.hessian[(i, j)] - 20.0 * gtg[(i, j)]).abs() < 1e-12);
+                assert!((b.hessian[(10 + i, 10 + j)] - 20.0 * gtg[(i, j)]).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn lower_bound_row_holds_exactly_at_the_boundary() {
+        let pred = Prediction::new(0.35, 5);
+        let mut b = QpBuilder::new(pred.clone());
+        let (p0, v0) = (DVec3::new(1.0, 0.0, 2.0), DVec3::new(0.3, 0.1, 0.0));
+        b.reset(p0, v0);
+        let dir = DVec3::new(0.6, 0.8, 0.0);
+        b.add_lower_bound(Quantity::Position, 4, dir, 1.5, false);
+        let x: Vec<f64> = (0..15).map(|i| 0.1 * i as f64 - 0.4).collect();
+        let row = &b.hard_rows()[0];
+        let lhs: f64 = row.g.iter().zip(&x).map(|(g, x)| g * x).sum();
+        let value = dir.dot(pred.position(p0, v0, &x, 4));
+        // gᵀx ≤ h ⇔ value ≥ 1.5: the slack h − gᵀx equals value − 1.5.
+        assert!(((row.h - lhs) - (value - 1.5)).abs() < 1e-12);
+    }
+}

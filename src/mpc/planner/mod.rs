@@ -1,0 +1,151 @@
+//! The top-layer cooperative planner of spec §3: a condensed double-integrator QP per vehicle
+//! per planner tick, built from a list of [`PlannerTerm`]s and solved in closed form when no
+//! row binds, by clarabel otherwise.
+
+pub mod builder;
+pub mod prediction;
+pub mod solver;
+pub mod terms;
+
+use glam::DVec3;
+
+pub use builder::{QpBuilder, Quantity, Row};
+pub use prediction::Prediction;
+pub use solver::{PlanOutcome, PlannerSolver};
+pub use terms::{PlannerRole, PlannerTerm, TermContext};
+
+/// Which avoidance formulation the planner uses (spec §3.6 / §3.7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Avoidance {
+    /// The paper's linear penalties, linearised about the previous plan (formulation a).
+    Penalty,
+    /// Linearised half-space constraints with slack (formulation b).
+    #[default]
+    Constraint,
+}
+
+/// Obstacle-avoidance parameters: a, l_D, l_M and the constraint buffer μ_o.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObstacleParams {
+    /// Penalty weight a_o. Default 1e3.
+    pub weight: f64,
+    /// Danger distance l_D from the surface [m]. Default 4.
+    pub danger_m: f64,
+    /// Minimum distance l_M from the surface [m]. Default 2.
+    pub margin_m: f64,
+    /// Extra buffer μ_o of the constraint formulation [m]. Default 0.25.
+    pub buffer_m: f64,
+    /// Tie-break rotation of the constraint normal [rad]. Default 0.2.
+    pub tie_break_rad: f64,
+}
+
+/// Inter-vehicle parameters: b, d_D, d_M and the constraint buffer μ_p.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleParams {
+    /// Penalty weight b. Default 500.
+    pub weight: f64,
+    /// Danger distance d_D [m] (the penalty acts below 2 d_D). Default 1.25.
+    pub danger_m: f64,
+    /// Minimum distance d_M [m] (pairs keep 2 d_M). Default 0.5.
+    pub margin_m: f64,
+    /// Extra buffer μ_p of the constraint formulation [m]. Default 0.5.
+    pub buffer_m: f64,
+    /// Tie-break rotation of the separating plane's normal [rad]. Default 0.2.
+    pub tie_break_rad: f64,
+}
+
+/// Planner parameters (spec §3). Defaults are the spec's default reading.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlannerParams {
+    /// Planner period Δt_h [s]. Default 0.35.
+    pub dt_s: f64,
+    /// Horizon N (N_P = N_C). Default 5.
+    pub horizon: usize,
+    /// Tracking weight Q_t. Default 10.
+    pub tracking_weight: f64,
+    /// Acceleration weight R_a. Default 1.
+    pub accel_weight: f64,
+    /// Per-axis acceleration bound a_max [m/s²]. Default 2.
+    pub max_accel_mps2: f64,
+    /// Per-axis speed bound v_max [m/s]. Default 2.
+    pub max_speed_mps: f64,
+    /// Soft floor z_min [m]. Default 0.3.
+    pub ground_min_m: f64,
+    /// Linear slack price ρ_σ. Default 1e4.
+    pub slack_weight: f64,
+    /// Avoidance formulation. Default constraint.
+    pub avoidance: Avoidance,
+    /// Obstacle terms.
+    pub obstacle: ObstacleParams,
+    /// Inter-vehicle terms.
+    pub vehicle: VehicleParams,
+}
+
+impl Default for PlannerParams {
+    fn default() -> Self {
+        Self {
+            dt_s: 0.35,
+            horizon: 5,
+            tracking_weight: 10.0,
+            accel_weight: 1.0,
+            max_accel_mps2: 2.0,
+            max_speed_mps: 2.0,
+            ground_min_m: 0.3,
+            slack_weight: 1e4,
+            avoidance: Avoidance::Constraint,
+            obstacle: ObstacleParams { weight: 1e3, danger_m: 4.0, margin_m: 2.0, buffer_m: 0.25, tie_break_rad: 0.2 },
+            vehicle: VehicleParams { weight: 500.0, danger_m: 1.25, margin_m: 0.5, buffer_m: 0.5, tie_break_rad: 0.2 },
+        }
+    }
+}
+
+impl PlannerParams {
+    /// Largest distance at which a neighbour can enter a vehicle's QP [m].
+    pub fn neighbour_range_m(&self) -> f64 {
+        match self.avoidance {
+            Avoidance::Penalty => 2.0 * self.vehicle.danger_m,
+            Avoidance::Constraint => {
+                2.0 * self.vehicle.danger_m + 2.0 * self.max_speed_mps * self.horizon as f64 * self.dt_s
+            }
+        }
+    }
+}
+
+/// A spherical obstacle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SphereObstacle {
+    /// Centre [m].
+    pub center: DVec3,
+    /// Radius [m].
+    pub radius: f64,
+}
+
+/// One vehicle's entry on the plan board: what it published on the previous planner tick.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BoardEntry {
+    /// Measured position when the board was built [m].
+    pub position: DVec3,
+    /// Its previous plan shifted one step: p̂(k+s), s = 1..N [m].
+    pub plan: Vec<DVec3>,
+}
+
+/// The plans every vehicle published on the previous planner tick (Jacobi exchange, §3.10).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PlanBoard {
+    /// One entry per vehicle, in a fixed order.
+    pub entries: Vec<BoardEntry>,
+}
+
+/// Shifts a published plan one planner step (spec §3.10): `p̂(k+s) = p(k+s|k−1)` for
+/// s < N and `p̂(k+N) = p(k+N−1|k−1) + Δt·v(k+N−1|k−1)`. With no plan yet, the current
+/// position repeated. Writes into `out` (length N).
+pub fn shift_plan(positions: &[DVec3], end_velocity: DVec3, dt: f64, current: DVec3, out: &mut Vec<DVec3>, n: usize) {
+    out.clear();
+    if positions.len() != n {
+        out.extend(std::iter::repeat_n(current, n));
+        return;
+    }
+    out.extend_from_slice(&positions[1..]);
+    out.push(positions[n - 1] + end_velocity * dt);
+}

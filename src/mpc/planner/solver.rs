@@ -1,0 +1,361 @@
+//! Solving one vehicle's planner QP: closed form when no row binds, clarabel otherwise (one
+//! solver per vehicle, built once per row layout and updated in place), and the fallback of
+//! spec §3.11 when a solve fails.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSolver, IPSolver, SupportedConeT};
+use glam::DVec3;
+
+use super::builder::{QpBuilder, Quantity};
+use super::{PlannerParams, Prediction};
+use crate::mpc::qp::{self, QpFailure};
+
+/// How this tick's accelerations were obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlanOutcome {
+    /// The unconstrained optimum satisfied every row: it is the exact answer.
+    ClosedForm,
+    /// Clarabel solved the QP (Solved or AlmostSolved).
+    Solved,
+    /// The solve failed; the previous plan, shifted, was used (§3.11 step 1).
+    ShiftedPrevious,
+    /// The solve failed with no usable previous plan, or too often in a row: braking.
+    Brake,
+}
+
+impl PlanOutcome {
+    /// Whether the QP itself produced the answer.
+    pub fn is_solved(self) -> bool {
+        matches!(self, Self::ClosedForm | Self::Solved)
+    }
+}
+
+struct CachedSolver {
+    hard: usize,
+    soft: usize,
+    solver: DefaultSolver<f64>,
+}
+
+/// The planner solver state of one vehicle.
+pub struct PlannerSolver {
+    builder: QpBuilder,
+    cached: Option<CachedSolver>,
+    p_nz: Vec<f64>,
+    a_nz: Vec<f64>,
+    q: Vec<f64>,
+    b: Vec<f64>,
+    x: Vec<f64>,
+    consecutive_failures: u32,
+    /// Accelerations chosen on the last tick, a(k+m|k), m = 0..N−1.
+    pub accelerations: Vec<DVec3>,
+    /// Force the next clarabel solves to fail (a test hook for the fallback path).
+    pub inject_failure: bool,
+    /// Clarabel solvers built (a new row layout) and updated in place.
+    pub rebuilds: u64,
+    /// Solves that reused the solver with `update_*`.
+    pub updates: u64,
+}
+
+// The ECS stores one solver per vehicle in a component.
+const _: () = {
+    const fn assert_send<T: Send>() {}
+    assert_send::<PlannerSolver>();
+};
+
+impl PlannerSolver {
+    /// A solver for this planner configuration.
+    pub fn new(params: &PlannerParams) -> Self {
+        let pred = Prediction::new(params.dt_s, params.horizon);
+        let n = pred.vars();
+        Self {
+            builder: QpBuilder::new(pred),
+            cached: None,
+            p_nz: Vec::new(),
+            a_nz: Vec::new(),
+            q: Vec::new(),
+            b: Vec::new(),
+            x: vec![0.0; n],
+            consecutive_failures: 0,
+            accelerations: Vec::new(),
+            inject_failure: false,
+            rebuilds: 0,
+            updates: 0,
+        }
+    }
+
+    /// Starts this tick's QP from the measured state; terms then add to the returned builder.
+    pub fn begin(&mut self, p0: DVec3, v0: DVec3) -> &mut QpBuilder {
+        self.builder.reset(p0, v0);
+        &mut self.builder
+    }
+
+    /// The QP as assembled so far.
+    pub fn builder(&self) -> &QpBuilder {
+        &self.builder
+    }
+
+    /// The decision vector of the last solve (accelerations, axis-major).
+    pub fn solution(&self) -> &[f64] {
+        &self.x
+    }
+
+    /// Adds the common rows of §3.8 (acceleration box, feasibility-preserving velocity bound,
+    /// soft ground), solves, and stores the accelerations. Never panics; never leaves NaN.
+    pub fn finish(&mut self, params: &PlannerParams) -> PlanOutcome {
+        self.add_common_rows(params);
+        let n = self.builder.prediction().vars();
+        let outcome = match self.closed_form() {
+            true => PlanOutcome::ClosedForm,
+            false => match self.solve_clarabel(params) {
+                Ok(()) => PlanOutcome::Solved,
+                Err(_) => self.fallback(params),
+            },
+        };
+        if outcome.is_solved() {
+            self.consecutive_failures = 0;
+            let a_max = params.max_accel_mps2;
+            for v in &mut self.x[..n] {
+                *v = v.clamp(-a_max, a_max);
+            }
+            let pred = self.builder.prediction();
+            self.accelerations.clear();
+            for m in 0..pred.horizon {
+                self.accelerations.push(pred.acceleration(&self.x, m));
+            }
+        }
+        outcome
+    }
+
+    fn add_common_rows(&mut self, params: &PlannerParams) {
+        let b = &mut self.builder;
+        let (n, dt) = (b.horizon(), params.dt_s);
+        let v0 = b.initial_velocity();
+        for s in 1..=n {
+            for axis in 0..3 {
+                let e = DVec3::AXES[axis];
+                b.add_lower_bound(Quantity::Acceleration, s, e, -params.max_accel_mps2, false);
+                b.add_lower_bound(Quantity::Acceleration, s, -e, -params.max_accel_mps2, false);
+                let vbar = params.max_speed_mps.max(v0[axis].abs() - s as f64 * dt * params.max_accel_mps2);
+                b.add_lower_bound(Quantity::Velocity, s, e, -vbar, false);
+                b.add_lower_bound(Quantity::Velocity, s, -e, -vbar, false);
+            }
+            b.add_lower_bound(Quantity::Position, s, DVec3::Z, params.ground_min_m, true);
+        }
+    }
+
+    /// Tries the unconstrained optimum; true if it satisfies every row (then it is exact).
+    fn closed_form(&mut self) -> bool {
+        let b = &self.builder;
+        let Some(l) = b.hessian.cholesky() else { return false };
+        for (x, q) in self.x.iter_mut().zip(&b.linear) {
+            *x = -q;
+        }
+        l.cholesky_solve_in_place(&mut self.x);
+        if !self.x.iter().all(|v| v.is_finite()) {
+            return false;
+        }
+        const TOL: f64 = 1e-9;
+        let holds = |row: &super::Row| row.g.iter().zip(&self.x).map(|(g, x)| g * x).sum::<f64>() <= row.h + TOL;
+        b.hard_rows().iter().all(holds) && b.soft_rows().iter().all(holds)
+    }
+
+    fn solve_clarabel(&mut self, params: &PlannerParams) -> Result<(), QpFailure> {
+        if self.inject_failure {
+            return Err(QpFailure::Setup);
+        }
+        let b = &self.builder;
+        let nv = b.prediction().vars();
+        let (hard, soft) = (b.hard_rows(), b.soft_rows());
+        let (nh, ns) = (hard.len(), soft.len());
+        let (n, m) = (nv + ns, nh + 2 * ns);
+        // P: dense upper triangle on the accelerations, identity on the slacks.
+        self.p_nz.clear();
+        for c in 0..nv {
+            for r in 0..=c {
+                self.p_nz.push(b.hessian[(r, c)]);
+            }
+        }
+        self.p_nz.extend(std::iter::repeat_n(1.0, ns));
+        self.q.clear();
+        self.q.extend_from_slice(&b.linear);
+        self.q.extend(std::iter::repeat_n(params.slack_weight, ns));
+        // A: acceleration columns dense over the constraint rows; slack j at its row and at
+        // its non-negativity row.
+        self.a_nz.clear();
+        for c in 0..nv {
+            self.a_nz.extend(hard.iter().chain(soft).map(|r| r.g[c]));
+        }
+        self.a_nz.extend(std::iter::repeat_n(-1.0, 2 * ns));
+        self.b.clear();
+        self.b.extend(hard.iter().chain(soft).map(|r| r.h));
+        self.b.extend(std::iter::repeat_n(0.0, ns));
+
+        let reuse = self.cached.as_ref().is_some_and(|c| c.hard == nh && c.soft == ns);
+        if reuse {
+            let cached = self.cached.as_mut().expect("checked above");
+            let s = &mut cached.solver;
+            let ok = s.update_P(&self.p_nz).is_ok()
+                && s.update_q(&self.q).is_ok()
+                && s.update_A(&self.a_nz).is_ok()
+                && s.update_b(&self.b).is_ok();
+            if !ok {
+                self.cached = None;
+                return Err(QpFailure::Setup);
+            }
+            self.updates += 1;
+        } else {
+            let pm = upper_pattern(nv, ns, self.p_nz.clone());
+            let am = constraint_pattern(nv, nh, ns, self.a_nz.clone());
+            let cones = [SupportedConeT::NonnegativeConeT(m)];
+            let solver = DefaultSolver::new(&pm, &self.q, &am, &self.b, &cones, qp::settings())
+                .map_err(|_| QpFailure::Setup)?;
+            self.cached = Some(CachedSolver { hard: nh, soft: ns, solver });
+            self.rebuilds += 1;
+        }
+        let solver = &mut self.cached.as_mut().expect("set above").solver;
+        solver.solve();
+        let status = solver.solution.status;
+        if !qp::accepted(status) {
+            return Err(QpFailure::Status(status));
+        }
+        let x = &solver.solution.x[..nv];
+        if !x.iter().all(|v| v.is_finite()) {
+            return Err(QpFailure::NonFinite);
+        }
+        debug_assert_eq!(solver.solution.x.len(), n);
+        self.x.copy_from_slice(x);
+        Ok(())
+    }
+
+    /// §3.11: shifted previous accelerations, or braking.
+    fn fallback(&mut self, params: &PlannerParams) -> PlanOutcome {
+        self.consecutive_failures += 1;
+        let n = self.builder.horizon();
+        let a_max = params.max_accel_mps2;
+        let clip = |a: DVec3| a.clamp(DVec3::splat(-a_max), DVec3::splat(a_max));
+        let usable = self.accelerations.len() == n
+            && self.accelerations.iter().all(|a| a.is_finite())
+            && self.consecutive_failures <= 3;
+        if usable {
+            self.accelerations.remove(0);
+            self.accelerations.push(DVec3::ZERO);
+            for a in &mut self.accelerations {
+                *a = clip(*a);
+            }
+            PlanOutcome::ShiftedPrevious
+        } else {
+            let v0 = self.builder.initial_velocity();
+            let brake = clip(-v0 / params.dt_s);
+            self.accelerations.clear();
+            self.accelerations.push(if brake.is_finite() { brake } else { DVec3::ZERO });
+            self.accelerations.extend(std::iter::repeat_n(DVec3::ZERO, n - 1));
+            PlanOutcome::Brake
+        }
+    }
+}
+
+fn upper_pattern(nv: usize, ns: usize, nz: Vec<f64>) -> CscMatrix<f64> {
+    let n = nv + ns;
+    let mut colptr = vec![0];
+    let mut rowval = Vec::with_capacity(nz.len());
+    for c in 0..nv {
+        rowval.extend(0..=c);
+        colptr.push(rowval.len());
+    }
+    for j in 0..ns {
+        rowval.push(nv + j);
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(n, n, colptr, rowval, nz)
+}
+
+fn constraint_pattern(nv: usize, nh: usize, ns: usize, nz: Vec<f64>) -> CscMatrix<f64> {
+    let rows = nh + ns;
+    let mut colptr = vec![0];
+    let mut rowval = Vec::with_capacity(nz.len());
+    for _ in 0..nv {
+        rowval.extend(0..rows);
+        colptr.push(rowval.len());
+    }
+    for j in 0..ns {
+        rowval.push(nh + j);
+        rowval.push(rows + j);
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(rows + ns, nv + ns, colptr, rowval, nz)
+}
+
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mpc::planner::terms::{AccelerationEffort, LeaderTracking, PlannerRole, PlannerTerm, TermContext};
+    use crate::mpc::planner::PlanBoard;
+
+    fn leader_solve(params: &PlannerParams, bounded: bool) -> (PlanOutcome, Vec<f64>) {
+        let mut p = *params;
+        if !bounded {
+            p.max_accel_mps2 = 1e6;
+            p.max_speed_mps = 1e6;
+        }
+        let mut s = PlannerSolver::new(&p);
+        let reference = vec![DVec3::new(1.0, 0.0, 1.0); 5];
+        let lin = vec![DVec3::new(0.0, 0.0, 1.0); 5];
+        let board = PlanBoard::default();
+        let ctx = TermContext {
+            me: 0,
+            role: PlannerRole::Leader,
+            position: DVec3::new(0.0, 0.0, 1.0),
+            velocity: DVec3::ZERO,
+            reference: &reference,
+            leader_plan: &lin,
+            linearization: &lin,
+            board: &board,
+            neighbours: &[],
+            obstacles: &[],
+            params: &p,
+        };
+        let qp = s.begin(ctx.position, ctx.velocity);
+        LeaderTracking.add_to(&ctx, qp);
+        AccelerationEffort.add_to(&ctx, qp);
+        let out = s.finish(&p);
+        (out, s.solution()[..5].to_vec())
+    }
+
+    /// Spec §3.2's unit test: unconstrained a_x sequences for both weight readings.
+    #[test]
+    fn reproduces_unconstrained_acceleration_sequences() {
+        let (out, ax) = leader_solve(&PlannerParams::default(), false);
+        assert_eq!(out, PlanOutcome::ClosedForm);
+        let want = [2.00641, 0.48963, -0.10324, -0.14676, 0.0];
+        for m in 0..5 {
+            assert!((ax[m] - want[m]).abs() < 1e-4, "{ax:?}");
+        }
+        let literal = PlannerParams { tracking_weight: 1.0, accel_weight: 10.0, ..Default::default() };
+        let (_, ax) = leader_solve(&literal, false);
+        let want = [0.11467, 0.06817, 0.03375, 0.01114, 0.0];
+        for m in 0..5 {
+            assert!((ax[m] - want[m]).abs() < 1e-4, "{ax:?}");
+        }
+    }
+
+    #[test]
+    fn bound_binds_and_clarabel_respects_it() {
+        let (out, ax) = leader_solve(&PlannerParams::default(), true);
+        assert_eq!(out, PlanOutcome::Solved);
+        assert!((ax[0] - 2.0).abs() < 1e-4, "a(k|k) = {}", ax[0]);
+        assert!(ax.iter().all(|a| a.abs() <= 2.0 + 1e-9));
+    }
+
+    #[test]
+    fn injected_failure_falls_back_without_nan() {
+        let p = PlannerParams::default();
+        let mut s = PlannerSolver::new(&p);
+        s.inject_failure = true;
+        let qp = s.begin(DVec3::ZERO, DVec3::new(3.0, 0.0, 0.0));
+        qp.add_tracking(Quantity::Position, 5, 10.0, DVec3::new(100.0, 0.0, 0.0));
+        assert_eq!(s.finish(&p), PlanOutcome::Brake);
+        assert!(s.accelerations[0].is_finite());
+        assert_eq!(s.accelerations[0].x, -2.0);
+    }
+}

@@ -1,0 +1,250 @@
+//! The terms a planner QP is made of: the [`PlannerTerm`] trait, the read-only
+//! [`TermContext`] a term sees, and the built-in terms of the paper (spec §3.2-3.7).
+
+use glam::DVec3;
+
+use super::builder::{QpBuilder, Quantity};
+use super::{Avoidance, PlanBoard, PlannerParams, SphereObstacle};
+
+/// The vehicle's role in its formation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PlannerRole {
+    /// Tracks the formation's reference path.
+    Leader,
+    /// Tracks the leader's predicted trajectory plus its slot offset.
+    Follower {
+        /// Slot target relative to the leader [m] (the paper's −D_j).
+        offset: DVec3,
+    },
+}
+
+/// Everything a term may read while it adds to one vehicle's QP on one planner tick.
+#[derive(Debug, Clone, Copy)]
+pub struct TermContext<'a> {
+    /// This vehicle's index in the board.
+    pub me: usize,
+    /// Role in the formation.
+    pub role: PlannerRole,
+    /// Measured position [m].
+    pub position: DVec3,
+    /// Measured velocity [m/s].
+    pub velocity: DVec3,
+    /// The leader reference r(t_k + sΔt), s = 1..N (leaders only; empty for followers).
+    pub reference: &'a [DVec3],
+    /// The formation leader's shifted previous plan p̂_0(k+s), s = 1..N.
+    pub leader_plan: &'a [DVec3],
+    /// The vehicle's own shifted previous plan p̄(k+s): where distances are linearised.
+    pub linearization: &'a [DVec3],
+    /// Plans published on the previous planner tick by every vehicle, shifted one step.
+    pub board: &'a PlanBoard,
+    /// Board indices of the neighbours that may matter this tick (never `me`), ascending.
+    pub neighbours: &'a [usize],
+    /// Obstacles in the world.
+    pub obstacles: &'a [SphereObstacle],
+    /// Planner parameters of the scenario.
+    pub params: &'a PlannerParams,
+}
+
+/// One unit of the planner's objective or constraints. The planner runs every registered term
+/// in order on every vehicle each planner tick.
+pub trait PlannerTerm: Send + Sync + 'static {
+    /// Stable name used in scenario files, diagnostics and logs.
+    fn name(&self) -> &str;
+    /// Adds this tick's contribution (costs and rows) to the vehicle's QP.
+    fn add_to(&self, ctx: &TermContext<'_>, qp: &mut QpBuilder);
+}
+
+/// Leader tracking, eq. 18: `Σ_s Q_t ‖p(k+s) − r(t_k + sΔt)‖²`.
+#[derive(Debug, Clone, Copy)]
+pub struct LeaderTracking;
+
+impl PlannerTerm for LeaderTracking {
+    fn name(&self) -> &str {
+        "leader_tracking"
+    }
+    fn add_to(&self, ctx: &TermContext<'_>, qp: &mut QpBuilder) {
+        if ctx.role != PlannerRole::Leader {
+            return;
+        }
+        for (s, target) in ctx.reference.iter().enumerate() {
+            qp.add_tracking(Quantity::Position, s + 1, ctx.params.tracking_weight, *target);
+        }
+    }
+}
+
+/// Follower slot tracking, eq. 18: `Σ_s Q_t ‖p(k+s) − (p̂_0(k+s) + offset)‖²`.
+#[derive(Debug, Clone, Copy)]
+pub struct SlotTracking;
+
+impl PlannerTerm for SlotTracking {
+    fn name(&self) -> &str {
+        "slot_tracking"
+    }
+    fn add_to(&self, ctx: &TermContext<'_>, qp: &mut QpBuilder) {
+        let PlannerRole::Follower { offset } = ctx.role else { return };
+        for (s, leader) in ctx.leader_plan.iter().enumerate() {
+            qp.add_tracking(Quantity::Position, s + 1, ctx.params.tracking_weight, *leader + offset);
+        }
+    }
+}
+
+/// Acceleration effort, eq. 18: `Σ_m R_a ‖a(k+m)‖²`.
+#[derive(Debug, Clone, Copy)]
+pub struct AccelerationEffort;
+
+impl PlannerTerm for AccelerationEffort {
+    fn name(&self) -> &str {
+        "acceleration_effort"
+    }
+    fn add_to(&self, ctx: &TermContext<'_>, qp: &mut QpBuilder) {
+        for s in 1..=qp.horizon() {
+            qp.add_tracking(Quantity::Acceleration, s, ctx.params.accel_weight, DVec3::ZERO);
+        }
+    }
+}
+
+fn unit_or(v: DVec3, fallback: DVec3) -> DVec3 {
+    let len = v.length();
+    if len < 1e-6 { fallback } else { v / len }
+}
+
+/// Rotates a unit normal by `angle` towards a fixed tangent (ẑ × n, or x̂ × n when n is
+/// vertical): the deterministic tie-break that makes head-on encounters pass on one side.
+pub fn tie_break(n: DVec3, angle: f64) -> DVec3 {
+    if angle == 0.0 {
+        return n;
+    }
+    let mut t = DVec3::Z.cross(n);
+    if t.length_squared() < 1e-12 {
+        t = DVec3::X.cross(n);
+    }
+    let t = t.normalize();
+    n * angle.cos() + t * angle.sin()
+}
+
+/// Obstacle avoidance, in the formulation the scenario selects: the paper's linearised
+/// penalty (§3.3, §3.6) or half-space constraints with slack (§3.7).
+#[derive(Debug, Clone, Copy)]
+pub struct ObstacleAvoidance;
+
+impl PlannerTerm for ObstacleAvoidance {
+    fn name(&self) -> &str {
+        "obstacle_avoidance"
+    }
+    fn add_to(&self, ctx: &TermContext<'_>, qp: &mut QpBuilder) {
+        let p = ctx.params;
+        let o = &p.obstacle;
+        let reach = p.max_speed_mps * qp.horizon() as f64 * p.dt_s;
+        for obs in ctx.obstacles {
+            let clearance = (ctx.position - obs.center).length() - obs.radius;
+            match p.avoidance {
+                Avoidance::Penalty => {
+                    if clearance >= o.danger_m {
+                        continue;
+                    }
+                    for (s, lin) in ctx.linearization.iter().enumerate() {
+                        let n = unit_or(*lin - obs.center, DVec3::Z);
+                        qp.add_linear(Quantity::Position, s + 1, -o.weight * n);
+                    }
+                }
+                Avoidance::Constraint => {
+                    if clearance >= o.danger_m + reach {
+                        continue;
+                    }
+                    let bound = obs.radius + o.margin_m + o.buffer_m;
+                    for (s, lin) in ctx.linearization.iter().enumerate() {
+                        let n = tie_break(unit_or(*lin - obs.center, DVec3::Z), o.tie_break_rad);
+                        qp.add_lower_bound(Quantity::Position, s + 1, n, bound + n.dot(obs.center), true);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Inter-vehicle avoidance: the paper's linearised penalty (§3.4, §3.6) or buffered
+/// separating half-spaces with slack and a tie-break rotation (§3.7).
+#[derive(Debug, Clone, Copy)]
+pub struct VehicleAvoidance;
+
+impl PlannerTerm for VehicleAvoidance {
+    fn name(&self) -> &str {
+        "vehicle_avoidance"
+    }
+    fn add_to(&self, ctx: &TermContext<'_>, qp: &mut QpBuilder) {
+        let p = ctx.params;
+        let v = &p.vehicle;
+        let reach = 2.0 * p.max_speed_mps * qp.horizon() as f64 * p.dt_s;
+        for &j in ctx.neighbours {
+            let other = &ctx.board.entries[j];
+            let d = (ctx.position - other.position).length();
+            match p.avoidance {
+                Avoidance::Penalty => {
+                    if d >= 2.0 * v.danger_m {
+                        continue;
+                    }
+                    for (s, lin) in ctx.linearization.iter().enumerate() {
+                        let m = unit_or(*lin - other.plan[s], DVec3::X);
+                        qp.add_linear(Quantity::Position, s + 1, -v.weight * m);
+                    }
+                }
+                Avoidance::Constraint => {
+                    if d >= 2.0 * v.danger_m + reach {
+                        continue;
+                    }
+                    for (s, lin) in ctx.linearization.iter().enumerate() {
+                        let m = tie_break(unit_or(*lin - other.plan[s], DVec3::X), v.tie_break_rad);
+                        let mid = 0.5 * (*lin + other.plan[s]);
+                        let bound = m.dot(mid) + v.margin_m + 0.5 * v.buffer_m;
+                        qp.add_lower_bound(Quantity::Position, s + 1, m, bound, true);
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mpc::planner::prediction::Prediction;
+
+    #[test]
+    fn obstacle_penalty_linear_term_matches_spec() {
+        // An obstacle at +x: n̄ = (−1, 0, 0) at every s gives q_x = [1225, 735, 367.5, 122.5, 0].
+        let params = PlannerParams { avoidance: Avoidance::Penalty, ..Default::default() };
+        let lin = vec![DVec3::ZERO; 5];
+        let obstacles = [SphereObstacle { center: DVec3::new(4.0, 0.0, 0.0), radius: 3.0 }];
+        let board = PlanBoard::default();
+        let ctx = TermContext {
+            me: 0,
+            role: PlannerRole::Leader,
+            position: DVec3::ZERO,
+            velocity: DVec3::ZERO,
+            reference: &[],
+            leader_plan: &lin,
+            linearization: &lin,
+            board: &board,
+            neighbours: &[],
+            obstacles: &obstacles,
+            params: &params,
+        };
+        let mut qp = QpBuilder::new(Prediction::new(0.35, 5));
+        qp.reset(DVec3::ZERO, DVec3::ZERO);
+        ObstacleAvoidance.add_to(&ctx, &mut qp);
+        let want = [1225.0, 735.0, 367.5, 122.5, 0.0];
+        for m in 0..5 {
+            assert!((qp.linear[m] - want[m]).abs() < 1e-9, "q = {:?}", &qp.linear[..5]);
+            assert_eq!(qp.linear[5 + m], 0.0);
+        }
+    }
+
+    #[test]
+    fn tie_break_keeps_unit_length_and_turns_left() {
+        let n = tie_break(DVec3::X, 0.2);
+        assert!((n.length() - 1.0).abs() < 1e-12);
+        assert!(n.y > 0.0 && (n.x - 0.2f64.cos()).abs() < 1e-12);
+        let v = tie_break(DVec3::Z, 0.2);
+        assert!((v.length() - 1.0).abs() < 1e-12 && v.z < 1.0);
+    }
+}

@@ -1,0 +1,277 @@
+//! The nonlinear 12-state quadrotor of Bouabdallah & Siegwart (spec §1), in ENU with z up.
+//!
+//! Pure functions on plain data: the plant derivative, the rotor-speed map and its clamped
+//! inverse, and one RK4 step with the inputs held (zero-order hold).
+
+use glam::DVec3;
+
+/// Standard gravity [m/s²].
+pub const GRAVITY: f64 = 9.81;
+
+/// Physical parameters of one airframe (spec §1.3). Defaults are the OS4 set of the spec.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Airframe {
+    /// Mass m [kg]. Default 0.74.
+    pub mass_kg: f64,
+    /// Arm length l [m]. Default 0.21.
+    pub arm_m: f64,
+    /// Principal inertias (Ixx, Iyy, Izz) [kg·m²]. Default (0.004, 0.004, 0.0084).
+    pub inertia_kgm2: DVec3,
+    /// Thrust factor b [N·s²]. Default 3.13e-5.
+    pub thrust_coeff: f64,
+    /// Drag factor d [N·m·s²]. Default 7.5e-7.
+    pub drag_coeff: f64,
+    /// Rotor inertia Jr [kg·m²]. Default 6e-5.
+    pub rotor_inertia_kgm2: f64,
+    /// Lowest rotor speed [rad/s]. Default 0.
+    pub rotor_speed_min_radps: f64,
+    /// Highest rotor speed [rad/s]. Default 340.
+    pub rotor_speed_max_radps: f64,
+}
+
+impl Default for Airframe {
+    fn default() -> Self {
+        Self {
+            mass_kg: 0.74,
+            arm_m: 0.21,
+            inertia_kgm2: DVec3::new(0.004, 0.004, 0.0084),
+            thrust_coeff: 3.13e-5,
+            drag_coeff: 7.5e-7,
+            rotor_inertia_kgm2: 6e-5,
+            rotor_speed_min_radps: 0.0,
+            rotor_speed_max_radps: 340.0,
+        }
+    }
+}
+
+impl Airframe {
+    /// Largest total thrust 4 b Ω_max² [N].
+    pub fn max_thrust_n(&self) -> f64 {
+        4.0 * self.thrust_coeff * self.rotor_speed_max_radps.powi(2)
+    }
+
+    /// Rotor speed at hover, sqrt(m g / 4b) [rad/s].
+    pub fn hover_rotor_speed_radps(&self) -> f64 {
+        (self.mass_kg * GRAVITY / (4.0 * self.thrust_coeff)).sqrt()
+    }
+}
+
+/// The plant state. The spec orders it `[φ, φ̇, θ, θ̇, ψ, ψ̇, z, ż, x, ẋ, y, ẏ]`; here it is
+/// grouped by meaning. Euler-angle rates double as body rates (the model's simplification).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct QuadState {
+    /// Position (x, y, z) [m], ENU.
+    pub position: DVec3,
+    /// Velocity [m/s].
+    pub velocity: DVec3,
+    /// Euler angles (φ roll, θ pitch, ψ yaw) [rad], ZYX.
+    pub attitude: DVec3,
+    /// Euler-angle rates (φ̇, θ̇, ψ̇) [rad/s].
+    pub rates: DVec3,
+}
+
+impl QuadState {
+    /// A vehicle at rest at `position`.
+    pub fn at_rest(position: DVec3) -> Self {
+        Self { position, ..Self::default() }
+    }
+
+    /// Whether every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.position.is_finite()
+            && self.velocity.is_finite()
+            && self.attitude.is_finite()
+            && self.rates.is_finite()
+    }
+
+    /// Tilt angle of the thrust axis from vertical [rad].
+    pub fn tilt_rad(&self) -> f64 {
+        let c = self.attitude.x.cos() * self.attitude.y.cos();
+        c.clamp(-1.0, 1.0).acos()
+    }
+}
+
+/// The actuator vector that reaches the plant (spec §1.2): forces, torque and residual speed.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Actuation {
+    /// Total thrust U1 [N].
+    pub u1_n: f64,
+    /// Roll force difference U2 [N] (torque l·U2).
+    pub u2_n: f64,
+    /// Pitch force difference U3 [N] (torque l·U3).
+    pub u3_n: f64,
+    /// Yaw torque U4 [N·m].
+    pub u4_nm: f64,
+    /// Residual rotor speed Ωr = −Ω1 + Ω2 − Ω3 + Ω4 [rad/s].
+    pub omega_r_radps: f64,
+}
+
+impl Actuation {
+    /// Hover thrust with no torque.
+    pub fn hover(frame: &Airframe) -> Self {
+        Self { u1_n: frame.mass_kg * GRAVITY, ..Self::default() }
+    }
+}
+
+/// Forward rotor map, eq. 2: rotor speeds [rad/s] to the actuator vector.
+pub fn actuation_from_rotor_speeds(frame: &Airframe, omega: [f64; 4]) -> Actuation {
+    let b = frame.thrust_coeff;
+    let d = frame.drag_coeff;
+    let w2 = omega.map(|w| w * w);
+    Actuation {
+        u1_n: b * (w2[0] + w2[1] + w2[2] + w2[3]),
+        u2_n: b * (w2[3] - w2[1]),
+        u3_n: b * (w2[0] - w2[2]),
+        u4_nm: d * (-w2[0] + w2[1] - w2[2] + w2[3]),
+        omega_r_radps: -omega[0] + omega[1] - omega[2] + omega[3],
+    }
+}
+
+/// Inverse rotor map with clamping (spec §1.2): commanded U1..U4 to rotor speeds within
+/// `[Ω_min, Ω_max]`. Non-finite commands give the lowest speeds, never NaN.
+pub fn rotor_speeds_from_commands(frame: &Airframe, u1: f64, u2: f64, u3: f64, u4: f64) -> [f64; 4] {
+    let b = frame.thrust_coeff;
+    let d = frame.drag_coeff;
+    let base = u1 / (4.0 * b);
+    let yaw = u4 / (4.0 * d);
+    let sq = [
+        base + u3 / (2.0 * b) - yaw,
+        base - u2 / (2.0 * b) + yaw,
+        base - u3 / (2.0 * b) - yaw,
+        base + u2 / (2.0 * b) + yaw,
+    ];
+    let (lo, hi) = (frame.rotor_speed_min_radps, frame.rotor_speed_max_radps);
+    sq.map(|s| if s.is_finite() { s.max(0.0).sqrt().clamp(lo, hi) } else { lo })
+}
+
+/// Time derivative of the state under the held actuation and an additive acceleration
+/// disturbance on the translational rows (`dist_lin`) and the rotational rows (`dist_ang`).
+pub fn derivative(
+    frame: &Airframe,
+    s: &QuadState,
+    u: &Actuation,
+    dist_lin: DVec3,
+    dist_ang: DVec3,
+) -> QuadState {
+    let i = frame.inertia_kgm2;
+    let jr = frame.rotor_inertia_kgm2;
+    let (a1, a2) = ((i.y - i.z) / i.x, jr / i.x);
+    let (a3, a4) = ((i.z - i.x) / i.y, jr / i.y);
+    let a5 = (i.x - i.y) / i.z;
+    let (b1, b2, b3) = (frame.arm_m / i.x, frame.arm_m / i.y, 1.0 / i.z);
+    let (dphi, dtheta, dpsi) = (s.rates.x, s.rates.y, s.rates.z);
+    let wr = u.omega_r_radps;
+    let ang_acc = DVec3::new(
+        dtheta * dpsi * a1 + dtheta * a2 * wr + b1 * u.u2_n,
+        dphi * dpsi * a3 - dphi * a4 * wr + b2 * u.u3_n,
+        dtheta * dphi * a5 + b3 * u.u4_nm,
+    );
+    let (sphi, cphi) = s.attitude.x.sin_cos();
+    let (sth, cth) = s.attitude.y.sin_cos();
+    let (spsi, cpsi) = s.attitude.z.sin_cos();
+    let thrust_dir = DVec3::new(
+        cphi * sth * cpsi + sphi * spsi,
+        cphi * sth * spsi - sphi * cpsi,
+        cphi * cth,
+    );
+    let lin_acc = thrust_dir * (u.u1_n / frame.mass_kg) - DVec3::Z * GRAVITY;
+    QuadState {
+        position: s.velocity,
+        velocity: lin_acc + dist_lin,
+        attitude: s.rates,
+        rates: ang_acc + dist_ang,
+    }
+}
+
+fn axpy(s: &QuadState, k: &QuadState, h: f64) -> QuadState {
+    QuadState {
+        position: s.position + k.position * h,
+        velocity: s.velocity + k.velocity * h,
+        attitude: s.attitude + k.attitude * h,
+        rates: s.rates + k.rates * h,
+    }
+}
+
+/// One classic RK4 step of length `h` with the actuation and disturbances held constant.
+pub fn rk4_step(
+    frame: &Airframe,
+    s: &QuadState,
+    u: &Actuation,
+    dist_lin: DVec3,
+    dist_ang: DVec3,
+    h: f64,
+) -> QuadState {
+    let f = |x: &QuadState| derivative(frame, x, u, dist_lin, dist_ang);
+    let k1 = f(s);
+    let k2 = f(&axpy(s, &k1, 0.5 * h));
+    let k3 = f(&axpy(s, &k2, 0.5 * h));
+    let k4 = f(&axpy(s, &k3, h));
+    let mut sum = axpy(&k1, &k2, 2.0);
+    sum = axpy(&sum, &k3, 2.0);
+    sum = axpy(&sum, &k4, 1.0);
+    axpy(s, &sum, h / 6.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hover_is_an_equilibrium() {
+        let frame = Airframe::default();
+        let w = frame.hover_rotor_speed_radps();
+        assert!((w - 240.8).abs() < 0.05, "hover speed {w}");
+        let u = actuation_from_rotor_speeds(&frame, [w; 4]);
+        assert!((u.u1_n - 7.2594).abs() < 1e-3);
+        let mut s = QuadState::at_rest(DVec3::new(1.0, 2.0, 3.0));
+        for _ in 0..5000 {
+            s = rk4_step(&frame, &s, &u, DVec3::ZERO, DVec3::ZERO, 0.002);
+        }
+        assert!((s.position - DVec3::new(1.0, 2.0, 3.0)).length() < 1e-9, "{s:?}");
+        assert!(s.attitude.length() < 1e-12);
+    }
+
+    #[test]
+    fn rotor_map_round_trips() {
+        let frame = Airframe::default();
+        let omega = [230.0, 250.0, 241.0, 236.0];
+        let u = actuation_from_rotor_speeds(&frame, omega);
+        let back = rotor_speeds_from_commands(&frame, u.u1_n, u.u2_n, u.u3_n, u.u4_nm);
+        for k in 0..4 {
+            assert!((back[k] - omega[k]).abs() < 1e-9, "{back:?}");
+        }
+        assert!((u.omega_r_radps - (-230.0 + 250.0 - 241.0 + 236.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rotor_map_clamps_and_never_gives_nan() {
+        let frame = Airframe::default();
+        let w = rotor_speeds_from_commands(&frame, 100.0, 50.0, -50.0, 1.0);
+        assert!(w.iter().all(|x| *x >= 0.0 && *x <= 340.0));
+        let w = rotor_speeds_from_commands(&frame, f64::NAN, 0.0, 0.0, 0.0);
+        assert_eq!(w, [0.0; 4]);
+        assert!((frame.max_thrust_n() - 14.473).abs() < 1e-2);
+    }
+
+    #[test]
+    fn free_fall_without_thrust() {
+        let frame = Airframe::default();
+        let mut s = QuadState::at_rest(DVec3::new(0.0, 0.0, 10.0));
+        for _ in 0..500 {
+            s = rk4_step(&frame, &s, &Actuation::default(), DVec3::ZERO, DVec3::ZERO, 0.002);
+        }
+        assert!((s.position.z - (10.0 - 0.5 * GRAVITY)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn pitch_tilts_thrust_towards_plus_x() {
+        let frame = Airframe::default();
+        let mut s = QuadState::at_rest(DVec3::ZERO);
+        s.attitude.y = 0.1;
+        let d = derivative(&frame, &s, &Actuation::hover(&frame), DVec3::ZERO, DVec3::ZERO);
+        assert!(d.velocity.x > 0.0 && d.velocity.y.abs() < 1e-12);
+        s.attitude = DVec3::new(0.1, 0.0, 0.0);
+        let d = derivative(&frame, &s, &Actuation::hover(&frame), DVec3::ZERO, DVec3::ZERO);
+        assert!(d.velocity.y < 0.0, "positive roll tilts thrust towards -y");
+    }
+}

@@ -1,0 +1,15 @@
+//! Bevy plugins: each registers its resources and systems in their sets; none reads files.
+
+mod dynamics;
+mod lower_layer;
+mod monitor;
+mod planner;
+mod scenario;
+mod schedule;
+
+pub use dynamics::DynamicsPlugin;
+pub use lower_layer::LowerLayerPlugin;
+pub use monitor::CollisionMonitorPlugin;
+pub use planner::{DirectTrackingPlugin, PlannerPlugin, builtin_terms};
+pub use scenario::ScenarioPlugin;
+pub use schedule::{PositionControlSystems, SimSchedulePlugin, SimStep, SimSystems};

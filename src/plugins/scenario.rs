@@ -1,0 +1,69 @@
+//! Inserts a validated scenario's resources and spawns its entities.
+
+use bevy_app::prelude::*;
+
+use crate::components::{Formation, MemberOf, Obstacle, Plan, PlannerState, PlannerStats, QuadParams, Quadrotor, RigidBody, VehicleId};
+use crate::mpc::lower::LowerLayerModel;
+use crate::mpc::planner::PlannerSolver;
+use crate::mpc::quadrotor::{Actuation, QuadState};
+use crate::resources::{CollisionConfig, LowerLayer, ObstacleList, PlannerConfig};
+use crate::scenario::ValidScenario;
+
+/// Spawns the vehicles, formations and obstacles of a scenario and inserts its configuration.
+/// Takes an already validated scenario: a plugin cannot report errors.
+pub struct ScenarioPlugin(pub ValidScenario);
+
+impl Plugin for ScenarioPlugin {
+    fn build(&self, app: &mut App) {
+        let v = &self.0;
+        let [z, xy, att] = v.lower;
+        let model = LowerLayerModel::new(v.airframe, z, xy, att, v.tilt_max_rad)
+            .expect("validated weights give positive-definite Hessians");
+        let world = app.world_mut();
+        world.insert_resource(LowerLayer(model));
+        world.insert_resource(PlannerConfig(v.planner));
+        world.insert_resource(CollisionConfig {
+            body_radius_m: v.body_radius_m,
+            obstacle_danger_m: v.planner.obstacle.danger_m,
+            vehicle_danger_m: 2.0 * v.planner.vehicle.danger_m,
+        });
+        world.insert_resource(ObstacleList(v.obstacles.clone()));
+        for o in &v.obstacles {
+            world.spawn(Obstacle(*o));
+        }
+        let hover = Actuation::hover(&v.airframe);
+        let mut next_id = 0u32;
+        for (index, f) in v.formations.iter().enumerate() {
+            let formation = world.spawn_empty().id();
+            let start = f.path.sample(0.0).position;
+            let leader_id = next_id;
+            let mut leader = formation;
+            for (slot, offset) in f.offsets.iter().enumerate() {
+                let state = QuadState::at_rest(start + *offset);
+                let mut e = world.spawn((
+                    Quadrotor,
+                    VehicleId(next_id),
+                    QuadParams(v.airframe),
+                    RigidBody(state),
+                    MemberOf { formation, slot },
+                    Plan::default(),
+                    PlannerStats::default(),
+                ));
+                e.insert(crate::components::RotorCommand { u1_n: hover.u1_n, u2_n: 0.0, u3_n: 0.0, u4_nm: 0.0 });
+                e.insert(crate::components::AttitudeSetpoint(crate::mpc::lower::AttitudeTarget { thrust_n: hover.u1_n, ..Default::default() }));
+                e.insert(crate::components::TrackingReference(crate::mpc::lower::TranslationalReference {
+                    position: state.position,
+                    ..Default::default()
+                }));
+                if v.scenario.planner.enabled {
+                    e.insert(PlannerState(PlannerSolver::new(&v.planner)));
+                }
+                if slot == 0 {
+                    leader = e.id();
+                }
+                next_id += 1;
+            }
+            world.entity_mut(formation).insert(Formation { offsets: f.offsets.clone(), path: f.path.clone(), leader, leader_id, index });
+        }
+    }
+}

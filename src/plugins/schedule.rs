@@ -1,0 +1,96 @@
+//! The simulation schedule: one run of [`SimStep`] is one base tick.
+
+use bevy_app::prelude::*;
+use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::{LogLevel, ScheduleBuildSettings, ScheduleLabel, SingleThreadedExecutor};
+
+use crate::resources::{SimClock, SimRates, every};
+use crate::systems::clock::advance_clock;
+
+/// The schedule every simulation system runs in.
+#[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
+pub struct SimStep;
+
+/// The stages of one tick, chained in this order.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SimSystems {
+    /// Plan exchange: the board of last tick's plans and the neighbour grid (planner ticks).
+    Prepare,
+    /// Top-layer planner (every `planner_every` ticks).
+    Plan,
+    /// Translational MPC (every `position_every` ticks).
+    PositionControl,
+    /// Rotational MPC (every `attitude_every` ticks).
+    AttitudeControl,
+    /// Rotor map and rigid-body integration (every tick).
+    Integrate,
+    /// Collision monitor and metrics (read-only on the state).
+    Monitor,
+    /// Recording sinks.
+    Record,
+    /// Clock advance; hook for user systems.
+    Last,
+}
+
+/// Steps inside [`SimSystems::PositionControl`].
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum PositionControlSystems {
+    /// Writes `TrackingReference` (from the plan, or the path without a planner).
+    Reference,
+    /// Solves the MPC.
+    Solve,
+}
+
+/// Builds [`SimStep`] with ambiguity detection as an error and chains its sets.
+pub struct SimSchedulePlugin {
+    /// Base tick [s].
+    pub dt_s: f64,
+    /// Layer divisors.
+    pub rates: SimRates,
+}
+
+impl Plugin for SimSchedulePlugin {
+    fn build(&self, app: &mut App) {
+        let mut schedule = Schedule::new(SimStep);
+        schedule.set_build_settings(ScheduleBuildSettings {
+            ambiguity_detection: LogLevel::Error,
+            ..Default::default()
+        });
+        // Systems are chained stage by stage; the parallelism is inside them (par_iter_mut).
+        schedule.set_executor(SingleThreadedExecutor::new());
+        app.add_schedule(schedule)
+            .insert_resource(SimClock { tick: 0, dt_s: self.dt_s })
+            .insert_resource(self.rates)
+            .configure_sets(
+                SimStep,
+                (
+                    SimSystems::Prepare,
+                    SimSystems::Plan,
+                    SimSystems::PositionControl,
+                    SimSystems::AttitudeControl,
+                    SimSystems::Integrate,
+                    SimSystems::Monitor,
+                    SimSystems::Record,
+                    SimSystems::Last,
+                )
+                    .chain(),
+            )
+            .configure_sets(
+                SimStep,
+                (
+                    SimSystems::Prepare.run_if(every(|r| r.planner_every)),
+                    SimSystems::Plan.run_if(every(|r| r.planner_every)),
+                    SimSystems::PositionControl.run_if(every(|r| r.position_every)),
+                    SimSystems::AttitudeControl.run_if(every(|r| r.attitude_every)),
+                ),
+            )
+            .configure_sets(
+                SimStep,
+                (PositionControlSystems::Reference, PositionControlSystems::Solve)
+                    .chain()
+                    .in_set(SimSystems::PositionControl),
+            )
+            .add_systems(SimStep, advance_clock.in_set(SimSystems::Last));
+        app.main_mut().update_schedule = Some(SimStep.intern());
+    }
+}

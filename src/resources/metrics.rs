@@ -1,0 +1,65 @@
+//! Run-wide measurements kept by the monitor.
+
+use bevy_ecs::prelude::*;
+
+use crate::spatial::SpatialGrid;
+
+/// Contacts, minimum distances and formation-error accumulators over the run.
+#[derive(Resource, Debug, Clone)]
+pub struct RunMetrics {
+    /// Vehicle pairs that came closer than two body radii (counted on entry).
+    pub vehicle_contacts: u64,
+    /// Vehicle-obstacle contacts (counted on entry).
+    pub obstacle_contacts: u64,
+    /// Smallest vehicle-vehicle centre distance seen within the monitor range [m].
+    pub min_vehicle_distance_m: f64,
+    /// Smallest distance from a vehicle centre to an obstacle surface [m].
+    pub min_obstacle_clearance_m: f64,
+    /// Σ e² and count over follower samples.
+    pub formation_sq_sum: f64,
+    /// Number of follower samples.
+    pub formation_samples: u64,
+    /// Σ e² over samples in free flight.
+    pub formation_free_sq_sum: f64,
+    /// Number of free-flight samples.
+    pub formation_free_samples: u64,
+    /// Largest formation error [m].
+    pub formation_max_m: f64,
+    /// Largest tilt [rad].
+    pub max_tilt_rad: f64,
+    /// Vehicle-ticks with a non-finite state.
+    pub nonfinite_states: u64,
+    /// First time every vehicle was within the goal tolerance [s].
+    pub time_to_goal_s: Option<f64>,
+    /// Pairs in contact on the last check (to count contacts on entry).
+    pub touching_pairs: Vec<(u32, u32)>,
+    /// (vehicle, obstacle) in contact on the last check.
+    pub touching_obstacles: Vec<(u32, u32)>,
+    /// Grid reused for the pair search.
+    pub grid: SpatialGrid,
+}
+
+impl Default for RunMetrics {
+    fn default() -> Self {
+        Self {
+            vehicle_contacts: 0,
+            obstacle_contacts: 0,
+            min_vehicle_distance_m: f64::INFINITY,
+            min_obstacle_clearance_m: f64::INFINITY,
+            formation_sq_sum: 0.0,
+            formation_samples: 0,
+            formation_free_sq_sum: 0.0,
+            formation_free_samples: 0,
+            formation_max_m: 0.0,
+            max_tilt_rad: 0.0,
+            nonfinite_states: 0,
+            time_to_goal_s: None,
+            touching_pairs: Vec::new(),
+            touching_obstacles: Vec::new(),
+            grid: SpatialGrid::default(),
+        }
+    }
+}
+
+/// Range within which the monitor measures pair distances exactly [m].
+pub const MONITOR_RANGE_M: f64 = 6.0;

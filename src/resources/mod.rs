@@ -1,0 +1,11 @@
+//! Scenario-level settings and shared, per-tick data.
+
+mod clock;
+mod config;
+mod exchange;
+mod metrics;
+
+pub use clock::*;
+pub use config::*;
+pub use exchange::*;
+pub use metrics::*;

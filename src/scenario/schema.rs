@@ -1,0 +1,321 @@
+//! The scenario file's schema: typed sections with units in the key names, every key but the
+//! formations' and obstacles' defaulted to the spec's values, unknown keys rejected.
+
+use serde::{Deserialize, Serialize};
+
+use crate::mpc::planner::Avoidance;
+
+/// A whole scenario file.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Optional display name.
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Clock and duration.
+    #[serde(default)]
+    pub sim: SimSection,
+    /// Airframe shared by every vehicle.
+    #[serde(default)]
+    pub quadrotor: QuadrotorSection,
+    /// Translational MPC.
+    #[serde(default)]
+    pub position_mpc: PositionMpcSection,
+    /// Rotational MPC.
+    #[serde(default)]
+    pub attitude_mpc: AttitudeMpcSection,
+    /// Top-layer planner.
+    #[serde(default)]
+    pub planner: PlannerSection,
+    /// Formations (at least one).
+    #[serde(default)]
+    pub formations: Vec<FormationSection>,
+    /// Spherical obstacles.
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleSection>,
+}
+
+/// `[sim]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimSection {
+    /// Base tick and RK4 step [s]. Default 0.002.
+    pub dt_s: f64,
+    /// Simulated time [s]. Default 80.
+    pub duration_s: f64,
+    /// Seed for every random choice. Default 0.
+    pub seed: u64,
+}
+
+impl Default for SimSection {
+    fn default() -> Self {
+        Self { dt_s: 0.002, duration_s: 80.0, seed: 0 }
+    }
+}
+
+/// `[quadrotor]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct QuadrotorSection {
+    /// Mass [kg]. Default 0.74.
+    pub mass_kg: f64,
+    /// Arm length [m]. Default 0.21.
+    pub arm_m: f64,
+    /// Principal inertias [kg·m²]. Default [0.004, 0.004, 0.0084].
+    pub inertia_kgm2: [f64; 3],
+    /// Thrust factor b [N·s²]. Default 3.13e-5.
+    pub thrust_coeff: f64,
+    /// Drag factor d [N·m·s²]. Default 7.5e-7.
+    pub drag_coeff: f64,
+    /// Rotor inertia Jr [kg·m²]. Default 6e-5.
+    pub rotor_inertia_kgm2: f64,
+    /// Lowest rotor speed [rad/s]. Default 0.
+    pub rotor_speed_min_radps: f64,
+    /// Highest rotor speed [rad/s]. Default 340.
+    pub rotor_speed_max_radps: f64,
+    /// Collision radius (arm + propeller) [m]. Default 0.36.
+    pub body_radius_m: f64,
+}
+
+impl Default for QuadrotorSection {
+    fn default() -> Self {
+        Self {
+            mass_kg: 0.74,
+            arm_m: 0.21,
+            inertia_kgm2: [0.004, 0.004, 0.0084],
+            thrust_coeff: 3.13e-5,
+            drag_coeff: 7.5e-7,
+            rotor_inertia_kgm2: 6e-5,
+            rotor_speed_min_radps: 0.0,
+            rotor_speed_max_radps: 340.0,
+            body_radius_m: 0.36,
+        }
+    }
+}
+
+/// `[position_mpc]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PositionMpcSection {
+    /// Period Δt_l [s]. Default 0.09.
+    pub period_s: f64,
+    /// z horizon. Default 3.
+    pub horizon_z: usize,
+    /// xy horizon. Default 10.
+    pub horizon_xy: usize,
+    /// z input weight Q_z. Default 10.
+    pub z_input_weight: f64,
+    /// z tracking weight R_z. Default 1e4.
+    pub z_tracking_weight: f64,
+    /// z weight spread over (error, rate, integral). Default [1, 0.1, 0.1].
+    pub z_state_weights: [f64; 3],
+    /// xy input weight Q_xy. Default 10.
+    pub xy_input_weight: f64,
+    /// xy tracking weight R_xy. Default 1e4.
+    pub xy_tracking_weight: f64,
+    /// xy weight spread. Default [1, 0.1, 0.1].
+    pub xy_state_weights: [f64; 3],
+    /// Tilt limit θ_max [deg]. Default 30.
+    pub tilt_max_deg: f64,
+}
+
+impl Default for PositionMpcSection {
+    fn default() -> Self {
+        Self {
+            period_s: 0.09,
+            horizon_z: 3,
+            horizon_xy: 10,
+            z_input_weight: 10.0,
+            z_tracking_weight: 1e4,
+            z_state_weights: [1.0, 0.1, 0.1],
+            xy_input_weight: 10.0,
+            xy_tracking_weight: 1e4,
+            xy_state_weights: [1.0, 0.1, 0.1],
+            tilt_max_deg: 30.0,
+        }
+    }
+}
+
+/// `[attitude_mpc]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct AttitudeMpcSection {
+    /// Period Δt_a [s]. Default 0.01.
+    pub period_s: f64,
+    /// Horizon N_η. Default 10.
+    pub horizon: usize,
+    /// Input weight Q_η. Default 1.
+    pub input_weight: f64,
+    /// Tracking weight R_η. Default 1e4.
+    pub tracking_weight: f64,
+    /// Weight spread over (angle error, rate, integral). Default [1, 0, 1].
+    pub state_weights: [f64; 3],
+}
+
+impl Default for AttitudeMpcSection {
+    fn default() -> Self {
+        Self { period_s: 0.01, horizon: 10, input_weight: 1.0, tracking_weight: 1e4, state_weights: [1.0, 0.0, 1.0] }
+    }
+}
+
+/// `[planner]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerSection {
+    /// Whether the top layer runs; off, vehicles track leader reference + offset directly.
+    pub enabled: bool,
+    /// Period Δt_h [s]. Default 0.35.
+    pub period_s: f64,
+    /// Horizon N_P = N_C. Default 5.
+    pub horizon: usize,
+    /// Tracking weight Q_t. Default 10.
+    pub tracking_weight: f64,
+    /// Acceleration weight R_a. Default 1.
+    pub accel_weight: f64,
+    /// Per-axis acceleration bound [m/s²]. Default 2.
+    pub max_accel_mps2: f64,
+    /// Per-axis speed bound [m/s]. Default 2.
+    pub max_speed_mps: f64,
+    /// Soft floor [m]. Default 0.3.
+    pub ground_min_m: f64,
+    /// Linear slack price ρ_σ. Default 1e4.
+    pub slack_weight: f64,
+    /// "penalty" (the paper's) or "constraint". Default "constraint".
+    pub avoidance: Avoidance,
+    /// Obstacle terms.
+    pub obstacle: ObstacleTermSection,
+    /// Inter-vehicle terms.
+    pub vehicle: VehicleTermSection,
+}
+
+impl Default for PlannerSection {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            period_s: 0.35,
+            horizon: 5,
+            tracking_weight: 10.0,
+            accel_weight: 1.0,
+            max_accel_mps2: 2.0,
+            max_speed_mps: 2.0,
+            ground_min_m: 0.3,
+            slack_weight: 1e4,
+            avoidance: Avoidance::Constraint,
+            obstacle: ObstacleTermSection::default(),
+            vehicle: VehicleTermSection::default(),
+        }
+    }
+}
+
+/// `[planner.obstacle]`: a, l_D, l_M, μ_o.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObstacleTermSection {
+    /// Penalty weight a. Default 1e3.
+    pub weight: f64,
+    /// Danger distance l_D from the surface [m]. Default 4.
+    pub danger_m: f64,
+    /// Minimum distance l_M from the surface [m]. Default 2.
+    pub margin_m: f64,
+    /// Constraint buffer μ_o [m]. Default 0.25.
+    pub buffer_m: f64,
+    /// Tie-break rotation of the constraint normal [rad]. Default 0.2.
+    pub tie_break_rad: f64,
+}
+
+impl Default for ObstacleTermSection {
+    fn default() -> Self {
+        Self { weight: 1e3, danger_m: 4.0, margin_m: 2.0, buffer_m: 0.25, tie_break_rad: 0.2 }
+    }
+}
+
+/// `[planner.vehicle]`: b, d_D, d_M, μ_p.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleTermSection {
+    /// Penalty weight b. Default 500.
+    pub weight: f64,
+    /// Danger distance d_D [m]. Default 1.25.
+    pub danger_m: f64,
+    /// Minimum distance d_M [m]. Default 0.5.
+    pub margin_m: f64,
+    /// Constraint buffer μ_p [m]. Default 0.5.
+    pub buffer_m: f64,
+    /// Tie-break rotation of the separating plane [rad]. Default 0.2.
+    pub tie_break_rad: f64,
+}
+
+impl Default for VehicleTermSection {
+    fn default() -> Self {
+        Self { weight: 500.0, danger_m: 1.25, margin_m: 0.5, buffer_m: 0.5, tie_break_rad: 0.2 }
+    }
+}
+
+/// Generated formation shapes.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ShapeKind {
+    /// Rows of 1, 2, 3, … behind the leader (3 vehicles: the paper's triangle).
+    Triangle,
+    /// Abreast, alternating left and right of the leader.
+    Line,
+    /// Two arms trailing back from the leader.
+    V,
+    /// Rows behind the leader, ⌈√count⌉ wide.
+    Grid,
+    /// Evenly on a circle through the leader.
+    Ring,
+}
+
+/// `shape = { kind, count, spacing_m }`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ShapeSection {
+    /// The shape.
+    pub kind: ShapeKind,
+    /// Vehicles, leader included.
+    pub count: usize,
+    /// Neighbour spacing [m].
+    pub spacing_m: f64,
+}
+
+/// `[[formations]]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct FormationSection {
+    /// Slot targets relative to the leader; slot 0 is the leader at [0, 0, 0].
+    #[serde(default)]
+    pub offsets_m: Option<Vec<[f64; 3]>>,
+    /// Or a generated shape.
+    #[serde(default)]
+    pub shape: Option<ShapeSection>,
+    /// Leader start [m]; vehicle i spawns at start + offset_i.
+    pub start_m: [f64; 3],
+    /// Leader reference path after the start [m].
+    #[serde(default)]
+    pub waypoints_m: Vec<[f64; 3]>,
+    /// Cruise speed V [m/s]. Default 1.
+    #[serde(default = "default_cruise")]
+    pub cruise_speed_mps: f64,
+    /// Ramp time T_r [s]. Default 3.
+    #[serde(default = "default_ramp")]
+    pub ramp_s: f64,
+}
+
+fn default_cruise() -> f64 {
+    1.0
+}
+
+fn default_ramp() -> f64 {
+    3.0
+}
+
+/// `[[obstacles]]`.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleSection {
+    /// Centre [m].
+    pub center_m: [f64; 3],
+    /// Radius [m].
+    pub radius_m: f64,
+}

@@ -1,0 +1,322 @@
+//! Turns a parsed [`Scenario`] into checked, typed run data, or the first error found.
+
+use glam::DVec3;
+
+use super::error::ScenarioError;
+use super::schema::{FormationSection, Scenario};
+use super::shapes::shape_offsets;
+use crate::mpc::axis::AxisWeights;
+use crate::mpc::path::ReferencePath;
+use crate::mpc::planner::{ObstacleParams, PlannerParams, SphereObstacle, VehicleParams};
+use crate::mpc::quadrotor::{Airframe, GRAVITY};
+
+/// Most vehicles one scenario may hold.
+pub const MAX_VEHICLES: usize = 100_000;
+/// Longest simulated time [s].
+pub const MAX_DURATION_S: f64 = 1.0e6;
+
+/// Integer tick divisors of every layer (each period is `every × dt`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rates {
+    /// Attitude MPC.
+    pub attitude_every: u64,
+    /// Position MPC.
+    pub position_every: u64,
+    /// Planner.
+    pub planner_every: u64,
+    /// Ticks in the whole run.
+    pub total_ticks: u64,
+}
+
+/// One formation, resolved: slot offsets and the leader's reference path.
+#[derive(Debug, Clone)]
+pub struct ResolvedFormation {
+    /// Slot offsets relative to the leader, slot 0 = leader = zero.
+    pub offsets: Vec<DVec3>,
+    /// Leader reference.
+    pub path: ReferencePath,
+}
+
+/// A scenario that passed every check, with its derived data.
+#[derive(Debug, Clone)]
+pub struct ValidScenario {
+    /// The scenario as written (defaults filled in).
+    pub scenario: Scenario,
+    /// Tick divisors.
+    pub rates: Rates,
+    /// Airframe.
+    pub airframe: Airframe,
+    /// Collision radius [m].
+    pub body_radius_m: f64,
+    /// z, xy and attitude loop weights.
+    pub lower: [AxisWeights; 3],
+    /// Tilt limit [rad].
+    pub tilt_max_rad: f64,
+    /// Planner parameters.
+    pub planner: PlannerParams,
+    /// Formations.
+    pub formations: Vec<ResolvedFormation>,
+    /// Obstacles.
+    pub obstacles: Vec<SphereObstacle>,
+}
+
+struct Check {
+    key: String,
+}
+
+fn at(key: impl Into<String>) -> Check {
+    Check { key: key.into() }
+}
+
+impl Check {
+    fn finite(&self, v: f64) -> Result<f64, ScenarioError> {
+        if v.is_finite() { Ok(v) } else { Err(ScenarioError::invalid(&self.key, format!("must be a finite number, got {v}"))) }
+    }
+    fn positive(&self, v: f64) -> Result<f64, ScenarioError> {
+        self.finite(v)?;
+        if v > 0.0 { Ok(v) } else { Err(ScenarioError::invalid(&self.key, format!("must be > 0, got {v}"))) }
+    }
+    fn non_negative(&self, v: f64) -> Result<f64, ScenarioError> {
+        self.finite(v)?;
+        if v >= 0.0 { Ok(v) } else { Err(ScenarioError::invalid(&self.key, format!("must be >= 0, got {v}"))) }
+    }
+    fn at_most(&self, v: f64, max: f64) -> Result<f64, ScenarioError> {
+        if v <= max { Ok(v) } else { Err(ScenarioError::invalid(&self.key, format!("must be <= {max}, got {v}"))) }
+    }
+    fn count(&self, v: usize, min: usize, max: usize) -> Result<usize, ScenarioError> {
+        if (min..=max).contains(&v) {
+            Ok(v)
+        } else {
+            Err(ScenarioError::invalid(&self.key, format!("must be between {min} and {max}, got {v}")))
+        }
+    }
+    fn vec3(&self, v: [f64; 3]) -> Result<DVec3, ScenarioError> {
+        for (i, c) in v.iter().enumerate() {
+            at(format!("{}[{i}]", self.key)).finite(*c)?;
+        }
+        Ok(DVec3::from_array(v))
+    }
+    fn weights(&self, v: [f64; 3]) -> Result<[f64; 3], ScenarioError> {
+        for (i, c) in v.iter().enumerate() {
+            at(format!("{}[{i}]", self.key)).non_negative(*c)?;
+        }
+        Ok(v)
+    }
+    fn ticks(&self, period: f64, dt: f64) -> Result<u64, ScenarioError> {
+        self.positive(period)?;
+        let ratio = period / dt;
+        let n = ratio.round();
+        if n < 1.0 || (ratio - n).abs() > 1e-6 * ratio.max(1.0) {
+            return Err(ScenarioError::invalid(
+                &self.key,
+                format!("must be an integer multiple of sim.dt_s ({dt}), got {period}"),
+            ));
+        }
+        Ok(n as u64)
+    }
+}
+
+fn heading(start: DVec3, waypoints: &[DVec3]) -> DVec3 {
+    let target = waypoints.iter().find(|w| {
+        let d = **w - start;
+        d.x.hypot(d.y) > 1e-9
+    });
+    match target {
+        Some(w) => {
+            let d = *w - start;
+            DVec3::new(d.x, d.y, 0.0).normalize()
+        }
+        None => DVec3::X,
+    }
+}
+
+fn resolve_formation(i: usize, f: &FormationSection) -> Result<ResolvedFormation, ScenarioError> {
+    let key = format!("formations[{i}]");
+    let start = at(format!("{key}.start_m")).vec3(f.start_m)?;
+    let mut waypoints = Vec::with_capacity(f.waypoints_m.len());
+    at(format!("{key}.waypoints_m")).count(f.waypoints_m.len(), 0, 10_000)?;
+    for (k, w) in f.waypoints_m.iter().enumerate() {
+        waypoints.push(at(format!("{key}.waypoints_m[{k}]")).vec3(*w)?);
+    }
+    let speed = at(format!("{key}.cruise_speed_mps")).positive(f.cruise_speed_mps)?;
+    at(format!("{key}.cruise_speed_mps")).at_most(speed, 100.0)?;
+    let ramp = at(format!("{key}.ramp_s")).non_negative(f.ramp_s)?;
+    let offsets = match (&f.offsets_m, &f.shape) {
+        (Some(_), Some(_)) => {
+            return Err(ScenarioError::invalid(&key, "must have either offsets_m or shape, not both"));
+        }
+        (None, None) => return Err(ScenarioError::invalid(&key, "must have offsets_m or shape")),
+        (Some(list), None) => {
+            let k = format!("{key}.offsets_m");
+            at(&k).count(list.len(), 1, MAX_VEHICLES)?;
+            let mut out = Vec::with_capacity(list.len());
+            for (j, o) in list.iter().enumerate() {
+                out.push(at(format!("{k}[{j}]")).vec3(*o)?);
+            }
+            if out[0] != DVec3::ZERO {
+                return Err(ScenarioError::invalid(format!("{k}[0]"), format!("is the leader's slot and must be [0, 0, 0], got {:?}", list[0])));
+            }
+            out
+        }
+        (None, Some(shape)) => {
+            at(format!("{key}.shape.count")).count(shape.count, 1, MAX_VEHICLES)?;
+            let spacing = at(format!("{key}.shape.spacing_m")).positive(shape.spacing_m)?;
+            shape_offsets(shape.kind, shape.count, spacing, heading(start, &waypoints))
+        }
+    };
+    Ok(ResolvedFormation { offsets, path: ReferencePath::new(start, &waypoints, speed, ramp) })
+}
+
+impl Scenario {
+    /// Checks every value and cross-field rule, and derives the run data.
+    pub fn validate(&self) -> Result<ValidScenario, ScenarioError> {
+        let s = &self.sim;
+        let dt = at("sim.dt_s").positive(s.dt_s)?;
+        at("sim.dt_s").at_most(dt, 0.1)?;
+        let duration = at("sim.duration_s").positive(s.duration_s)?;
+        at("sim.duration_s").at_most(duration, MAX_DURATION_S)?;
+
+        let q = &self.quadrotor;
+        let inertia = at("quadrotor.inertia_kgm2").vec3(q.inertia_kgm2)?;
+        for (i, v) in q.inertia_kgm2.iter().enumerate() {
+            at(format!("quadrotor.inertia_kgm2[{i}]")).positive(*v)?;
+        }
+        let airframe = Airframe {
+            mass_kg: at("quadrotor.mass_kg").positive(q.mass_kg)?,
+            arm_m: at("quadrotor.arm_m").positive(q.arm_m)?,
+            inertia_kgm2: inertia,
+            thrust_coeff: at("quadrotor.thrust_coeff").positive(q.thrust_coeff)?,
+            drag_coeff: at("quadrotor.drag_coeff").positive(q.drag_coeff)?,
+            rotor_inertia_kgm2: at("quadrotor.rotor_inertia_kgm2").non_negative(q.rotor_inertia_kgm2)?,
+            rotor_speed_min_radps: at("quadrotor.rotor_speed_min_radps").non_negative(q.rotor_speed_min_radps)?,
+            rotor_speed_max_radps: at("quadrotor.rotor_speed_max_radps").positive(q.rotor_speed_max_radps)?,
+        };
+        if airframe.rotor_speed_max_radps <= airframe.rotor_speed_min_radps {
+            return Err(ScenarioError::invalid(
+                "quadrotor.rotor_speed_max_radps",
+                format!("must be > rotor_speed_min_radps ({}), got {}", q.rotor_speed_min_radps, q.rotor_speed_max_radps),
+            ));
+        }
+        if airframe.max_thrust_n() <= airframe.mass_kg * GRAVITY * 1.05 {
+            return Err(ScenarioError::invalid(
+                "quadrotor.rotor_speed_max_radps",
+                format!("gives {:.3} N of thrust, too little to lift {:.3} N, got {}", airframe.max_thrust_n(), airframe.mass_kg * GRAVITY, q.rotor_speed_max_radps),
+            ));
+        }
+        let body_radius_m = at("quadrotor.body_radius_m").positive(q.body_radius_m)?;
+
+        let p = &self.position_mpc;
+        let position_every = at("position_mpc.period_s").ticks(p.period_s, dt)?;
+        let z = AxisWeights {
+            dt_s: p.period_s,
+            horizon: at("position_mpc.horizon_z").count(p.horizon_z, 1, 50)?,
+            input_weight: at("position_mpc.z_input_weight").positive(p.z_input_weight)?,
+            tracking_weight: at("position_mpc.z_tracking_weight").non_negative(p.z_tracking_weight)?,
+            state_weights: at("position_mpc.z_state_weights").weights(p.z_state_weights)?,
+        };
+        let xy = AxisWeights {
+            dt_s: p.period_s,
+            horizon: at("position_mpc.horizon_xy").count(p.horizon_xy, 1, 30)?,
+            input_weight: at("position_mpc.xy_input_weight").positive(p.xy_input_weight)?,
+            tracking_weight: at("position_mpc.xy_tracking_weight").non_negative(p.xy_tracking_weight)?,
+            state_weights: at("position_mpc.xy_state_weights").weights(p.xy_state_weights)?,
+        };
+        let tilt = at("position_mpc.tilt_max_deg").positive(p.tilt_max_deg)?;
+        at("position_mpc.tilt_max_deg").at_most(tilt, 80.0)?;
+
+        let a = &self.attitude_mpc;
+        let attitude_every = at("attitude_mpc.period_s").ticks(a.period_s, dt)?;
+        let att = AxisWeights {
+            dt_s: a.period_s,
+            horizon: at("attitude_mpc.horizon").count(a.horizon, 1, 50)?,
+            input_weight: at("attitude_mpc.input_weight").positive(a.input_weight)?,
+            tracking_weight: at("attitude_mpc.tracking_weight").non_negative(a.tracking_weight)?,
+            state_weights: at("attitude_mpc.state_weights").weights(a.state_weights)?,
+        };
+        if position_every % attitude_every != 0 {
+            return Err(ScenarioError::invalid(
+                "position_mpc.period_s",
+                format!("must be an integer multiple of attitude_mpc.period_s ({}), got {}", a.period_s, p.period_s),
+            ));
+        }
+
+        let pl = &self.planner;
+        let planner_every = at("planner.period_s").ticks(pl.period_s, dt)?;
+        let planner = PlannerParams {
+            dt_s: pl.period_s,
+            horizon: at("planner.horizon").count(pl.horizon, 2, 30)?,
+            tracking_weight: at("planner.tracking_weight").non_negative(pl.tracking_weight)?,
+            accel_weight: at("planner.accel_weight").positive(pl.accel_weight)?,
+            max_accel_mps2: at("planner.max_accel_mps2").positive(pl.max_accel_mps2)?,
+            max_speed_mps: at("planner.max_speed_mps").positive(pl.max_speed_mps)?,
+            ground_min_m: at("planner.ground_min_m").finite(pl.ground_min_m)?,
+            slack_weight: at("planner.slack_weight").positive(pl.slack_weight)?,
+            avoidance: pl.avoidance,
+            obstacle: ObstacleParams {
+                weight: at("planner.obstacle.weight").non_negative(pl.obstacle.weight)?,
+                danger_m: at("planner.obstacle.danger_m").positive(pl.obstacle.danger_m)?,
+                margin_m: at("planner.obstacle.margin_m").non_negative(pl.obstacle.margin_m)?,
+                buffer_m: at("planner.obstacle.buffer_m").non_negative(pl.obstacle.buffer_m)?,
+                tie_break_rad: at("planner.obstacle.tie_break_rad").finite(pl.obstacle.tie_break_rad)?,
+            },
+            vehicle: VehicleParams {
+                weight: at("planner.vehicle.weight").non_negative(pl.vehicle.weight)?,
+                danger_m: at("planner.vehicle.danger_m").positive(pl.vehicle.danger_m)?,
+                margin_m: at("planner.vehicle.margin_m").non_negative(pl.vehicle.margin_m)?,
+                buffer_m: at("planner.vehicle.buffer_m").non_negative(pl.vehicle.buffer_m)?,
+                tie_break_rad: at("planner.vehicle.tie_break_rad").finite(pl.vehicle.tie_break_rad)?,
+            },
+        };
+        at("planner.obstacle.tie_break_rad").at_most(pl.obstacle.tie_break_rad.abs(), 1.0)?;
+        at("planner.vehicle.tie_break_rad").at_most(pl.vehicle.tie_break_rad.abs(), 1.0)?;
+
+        if self.formations.is_empty() {
+            return Err(ScenarioError::invalid("formations", "must hold at least one [[formations]] entry, got none"));
+        }
+        let mut formations = Vec::with_capacity(self.formations.len());
+        let mut vehicles = 0usize;
+        for (i, f) in self.formations.iter().enumerate() {
+            let r = resolve_formation(i, f)?;
+            vehicles += r.offsets.len();
+            if vehicles > MAX_VEHICLES {
+                return Err(ScenarioError::invalid("formations", format!("must hold at most {MAX_VEHICLES} vehicles in all, got {vehicles}")));
+            }
+            formations.push(r);
+        }
+        let mut obstacles = Vec::with_capacity(self.obstacles.len());
+        at("obstacles").count(self.obstacles.len(), 0, MAX_VEHICLES)?;
+        for (i, o) in self.obstacles.iter().enumerate() {
+            let center = at(format!("obstacles[{i}].center_m")).vec3(o.center_m)?;
+            let radius = at(format!("obstacles[{i}].radius_m")).positive(o.radius_m)?;
+            obstacles.push(SphereObstacle { center, radius });
+        }
+        for (fi, f) in formations.iter().enumerate() {
+            let start = f.path.sample(0.0).position;
+            for (j, off) in f.offsets.iter().enumerate() {
+                let p = start + *off;
+                for (oi, o) in obstacles.iter().enumerate() {
+                    let clearance = (p - o.center).length() - o.radius;
+                    if clearance < body_radius_m {
+                        return Err(ScenarioError::invalid(
+                            format!("formations[{fi}] vehicle {j}"),
+                            format!("starts at {:?}, inside obstacles[{oi}] (clearance {clearance:.3} m < body radius {body_radius_m} m)", p.to_array()),
+                        ));
+                    }
+                }
+            }
+        }
+
+        let total_ticks = (duration / dt).round() as u64;
+        Ok(ValidScenario {
+            scenario: self.clone(),
+            rates: Rates { attitude_every, position_every, planner_every, total_ticks },
+            airframe,
+            body_radius_m,
+            lower: [z, xy, att],
+            tilt_max_rad: tilt.to_radians(),
+            planner,
+            formations,
+            obstacles,
+        })
+    }
+}

@@ -1,0 +1,149 @@
+//! Building and running a simulation headless: each `App::update` is one base tick.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use bevy_app::prelude::*;
+use bevy_tasks::{ComputeTaskPool, TaskPoolBuilder};
+
+use crate::plugins::{
+    CollisionMonitorPlugin, DirectTrackingPlugin, DynamicsPlugin, LowerLayerPlugin, PlannerPlugin, ScenarioPlugin, SimSchedulePlugin,
+};
+use crate::resources::{SimClock, SimRates};
+use crate::scenario::ValidScenario;
+use crate::summary::Summary;
+
+/// Options of one run that are not part of the scenario.
+#[derive(Debug, Clone, Default)]
+pub struct SimOptions {
+    /// Override of `sim.duration_s`.
+    pub duration_s: Option<f64>,
+    /// Worker threads for the per-vehicle loops (default: all cores). The pool is
+    /// process-wide: the first simulation in a process fixes it.
+    pub threads: Option<usize>,
+}
+
+/// Creates the process-wide task pool with `threads` workers, if it does not exist yet.
+pub fn init_task_pool(threads: Option<usize>) {
+    ComputeTaskPool::get_or_init(|| {
+        let mut b = TaskPoolBuilder::new().thread_name("quadswarm".into());
+        if let Some(n) = threads {
+            b = b.num_threads(n.max(1));
+        }
+        b.build()
+    });
+}
+
+/// A simulation: the bevy `App` plus run bookkeeping.
+pub struct Simulation {
+    app: App,
+    scenario: ValidScenario,
+    total_ticks: u64,
+    wall: Duration,
+}
+
+impl Simulation {
+    /// Builds the app for a validated scenario with the default plugins. Add plugins of your
+    /// own (cost terms, sinks) through [`Simulation::app_mut`] before the first step.
+    pub fn new(scenario: &ValidScenario, options: &SimOptions) -> Self {
+        init_task_pool(options.threads);
+        let r = scenario.rates;
+        let dt = scenario.scenario.sim.dt_s;
+        let mut app = App::empty();
+        app.add_plugins((
+            SimSchedulePlugin {
+                dt_s: dt,
+                rates: SimRates { attitude_every: r.attitude_every, position_every: r.position_every, planner_every: r.planner_every },
+            },
+            ScenarioPlugin(scenario.clone()),
+            LowerLayerPlugin,
+            DynamicsPlugin,
+            CollisionMonitorPlugin,
+        ));
+        if scenario.scenario.planner.enabled {
+            app.add_plugins(PlannerPlugin);
+        } else {
+            app.add_plugins(DirectTrackingPlugin);
+        }
+        let total_ticks = match options.duration_s {
+            Some(d) => (d / dt).round() as u64,
+            None => r.total_ticks,
+        };
+        Self { app, scenario: scenario.clone(), total_ticks, wall: Duration::ZERO }
+    }
+
+    /// The app, to add plugins or inspect the world.
+    pub fn app_mut(&mut self) -> &mut App {
+        &mut self.app
+    }
+
+    /// The world, read-only.
+    pub fn world(&self) -> &bevy_ecs::world::World {
+        self.app.world()
+    }
+
+    /// The scenario being run.
+    pub fn scenario(&self) -> &ValidScenario {
+        &self.scenario
+    }
+
+    /// Ticks the run will take in all.
+    pub fn total_ticks(&self) -> u64 {
+        self.total_ticks
+    }
+
+    /// Ticks done so far.
+    pub fn tick(&self) -> u64 {
+        self.app.world().resource::<SimClock>().tick
+    }
+
+    /// Finishes plugin setup; called by the first step.
+    fn ensure_ready(&mut self) {
+        if self.app.plugins_state() == bevy_app::PluginsState::Ready {
+            self.app.finish();
+            self.app.cleanup();
+        }
+    }
+
+    /// Runs one base tick.
+    pub fn step(&mut self) {
+        self.ensure_ready();
+        let started = Instant::now();
+        self.app.update();
+        self.wall += started.elapsed();
+    }
+
+    /// Runs `n` ticks.
+    pub fn step_n(&mut self, n: u64) {
+        for _ in 0..n {
+            self.step();
+        }
+    }
+
+    /// Runs to the end, or until `stop` is set (checked every tick); `progress` is called
+    /// with (ticks done, total) every 500 ticks. Returns whether the run was stopped early.
+    pub fn run(&mut self, stop: Option<&AtomicBool>, mut progress: impl FnMut(u64, u64)) -> bool {
+        while self.tick() < self.total_ticks {
+            if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+                return true;
+            }
+            self.step();
+            let t = self.tick();
+            if t % 500 == 0 {
+                progress(t, self.total_ticks);
+            }
+        }
+        false
+    }
+
+    /// Wall time spent stepping.
+    pub fn wall_time(&self) -> Duration {
+        self.wall
+    }
+
+    /// The run's summary so far.
+    pub fn summary(&mut self) -> Summary {
+        let wall = self.wall;
+        Summary::collect(self.app.world_mut(), &self.scenario, wall)
+    }
+}

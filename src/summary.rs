@@ -1,0 +1,222 @@
+//! The run summary: what a run measured, as JSON or a short table.
+
+use std::time::Duration;
+
+use bevy_ecs::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::components::{AttitudeMpcStats, Formation, LayerStats, MemberOf, PlannerState, PlannerStats, PositionMpcStats, Quadrotor, RigidBody};
+use crate::resources::{RunMetrics, SimClock};
+use crate::scenario::ValidScenario;
+
+/// Tolerance of `goal_reached` [m].
+pub const GOAL_TOLERANCE_M: f64 = 0.5;
+
+/// Contacts counted on entry.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Collisions {
+    /// Vehicle pairs closer than two body radii.
+    pub vehicle_vehicle: u64,
+    /// Vehicles closer than one body radius to an obstacle surface.
+    pub vehicle_obstacle: u64,
+}
+
+/// Solve-time quantiles [µs].
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct SolveTimes {
+    /// Median.
+    pub median: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+/// One layer's counts and timings, summed over vehicles.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct LayerSummary {
+    /// Evaluations (vehicle-ticks).
+    pub solves: u64,
+    /// Loop evaluations answered in closed form.
+    pub closed_form: u64,
+    /// Loop evaluations that called clarabel.
+    pub constrained: u64,
+    /// QPs that failed.
+    pub failures: u64,
+    /// Fallbacks taken.
+    pub fallbacks: u64,
+    /// Wall time per evaluation.
+    pub solve_time_us: SolveTimes,
+    /// Wall time of all evaluations [s].
+    pub total_time_s: f64,
+    /// Wall time of the evaluations that called clarabel.
+    pub constrained_solve_time_us: SolveTimes,
+}
+
+impl LayerSummary {
+    fn from_stats(s: &LayerStats) -> Self {
+        let q = |h: &crate::stats::TimingHistogram| SolveTimes { median: h.quantile_us(0.5), p99: h.quantile_us(0.99), max: h.max_us() };
+        Self {
+            solves: s.solves,
+            closed_form: s.closed_form,
+            constrained: s.constrained,
+            failures: s.failures,
+            fallbacks: s.fallbacks,
+            solve_time_us: q(&s.time_us),
+            total_time_s: s.total_s,
+            constrained_solve_time_us: q(&s.constrained_time_us),
+        }
+    }
+}
+
+/// Everything a run measured. Definitions are in `docs/scenario.md`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Vehicles flown.
+    pub vehicles: usize,
+    /// Simulated time [s].
+    pub sim_time_s: f64,
+    /// Wall time spent stepping [s].
+    pub wall_time_s: f64,
+    /// sim_time / wall_time.
+    pub real_time_factor: f64,
+    /// Contacts.
+    pub collisions: Collisions,
+    /// Smallest vehicle-vehicle centre distance [m] (null: no pair ever came within 6 m).
+    pub min_vehicle_distance_m: Option<f64>,
+    /// Smallest distance from a vehicle centre to an obstacle surface [m] (null: no obstacles).
+    pub min_obstacle_clearance_m: Option<f64>,
+    /// RMS of |p_i − (p_leader + offset_i)| over follower samples [m].
+    pub formation_error_rms_m: f64,
+    /// The same over samples in free flight [m].
+    pub formation_error_free_rms_m: f64,
+    /// Largest formation error [m].
+    pub formation_error_max_m: f64,
+    /// Largest formation error at the end [m].
+    pub formation_error_final_m: f64,
+    /// Largest |p_i − (last waypoint + offset_i)| at the end [m].
+    pub goal_error_max_m: f64,
+    /// Largest leader distance to its last waypoint at the end [m].
+    pub leader_goal_error_m: f64,
+    /// goal_error_max_m ≤ 0.5 m.
+    pub goal_reached: bool,
+    /// First time every leader was within 0.1 m of its last waypoint [s].
+    pub time_to_goal_s: Option<f64>,
+    /// Largest tilt [deg].
+    pub max_tilt_deg: f64,
+    /// Vehicle samples with a non-finite state.
+    pub nonfinite_states: u64,
+    /// Top layer.
+    pub planner: LayerSummary,
+    /// Clarabel solver builds (new row layout) and in-place updates in the planner.
+    pub planner_solver_builds: u64,
+    /// In-place updates.
+    pub planner_solver_updates: u64,
+    /// Translational MPC.
+    pub position_mpc: LayerSummary,
+    /// Rotational MPC.
+    pub attitude_mpc: LayerSummary,
+}
+
+impl Summary {
+    /// Collects the summary from a simulation world.
+    pub fn collect(world: &mut World, scenario: &ValidScenario, wall: Duration) -> Self {
+        let clock = *world.resource::<SimClock>();
+        let m = world.resource::<RunMetrics>().clone();
+        let (mut planner, mut position, mut attitude) = (LayerStats::default(), LayerStats::default(), LayerStats::default());
+        let (mut builds, mut updates) = (0, 0);
+        let mut q = world.query::<(Option<&PlannerStats>, &PositionMpcStats, &AttitudeMpcStats, Option<&PlannerState>)>();
+        let mut vehicles = 0;
+        for (p, pos, att, st) in q.iter(world) {
+            vehicles += 1;
+            if let Some(p) = p {
+                planner.merge(&p.0);
+            }
+            position.merge(&pos.0);
+            attitude.merge(&att.0);
+            if let Some(s) = st {
+                builds += s.0.rebuilds;
+                updates += s.0.updates;
+            }
+        }
+        let mut goal_error: f64 = 0.0;
+        let mut leader_error: f64 = 0.0;
+        let mut final_formation: f64 = 0.0;
+        let mut members = world.query_filtered::<(Entity, &RigidBody, &MemberOf), With<Quadrotor>>();
+        let bodies: Vec<(Entity, glam::DVec3, MemberOf)> = members.iter(world).map(|(e, b, m)| (e, b.0.position, *m)).collect();
+        let formations: Vec<(Entity, Formation)> = world.query::<(Entity, &Formation)>().iter(world).map(|(e, f)| (e, f.clone())).collect();
+        for (_, position, member) in &bodies {
+            let Some((_, f)) = formations.iter().find(|(e, _)| *e == member.formation) else { continue };
+            let err = (*position - (f.path.goal() + f.offsets[member.slot])).length();
+            goal_error = goal_error.max(if err.is_finite() { err } else { f64::INFINITY });
+            if member.slot == 0 {
+                leader_error = leader_error.max(err);
+            } else if let Some((_, leader, _)) = bodies.iter().find(|(e, _, _)| *e == f.leader) {
+                let e = (*position - (*leader + f.offsets[member.slot])).length();
+                final_formation = final_formation.max(e);
+            }
+        }
+        let sim_time = clock.time_s();
+        let wall_s = wall.as_secs_f64();
+        let rms = |s: f64, n: u64| if n == 0 { 0.0 } else { (s / n as f64).sqrt() };
+        let name = scenario.scenario.name.clone().unwrap_or_else(|| "unnamed".into());
+        Self {
+            scenario: name,
+            vehicles,
+            sim_time_s: sim_time,
+            wall_time_s: wall_s,
+            real_time_factor: if wall_s > 0.0 { sim_time / wall_s } else { 0.0 },
+            collisions: Collisions { vehicle_vehicle: m.vehicle_contacts, vehicle_obstacle: m.obstacle_contacts },
+            min_vehicle_distance_m: m.min_vehicle_distance_m.is_finite().then_some(m.min_vehicle_distance_m),
+            min_obstacle_clearance_m: m.min_obstacle_clearance_m.is_finite().then_some(m.min_obstacle_clearance_m),
+            formation_error_rms_m: rms(m.formation_sq_sum, m.formation_samples),
+            formation_error_free_rms_m: rms(m.formation_free_sq_sum, m.formation_free_samples),
+            formation_error_max_m: m.formation_max_m,
+            formation_error_final_m: final_formation,
+            goal_error_max_m: goal_error,
+            leader_goal_error_m: leader_error,
+            goal_reached: goal_error <= GOAL_TOLERANCE_M,
+            time_to_goal_s: m.time_to_goal_s,
+            max_tilt_deg: m.max_tilt_rad.to_degrees(),
+            nonfinite_states: m.nonfinite_states,
+            planner: LayerSummary::from_stats(&planner),
+            planner_solver_builds: builds,
+            planner_solver_updates: updates,
+            position_mpc: LayerSummary::from_stats(&position),
+            attitude_mpc: LayerSummary::from_stats(&attitude),
+        }
+    }
+
+    /// A short human-readable table.
+    pub fn table(&self) -> String {
+        let opt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
+        let layer = |name: &str, l: &LayerSummary| {
+            format!(
+                "{name:<13} solves {:>9}  closed-form {:>9}  clarabel {:>7}  failures {:>4}  fallbacks {:>4}  median {:>7.1} us  p99 {:>7.1} us\n",
+                l.solves, l.closed_form, l.constrained, l.failures, l.fallbacks, l.solve_time_us.median, l.solve_time_us.p99
+            )
+        };
+        let mut s = String::new();
+        s += &format!("scenario            {}\n", self.scenario);
+        s += &format!("vehicles            {}\n", self.vehicles);
+        s += &format!("sim time            {:.2} s in {:.2} s wall ({:.1}x real time)\n", self.sim_time_s, self.wall_time_s, self.real_time_factor);
+        s += &format!("contacts            vehicle-vehicle {}, vehicle-obstacle {}\n", self.collisions.vehicle_vehicle, self.collisions.vehicle_obstacle);
+        s += &format!("min pair distance   {} m\n", opt(self.min_vehicle_distance_m));
+        s += &format!("min clearance       {} m\n", opt(self.min_obstacle_clearance_m));
+        s += &format!(
+            "formation error     rms {:.3} m, free-flight rms {:.3} m, max {:.3} m, final {:.3} m\n",
+            self.formation_error_rms_m, self.formation_error_free_rms_m, self.formation_error_max_m, self.formation_error_final_m
+        );
+        s += &format!(
+            "goal                max error {:.3} m, leader {:.3} m, reached {}, leader arrival {} s\n",
+            self.goal_error_max_m, self.leader_goal_error_m, self.goal_reached, opt(self.time_to_goal_s)
+        );
+        s += &format!("max tilt            {:.1} deg, non-finite states {}\n", self.max_tilt_deg, self.nonfinite_states);
+        s += &layer("planner", &self.planner);
+        s += &layer("position MPC", &self.position_mpc);
+        s += &layer("attitude MPC", &self.attitude_mpc);
+        s
+    }
+}

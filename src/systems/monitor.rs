@@ -1,0 +1,117 @@
+//! The collision monitor and run metrics (read-only on the simulation state).
+
+use bevy_ecs::prelude::*;
+
+use crate::components::{Formation, MemberOf, Quadrotor, RigidBody, VehicleId};
+use crate::resources::{CollisionConfig, MONITOR_RANGE_M, ObstacleList, RunMetrics, SimClock};
+
+/// Vehicle-vehicle (centre distance < 2 body radii) and vehicle-obstacle (distance to the
+/// surface < body radius) contacts, counted on entry, and the minimum distances, through a
+/// spatial grid. Runs every base tick so no contact is missed.
+pub fn detect_collisions(
+    config: Res<CollisionConfig>,
+    obstacles: Res<ObstacleList>,
+    mut metrics: ResMut<RunMetrics>,
+    vehicles: Query<(&VehicleId, &RigidBody), With<Quadrotor>>,
+    mut scratch: Local<(Vec<u32>, Vec<usize>, Vec<(u32, u32)>)>,
+) {
+    let m = &mut *metrics;
+    let (ids, near, touching) = &mut *scratch;
+    ids.clear();
+    ids.extend(vehicles.iter().map(|(id, _)| id.0));
+    m.grid.rebuild(vehicles.iter().map(|(_, b)| b.0.position), MONITOR_RANGE_M);
+    let contact = 2.0 * config.body_radius_m;
+    touching.clear();
+    for (i, p) in m.grid.points().iter().enumerate() {
+        if !p.is_finite() {
+            continue;
+        }
+        m.grid.query(*p, MONITOR_RANGE_M, near);
+        for &j in near.iter().filter(|j| **j > i) {
+            let d = (m.grid.points()[j] - *p).length();
+            m.min_vehicle_distance_m = m.min_vehicle_distance_m.min(d);
+            if d < contact {
+                let pair = (ids[i].min(ids[j]), ids[i].max(ids[j]));
+                touching.push(pair);
+            }
+        }
+    }
+    touching.sort_unstable();
+    m.vehicle_contacts += touching.iter().filter(|p| m.touching_pairs.binary_search(p).is_err()).count() as u64;
+    std::mem::swap(&mut m.touching_pairs, touching);
+
+    touching.clear();
+    for (i, p) in m.grid.points().iter().enumerate() {
+        for (k, o) in obstacles.0.iter().enumerate() {
+            let clearance = (*p - o.center).length() - o.radius;
+            if clearance.is_finite() {
+                m.min_obstacle_clearance_m = m.min_obstacle_clearance_m.min(clearance);
+            }
+            if clearance < config.body_radius_m {
+                touching.push((ids[i], k as u32));
+            }
+        }
+    }
+    touching.sort_unstable();
+    m.obstacle_contacts += touching.iter().filter(|p| m.touching_obstacles.binary_search(p).is_err()).count() as u64;
+    std::mem::swap(&mut m.touching_obstacles, touching);
+}
+
+/// Formation error (overall and in free flight), tilt, non-finite states and goal arrival.
+pub fn sample_flight_metrics(
+    clock: Res<SimClock>,
+    config: Res<CollisionConfig>,
+    obstacles: Res<ObstacleList>,
+    mut metrics: ResMut<RunMetrics>,
+    formations: Query<(Entity, &Formation)>,
+    vehicles: Query<(&RigidBody, &MemberOf), With<Quadrotor>>,
+    mut in_danger: Local<Vec<(Entity, bool)>>,
+    mut near: Local<Vec<usize>>,
+) {
+    let m = &mut *metrics;
+    in_danger.clear();
+    in_danger.extend(formations.iter().map(|(e, _)| (e, false)));
+    in_danger.sort_unstable_by_key(|x| x.0);
+    // The grid of `detect_collisions` (same tick, same positions).
+    for (body, member) in vehicles.iter() {
+        let s = &body.0;
+        if !s.is_finite() {
+            m.nonfinite_states += 1;
+            continue;
+        }
+        m.max_tilt_rad = m.max_tilt_rad.max(s.tilt_rad());
+        let p = s.position;
+        let near_obstacle = obstacles.0.iter().any(|o| (p - o.center).length() - o.radius < config.obstacle_danger_m);
+        m.grid.query(p, config.vehicle_danger_m.min(MONITOR_RANGE_M), &mut near);
+        let near_vehicle = near.len() > 1;
+        if near_obstacle || near_vehicle {
+            if let Ok(k) = in_danger.binary_search_by_key(&member.formation, |x| x.0) {
+                in_danger[k].1 = true;
+            }
+        }
+    }
+    let mut all_leaders_home = true;
+    for (body, member) in vehicles.iter() {
+        let Ok((_, f)) = formations.get(member.formation) else { continue };
+        if member.slot == 0 {
+            all_leaders_home &= (body.0.position - f.path.goal()).length() < 0.1;
+            continue;
+        }
+        let Ok((leader, _)) = vehicles.get(f.leader) else { continue };
+        let e = (body.0.position - (leader.0.position + f.offsets[member.slot])).length();
+        if !e.is_finite() {
+            continue;
+        }
+        m.formation_sq_sum += e * e;
+        m.formation_samples += 1;
+        m.formation_max_m = m.formation_max_m.max(e);
+        let danger = in_danger.binary_search_by_key(&member.formation, |x| x.0).map(|k| in_danger[k].1).unwrap_or(false);
+        if !danger {
+            m.formation_free_sq_sum += e * e;
+            m.formation_free_samples += 1;
+        }
+    }
+    if all_leaders_home && m.time_to_goal_s.is_none() {
+        m.time_to_goal_s = Some(clock.time_s());
+    }
+}
