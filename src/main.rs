@@ -25,7 +25,7 @@ enum Command {
         /// Scenario file (TOML).
         scenario: PathBuf,
         /// Override the simulated time [s].
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         duration_s: Option<f64>,
         /// Write the JSON summary to PATH ("-" for standard output).
         #[arg(long, value_name = "PATH|-")]
@@ -45,7 +45,7 @@ enum Command {
     /// Measure real-time factor and per-layer cost per vehicle.
     Bench {
         /// Simulated seconds per case.
-        #[arg(long, default_value_t = 10.0)]
+        #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
         duration_s: f64,
         /// Vehicle counts of the lower-layer-only cases.
         #[arg(long, value_delimiter = ',', default_value = "3,50")]

@@ -92,6 +92,8 @@ pub struct Summary {
     pub formation_error_rms_m: f64,
     /// The same over samples in free flight [m].
     pub formation_error_free_rms_m: f64,
+    /// Largest formation error in free flight [m].
+    pub formation_error_free_max_m: f64,
     /// Largest formation error [m].
     pub formation_error_max_m: f64,
     /// Largest formation error at the end [m].
@@ -173,6 +175,7 @@ impl Summary {
             min_obstacle_clearance_m: m.min_obstacle_clearance_m.is_finite().then_some(m.min_obstacle_clearance_m),
             formation_error_rms_m: rms(m.formation_sq_sum, m.formation_samples),
             formation_error_free_rms_m: rms(m.formation_free_sq_sum, m.formation_free_samples),
+            formation_error_free_max_m: m.formation_free_max_m,
             formation_error_max_m: m.formation_max_m,
             formation_error_final_m: final_formation,
             goal_error_max_m: goal_error,
@@ -206,8 +209,8 @@ impl Summary {
         s += &format!("min pair distance   {} m\n", opt(self.min_vehicle_distance_m));
         s += &format!("min clearance       {} m\n", opt(self.min_obstacle_clearance_m));
         s += &format!(
-            "formation error     rms {:.3} m, free-flight rms {:.3} m, max {:.3} m, final {:.3} m\n",
-            self.formation_error_rms_m, self.formation_error_free_rms_m, self.formation_error_max_m, self.formation_error_final_m
+            "formation error     rms {:.3} m, free-flight rms {:.3} / max {:.3} m, max {:.3} m, final {:.3} m\n",
+            self.formation_error_rms_m, self.formation_error_free_rms_m, self.formation_error_free_max_m, self.formation_error_max_m, self.formation_error_final_m
         );
         s += &format!(
             "goal                max error {:.3} m, leader {:.3} m, reached {}, leader arrival {} s\n",

@@ -22,6 +22,17 @@ pub enum SolvePath {
     Fallback,
 }
 
+/// What a loop does when its closed-form move sequence would violate a limit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LimitHandling {
+    /// Solve the constrained QP with clarabel: the exact constrained MPC.
+    #[default]
+    Qp,
+    /// Clip the closed-form first move (the paper's unconstrained law plus saturation).
+    Clip,
+}
+
 /// A reference point for the translational loops: position, velocity, acceleration.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TranslationalReference {
@@ -57,6 +68,10 @@ pub struct LowerLayerModel {
     pub tilt_max_rad: f64,
     /// Grid on which the xy gain is cached [m/s²].
     pub beta_resolution: f64,
+    /// Limit handling of the translational loops.
+    pub position_limits: LimitHandling,
+    /// Limit handling of the rotational loops.
+    pub attitude_limits: LimitHandling,
 }
 
 impl LowerLayerModel {
@@ -80,6 +95,8 @@ impl LowerLayerModel {
             frame,
             tilt_max_rad,
             beta_resolution: 0.01,
+            position_limits: LimitHandling::Qp,
+            attitude_limits: LimitHandling::Qp,
         })
     }
 }
@@ -106,11 +123,14 @@ fn within(moves: &[f64], lo: f64, hi: f64) -> bool {
 }
 
 /// One box-limited axis move: closed form when it fits, else clarabel.
-fn box_limited_move(mpc: &AxisMpc, e: [f64; 3], lo: f64, hi: f64, buf: &mut [f64]) -> (f64, SolvePath) {
+fn box_limited_move(mpc: &AxisMpc, e: [f64; 3], lo: f64, hi: f64, limits: LimitHandling, buf: &mut [f64]) -> (f64, SolvePath) {
     let n = mpc.horizon;
     mpc.unconstrained_moves(e, &mut buf[..n]);
     if within(&buf[..n], lo, hi) {
         return (buf[0], SolvePath::ClosedForm);
+    }
+    if limits == LimitHandling::Clip {
+        return (buf[0].clamp(lo, hi), SolvePath::ClosedForm);
     }
     let first = buf[0];
     mpc.linear_term(e, &mut buf[..n]);
@@ -141,7 +161,7 @@ pub fn translational_step(
     let ff = m * (GRAVITY + r.acceleration.z);
     let u1_max = frame.max_thrust_n();
     let e_z = [err.z, derr.z, state.integral.z];
-    let (dz, z_path) = box_limited_move(&model.z, e_z, -ff, u1_max * tilt_cos - ff, &mut buf);
+    let (dz, z_path) = box_limited_move(&model.z, e_z, -ff, u1_max * tilt_cos - ff, model.position_limits, &mut buf);
     let u1 = ((ff + dz) / tilt_cos).clamp(0.0, u1_max);
 
     // xy loop (§2.3): β = U1/m, gain cached on a β grid.
@@ -155,7 +175,7 @@ pub fn translational_step(
     let ffx = (m * r.acceleration.x / u1_safe).clamp(-1.0, 1.0);
     let ffy = (m * r.acceleration.y / u1_safe).clamp(-1.0, 1.0);
     let (ux, uy, xy_path) = match state.xy_cache.as_ref() {
-        Some(xy) => xy_moves(xy, [err.x, derr.x, state.integral.x], [err.y, derr.y, state.integral.y], (ffx, ffy), limit),
+        Some(xy) => xy_moves(xy, [err.x, derr.x, state.integral.x], [err.y, derr.y, state.integral.y], (ffx, ffy), limit, model.position_limits),
         None => (ffx, ffy, SolvePath::Fallback),
     };
     // Final guard: the tilt limit holds whatever path was taken.
@@ -179,6 +199,7 @@ fn xy_moves(
     ey: [f64; 3],
     ff: (f64, f64),
     limit: f64,
+    limits: LimitHandling,
 ) -> (f64, f64, SolvePath) {
     let n = xy.horizon;
     let mut mx = [0.0; 32];
@@ -186,7 +207,7 @@ fn xy_moves(
     xy.unconstrained_moves(ex, &mut mx[..n]);
     xy.unconstrained_moves(ey, &mut my[..n]);
     let fits = (0..n).all(|k| (ff.0 + mx[k]).hypot(ff.1 + my[k]) <= limit + 1e-9);
-    if fits {
+    if fits || limits == LimitHandling::Clip {
         return (ff.0 + mx[0], ff.1 + my[0], SolvePath::ClosedForm);
     }
     let mut gx = [0.0; 32];
@@ -237,7 +258,7 @@ pub fn rotational_step(
     for axis in 0..3 {
         let e = [err[axis], s.rates[axis], state.integral[axis]];
         let lim = if axis == 2 { yaw_lim } else { force_lim };
-        let (u, path) = box_limited_move(&model.attitude[axis], e, -lim, lim, &mut buf);
+        let (u, path) = box_limited_move(&model.attitude[axis], e, -lim, lim, model.attitude_limits, &mut buf);
         out[axis] = u;
         paths[axis] = path;
     }

@@ -17,8 +17,10 @@ impl Plugin for ScenarioPlugin {
     fn build(&self, app: &mut App) {
         let v = &self.0;
         let [z, xy, att] = v.lower;
-        let model = LowerLayerModel::new(v.airframe, z, xy, att, v.tilt_max_rad)
+        let mut model = LowerLayerModel::new(v.airframe, z, xy, att, v.tilt_max_rad)
             .expect("validated weights give positive-definite Hessians");
+        model.position_limits = v.scenario.position_mpc.limits;
+        model.attitude_limits = v.scenario.attitude_mpc.limits;
         let world = app.world_mut();
         world.insert_resource(LowerLayer(model));
         world.insert_resource(PlannerConfig(v.planner));

@@ -25,6 +25,8 @@ pub struct RunMetrics {
     pub formation_free_samples: u64,
     /// Largest formation error [m].
     pub formation_max_m: f64,
+    /// Largest formation error in free flight [m].
+    pub formation_free_max_m: f64,
     /// Largest tilt [rad].
     pub max_tilt_rad: f64,
     /// Vehicle-ticks with a non-finite state.
@@ -51,6 +53,7 @@ impl Default for RunMetrics {
             formation_free_sq_sum: 0.0,
             formation_free_samples: 0,
             formation_max_m: 0.0,
+            formation_free_max_m: 0.0,
             max_tilt_rad: 0.0,
             nonfinite_states: 0,
             time_to_goal_s: None,

@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::mpc::lower::LimitHandling;
 use crate::mpc::planner::Avoidance;
 
 /// A whole scenario file.
@@ -117,6 +118,8 @@ pub struct PositionMpcSection {
     pub xy_state_weights: [f64; 3],
     /// Tilt limit θ_max [deg]. Default 30.
     pub tilt_max_deg: f64,
+    /// When a limit would bind: "qp" (exact constrained MPC by clarabel) or "clip". Default "qp".
+    pub limits: LimitHandling,
 }
 
 impl Default for PositionMpcSection {
@@ -132,6 +135,7 @@ impl Default for PositionMpcSection {
             xy_tracking_weight: 1e4,
             xy_state_weights: [1.0, 0.1, 0.1],
             tilt_max_deg: 30.0,
+            limits: LimitHandling::Qp,
         }
     }
 }
@@ -150,11 +154,13 @@ pub struct AttitudeMpcSection {
     pub tracking_weight: f64,
     /// Weight spread over (angle error, rate, integral). Default [1, 0, 1].
     pub state_weights: [f64; 3],
+    /// When a rotor limit would bind: "qp" or "clip". Default "qp".
+    pub limits: LimitHandling,
 }
 
 impl Default for AttitudeMpcSection {
     fn default() -> Self {
-        Self { period_s: 0.01, horizon: 10, input_weight: 1.0, tracking_weight: 1e4, state_weights: [1.0, 0.0, 1.0] }
+        Self { period_s: 0.01, horizon: 10, input_weight: 1.0, tracking_weight: 1e4, state_weights: [1.0, 0.0, 1.0], limits: LimitHandling::Qp }
     }
 }
 

@@ -109,6 +109,7 @@ pub fn sample_flight_metrics(
         if !danger {
             m.formation_free_sq_sum += e * e;
             m.formation_free_samples += 1;
+            m.formation_free_max_m = m.formation_free_max_m.max(e);
         }
     }
     if all_leaders_home && m.time_to_goal_s.is_none() {

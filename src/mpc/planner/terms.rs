@@ -152,14 +152,35 @@ impl PlannerTerm for ObstacleAvoidance {
                         continue;
                     }
                     let bound = obs.radius + o.margin_m + o.buffer_m;
+                    let angle = o.tie_break_rad * head_on_weight(ctx, obs.center);
                     for (s, lin) in ctx.linearization.iter().enumerate() {
-                        let n = tie_break(unit_or(*lin - obs.center, DVec3::Z), o.tie_break_rad);
+                        let n = tie_break(unit_or(*lin - obs.center, DVec3::Z), angle);
                         qp.add_lower_bound(Quantity::Position, s + 1, n, bound + n.dot(obs.center), true);
                     }
                 }
             }
         }
     }
+}
+
+/// Cosine of the cone (3°) inside which an approach counts as head-on.
+const HEAD_ON_COS: f64 = 0.998_629_534_754_573_8;
+
+/// 0 when the vehicle's goal over the horizon is clearly to one side of the obstacle centre,
+/// rising to 1 when it lies straight behind it (within 3°): there the half-space alone has no
+/// sideways pull and the vehicle would stall, so the normal is turned by the tie-break angle.
+pub fn head_on_weight(ctx: &TermContext<'_>, center: DVec3) -> f64 {
+    let goal = match ctx.role {
+        PlannerRole::Leader => ctx.reference.last().copied(),
+        PlannerRole::Follower { offset } => ctx.leader_plan.last().map(|p| *p + offset),
+    };
+    let Some(goal) = goal else { return 0.0 };
+    let (to_goal, to_center) = (goal - ctx.position, center - ctx.position);
+    if to_goal.length() < 1e-3 || to_center.length() < 1e-9 {
+        return 0.0;
+    }
+    let c = to_goal.normalize().dot(to_center.normalize());
+    ((c - HEAD_ON_COS) / (1.0 - HEAD_ON_COS)).clamp(0.0, 1.0)
 }
 
 /// Inter-vehicle avoidance: the paper's linearised penalty (§3.4, §3.6) or buffered
