@@ -5,6 +5,7 @@ pub mod bench;
 pub mod components;
 pub mod mpc;
 pub mod plugins;
+pub mod recording;
 pub mod resources;
 pub mod scenario;
 pub mod sim;

@@ -36,6 +36,8 @@ enum Command {
         /// Worker threads for the per-vehicle loops (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        #[command(flatten)]
+        record: RecordArgs,
     },
     /// Check a scenario file and report the first problem.
     Validate {
@@ -57,6 +59,42 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
+}
+
+/// Recording options of `run`.
+#[derive(clap::Args, Debug)]
+struct RecordArgs {
+    /// Write a rerun recording (.rrd) to PATH.
+    #[arg(long, value_name = "PATH")]
+    rrd: Option<PathBuf>,
+    /// Start a rerun viewer (if one is installed) and stream to it.
+    #[arg(long)]
+    spawn: bool,
+    /// Stream to a running rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
+    #[arg(long, value_name = "ADDR")]
+    connect: Option<String>,
+    /// Write an MCAP file (Foxglove schemas) to PATH.
+    #[arg(long, value_name = "PATH")]
+    mcap: Option<PathBuf>,
+    /// Samples per simulated second for the recordings.
+    #[arg(long, value_name = "HZ", default_value_t = 50.0, allow_negative_numbers = true)]
+    record_hz: f64,
+    /// Leave the obstacles' danger shells out of the recordings.
+    #[arg(long)]
+    no_danger_shells: bool,
+}
+
+impl RecordArgs {
+    fn options(&self) -> quadswarm::recording::RecordOptions {
+        quadswarm::recording::RecordOptions {
+            rrd: self.rrd.clone(),
+            spawn: self.spawn,
+            connect: self.connect.clone(),
+            mcap: self.mcap.clone(),
+            hz: self.record_hz,
+            danger_shells: !self.no_danger_shells,
+        }
+    }
 }
 
 /// Bad input: the message names the field and the value.
@@ -85,7 +123,7 @@ fn check_threads(t: Option<usize>) -> Result<(), String> {
     }
 }
 
-fn run(path: PathBuf, duration_s: Option<f64>, summary: Option<String>, quiet: bool, threads: Option<usize>) -> ExitCode {
+fn run(path: PathBuf, duration_s: Option<f64>, summary: Option<String>, quiet: bool, threads: Option<usize>, record: RecordArgs) -> ExitCode {
     if let Err(e) = check_duration(duration_s).and(check_threads(threads)) {
         return bad_input(e);
     }
@@ -104,6 +142,15 @@ fn run(path: PathBuf, duration_s: Option<f64>, summary: Option<String>, quiet: b
         });
     }
     let mut sim = Simulation::new(&scenario, &SimOptions { duration_s, threads });
+    if let Err(e) = sim.record(&record.options()) {
+        return match e {
+            quadswarm::recording::RecordError::Option(_) => bad_input(e),
+            other => {
+                eprintln!("error: {other}");
+                ExitCode::from(1)
+            }
+        };
+    }
     let show_bar = !quiet && std::io::stderr().is_terminal();
     let bar = indicatif::ProgressBar::new(sim.total_ticks());
     if show_bar {
@@ -127,7 +174,10 @@ fn run(path: PathBuf, duration_s: Option<f64>, summary: Option<String>, quiet: b
     if stopped {
         eprintln!("interrupted at t = {:.3} s; summary of the run so far:", sim.tick() as f64 * dt);
     }
-    let s = sim.summary();
+    let (s, record_errors) = sim.finish();
+    for e in &record_errors {
+        eprintln!("error: recording: {e}");
+    }
     if !quiet {
         eprint!("{}", s.table());
     }
@@ -152,13 +202,16 @@ fn run(path: PathBuf, duration_s: Option<f64>, summary: Option<String>, quiet: b
         eprintln!("error: the run produced non-finite states");
         return ExitCode::from(1);
     }
-    ExitCode::SUCCESS
+    if !record_errors.is_empty() {
+        return ExitCode::from(1);
+    }
+    if stopped { ExitCode::from(130) } else { ExitCode::SUCCESS }
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { scenario, duration_s, summary, quiet, threads } => run(scenario, duration_s, summary, quiet, threads),
+        Command::Run { scenario, duration_s, summary, quiet, threads, record } => run(scenario, duration_s, summary, quiet, threads, record),
         Command::Validate { scenario } => match load(&scenario) {
             Ok(v) => {
                 let n: usize = v.formations.iter().map(|f| f.offsets.len()).sum();

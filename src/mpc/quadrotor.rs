@@ -84,6 +84,11 @@ impl QuadState {
             && self.rates.is_finite()
     }
 
+    /// Orientation quaternion of the ZYX Euler angles.
+    pub fn orientation(&self) -> glam::DQuat {
+        glam::DQuat::from_euler(glam::EulerRot::ZYX, self.attitude.z, self.attitude.y, self.attitude.x)
+    }
+
     /// Tilt angle of the thrust axis from vertical [rad].
     pub fn tilt_rad(&self) -> f64 {
         let c = self.attitude.x.cos() * self.attitude.y.cos();

@@ -4,6 +4,7 @@ mod dynamics;
 mod lower_layer;
 mod monitor;
 mod planner;
+mod recording;
 mod scenario;
 mod schedule;
 
@@ -11,5 +12,9 @@ pub use dynamics::DynamicsPlugin;
 pub use lower_layer::LowerLayerPlugin;
 pub use monitor::CollisionMonitorPlugin;
 pub use planner::{DirectTrackingPlugin, PlannerPlugin, builtin_terms};
+#[cfg(feature = "mcap")]
+pub use recording::McapPlugin;
+#[cfg(feature = "rerun")]
+pub use recording::RerunPlugin;
 pub use scenario::ScenarioPlugin;
 pub use schedule::{PositionControlSystems, SimSchedulePlugin, SimStep, SimSystems};

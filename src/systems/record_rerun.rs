@@ -1,0 +1,262 @@
+//! The rerun sink: poses, bodies, trails, plans, references, formation links, contacts and the
+//! scalar series the paper plots, on one `sim_time` timeline.
+
+use std::collections::VecDeque;
+
+use bevy_ecs::prelude::*;
+use glam::DVec3;
+use rerun::RecordingStream;
+
+use crate::components::{AttitudeSetpoint, Formation, MemberOf, Plan, PlannerStats, RigidBody, TrackingReference, VehicleId};
+use crate::recording::sample_time_ns;
+use crate::resources::{MONITOR_RANGE_M, ObstacleList, RunMetrics, SimClock};
+
+/// Points kept in each vehicle's trail.
+const TRAIL_POINTS: usize = 150;
+/// Vehicle counts up to which every pair's distance gets its own series.
+const ALL_PAIRS_UP_TO: usize = 8;
+
+/// Entity paths of one vehicle, formatted once.
+struct VehiclePaths {
+    pose: String,
+    trail: String,
+    plan: String,
+    roll: String,
+    pitch: String,
+    roll_sp: String,
+    pitch_sp: String,
+    nearest: String,
+    clearance: String,
+    formation_error: String,
+}
+
+impl VehiclePaths {
+    fn new(id: u32) -> Self {
+        Self {
+            pose: format!("world/vehicles/{id}"),
+            trail: format!("world/trails/{id}"),
+            plan: format!("world/plans/{id}"),
+            roll: format!("plots/attitude/{id}/roll_deg"),
+            pitch: format!("plots/attitude/{id}/pitch_deg"),
+            roll_sp: format!("plots/attitude/{id}/roll_setpoint_deg"),
+            pitch_sp: format!("plots/attitude/{id}/pitch_setpoint_deg"),
+            nearest: format!("plots/nearest_vehicle_m/{id}"),
+            clearance: format!("plots/obstacle_clearance_m/{id}"),
+            formation_error: format!("plots/formation_error_m/{id}"),
+        }
+    }
+}
+
+/// The open rerun stream and what the sink remembers between samples.
+#[derive(Resource)]
+pub struct RerunSink {
+    /// The stream (file, viewer, or memory).
+    pub stream: RecordingStream,
+    paths: Vec<Option<VehiclePaths>>,
+    trails: Vec<VecDeque<[f32; 3]>>,
+    last_plan: Vec<Option<u64>>,
+    logged_bodies: Vec<bool>,
+    pair_paths: Vec<((u32, u32), String)>,
+    contacts_seen: (u64, u64),
+    planner_seen: (u64, f64, u64),
+}
+
+impl RerunSink {
+    /// A sink over `stream`.
+    pub fn new(stream: RecordingStream) -> Self {
+        Self {
+            stream,
+            paths: Vec::new(),
+            trails: Vec::new(),
+            last_plan: Vec::new(),
+            logged_bodies: Vec::new(),
+            pair_paths: Vec::new(),
+            contacts_seen: (0, 0),
+            planner_seen: (0, 0.0, 0),
+        }
+    }
+
+    fn ensure(&mut self, id: u32) {
+        let k = id as usize;
+        if self.paths.len() <= k {
+            self.paths.resize_with(k + 1, || None);
+            self.trails.resize_with(k + 1, VecDeque::new);
+            self.last_plan.resize(k + 1, None);
+            self.logged_bodies.resize(k + 1, false);
+        }
+        if self.paths[k].is_none() {
+            self.paths[k] = Some(VehiclePaths::new(id));
+        }
+    }
+
+    fn pair_path(&mut self, a: u32, b: u32) -> &str {
+        let k = match self.pair_paths.binary_search_by_key(&(a, b), |p| p.0) {
+            Ok(k) => k,
+            Err(k) => {
+                self.pair_paths.insert(k, ((a, b), format!("plots/pair_distance_m/{a}-{b}")));
+                k
+            }
+        };
+        &self.pair_paths[k].1
+    }
+}
+
+fn f3(v: DVec3) -> [f32; 3] {
+    v.as_vec3().to_array()
+}
+
+/// Logs the static scene: obstacles (and their danger shells), reference paths.
+pub fn log_static_scene(rec: &RecordingStream, obstacles: &ObstacleList, danger_m: Option<f64>, paths: &[Vec<DVec3>]) {
+    let centers: Vec<[f32; 3]> = obstacles.0.iter().map(|o| f3(o.center)).collect();
+    let radii: Vec<f32> = obstacles.0.iter().map(|o| o.radius as f32).collect();
+    if !centers.is_empty() {
+        let _ = rec.log_static(
+            "world/obstacles",
+            &rerun::Ellipsoids3D::from_centers_and_radii(centers.clone(), radii.clone())
+                .with_colors([rerun::Color::from_rgb(200, 80, 50)])
+                .with_fill_mode(rerun::FillMode::Solid),
+        );
+        if let Some(d) = danger_m {
+            let shell: Vec<f32> = radii.iter().map(|r| r + d as f32).collect();
+            let _ = rec.log_static(
+                "world/obstacles/danger",
+                &rerun::Ellipsoids3D::from_centers_and_radii(centers, shell).with_colors([rerun::Color::from_unmultiplied_rgba(255, 160, 30, 60)]),
+            );
+        }
+    }
+    for (k, p) in paths.iter().enumerate() {
+        let pts: Vec<[f32; 3]> = p.iter().map(|v| f3(*v)).collect();
+        let _ = rec.log_static(format!("world/reference/{k}/path"), &rerun::LineStrips3D::new([pts]).with_colors([rerun::Color::from_rgb(120, 120, 120)]));
+    }
+}
+
+/// Sends the default layout: the 3D view beside the paper's plots.
+pub fn send_blueprint(rec: &RecordingStream) {
+    use rerun::blueprint::{Blueprint, BlueprintActivation, BlueprintOpts, Horizontal, Spatial3DView, TimeSeriesView, Vertical};
+    let plots = Vertical::new([
+        TimeSeriesView::new("roll / pitch and set-points [deg]").with_origin("plots/attitude").into(),
+        TimeSeriesView::new("inter-vehicle distance [m]").with_contents(["plots/pair_distance_m/**", "plots/nearest_vehicle_m/**"]).into(),
+        TimeSeriesView::new("obstacle clearance [m]").with_origin("plots/obstacle_clearance_m").into(),
+        TimeSeriesView::new("formation error [m]").with_origin("plots/formation_error_m").into(),
+        TimeSeriesView::new("planner").with_origin("plots/planner").into(),
+    ]);
+    let root = Horizontal::new([Spatial3DView::new("swarm").with_origin("world").into(), plots.into()]).with_column_shares([0.6, 0.4]);
+    let opts = BlueprintOpts { blueprint: Blueprint::new(root), activation: BlueprintActivation { make_active: true, make_default: true } };
+    let _ = rec.send_blueprint_opts(&opts);
+}
+
+type Row<'a> = (&'a VehicleId, &'a RigidBody, &'a AttitudeSetpoint, &'a TrackingReference, &'a MemberOf, Option<&'a Plan>, Option<&'a PlannerStats>);
+
+/// Logs one sample of every vehicle and the run-wide series.
+pub fn record_rerun(
+    clock: Res<SimClock>,
+    mut sink: ResMut<RerunSink>,
+    metrics: Res<RunMetrics>,
+    obstacles: Res<ObstacleList>,
+    formations: Query<(Entity, &Formation)>,
+    vehicles: Query<Row>,
+) {
+    let sink = &mut *sink;
+    let rec = sink.stream.clone();
+    let t = sample_time_ns(&clock) as f64 * 1e-9;
+    rec.set_duration_secs("sim_time", t);
+    let mut rows: Vec<Row> = vehicles.iter().collect();
+    rows.sort_unstable_by_key(|r| r.0.0);
+    let (mut solves, mut total_s, mut fallbacks) = (0u64, 0.0f64, 0u64);
+    let mut near = Vec::new();
+    for (id, body, setpoint, _reference, member, plan, stats) in &rows {
+        sink.ensure(id.0);
+        let k = id.0 as usize;
+        let s = &body.0;
+        let p = sink.paths[k].as_ref().expect("ensured");
+        let q = s.orientation().as_quat();
+        let _ = rec.log(p.pose.as_str(), &rerun::Transform3D::from_translation_rotation(f3(s.position), q));
+        if !sink.logged_bodies[k] {
+            let arms = rerun::Boxes3D::from_centers_and_half_sizes([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]], [[0.21, 0.02, 0.015], [0.02, 0.21, 0.015]])
+                .with_colors([if member.slot == 0 { rerun::Color::from_rgb(230, 60, 60) } else { rerun::Color::from_rgb(50, 120, 230) }]);
+            let _ = rec.log_static(format!("{}/body", p.pose), &arms);
+            let _ = rec.log_static(
+                format!("{}/up", p.pose),
+                &rerun::Arrows3D::from_vectors([[0.0, 0.0, 0.35]]).with_colors([rerun::Color::from_rgb(40, 200, 80)]),
+            );
+            sink.logged_bodies[k] = true;
+        }
+        let trail = &mut sink.trails[k];
+        if trail.len() == TRAIL_POINTS {
+            trail.pop_front();
+        }
+        trail.push_back(f3(s.position));
+        let pts: Vec<[f32; 3]> = trail.iter().copied().collect();
+        let _ = rec.log(p.trail.as_str(), &rerun::LineStrips3D::new([pts]));
+        if let Some(plan) = plan.filter(|pl| pl.tick.is_some() && pl.tick != sink.last_plan[k]) {
+            sink.last_plan[k] = plan.tick;
+            let pts: Vec<[f32; 3]> = std::iter::once(plan.start_position).chain(plan.positions.iter().copied()).map(f3).collect();
+            let _ = rec.log(p.plan.as_str(), &rerun::LineStrips3D::new([pts]).with_colors([rerun::Color::from_rgb(250, 200, 30)]));
+        }
+        let deg = |r: f64| r.to_degrees();
+        let _ = rec.log(p.roll.as_str(), &rerun::Scalars::single(deg(s.attitude.x)));
+        let _ = rec.log(p.pitch.as_str(), &rerun::Scalars::single(deg(s.attitude.y)));
+        let _ = rec.log(p.roll_sp.as_str(), &rerun::Scalars::single(deg(setpoint.0.attitude_rad.x)));
+        let _ = rec.log(p.pitch_sp.as_str(), &rerun::Scalars::single(deg(setpoint.0.attitude_rad.y)));
+        let clearance = obstacles.0.iter().map(|o| (s.position - o.center).length() - o.radius).fold(f64::INFINITY, f64::min);
+        if clearance.is_finite() {
+            let _ = rec.log(p.clearance.as_str(), &rerun::Scalars::single(clearance));
+        }
+        metrics.grid.query(s.position, MONITOR_RANGE_M, &mut near);
+        let nearest = near.iter().map(|j| (metrics.grid.points()[*j] - s.position).length()).filter(|d| *d > 0.0).fold(f64::INFINITY, f64::min);
+        if nearest.is_finite() {
+            let _ = rec.log(p.nearest.as_str(), &rerun::Scalars::single(nearest));
+        }
+        if member.slot != 0 {
+            if let Some((_, f)) = formations.iter().find(|(e, _)| *e == member.formation) {
+                if let Some(leader) = rows.iter().find(|r| r.4.formation == member.formation && r.4.slot == 0) {
+                    let e = (s.position - (leader.1.0.position + f.offsets[member.slot])).length();
+                    let _ = rec.log(p.formation_error.as_str(), &rerun::Scalars::single(e));
+                }
+            }
+        }
+        if let Some(st) = stats {
+            solves += st.0.solves;
+            total_s += st.0.total_s;
+            fallbacks += st.0.fallbacks;
+        }
+    }
+    if rows.len() <= ALL_PAIRS_UP_TO {
+        for i in 0..rows.len() {
+            for j in i + 1..rows.len() {
+                let d = (rows[i].1.0.position - rows[j].1.0.position).length();
+                let path = sink.pair_path(rows[i].0.0, rows[j].0.0).to_string();
+                let _ = rec.log(path, &rerun::Scalars::single(d));
+            }
+        }
+    }
+    for (fe, f) in formations.iter() {
+        let members: Vec<&Row> = rows.iter().filter(|r| r.4.formation == fe).collect();
+        if let Some(leader) = members.iter().find(|r| r.4.slot == 0) {
+            let lp = f3(leader.1.0.position);
+            let strips: Vec<Vec<[f32; 3]>> = members.iter().filter(|r| r.4.slot != 0).map(|r| vec![lp, f3(r.1.0.position)]).collect();
+            let _ = rec.log(format!("world/formations/{}/links", f.index), &rerun::LineStrips3D::new(strips).with_colors([rerun::Color::from_unmultiplied_rgba(200, 200, 200, 120)]));
+            let r = leader.3.0.position;
+            let _ = rec.log(format!("world/reference/{}/now", f.index), &rerun::Points3D::new([f3(r)]).with_radii([0.08]));
+        }
+    }
+    let (s0, t0, _) = sink.planner_seen;
+    if solves > s0 {
+        let mean_us = (total_s - t0) * 1e6 / (solves - s0) as f64;
+        let _ = rec.log("plots/planner/mean_solve_time_us", &rerun::Scalars::single(mean_us));
+    }
+    let _ = rec.log("plots/planner/fallbacks", &rerun::Scalars::single(fallbacks as f64));
+    sink.planner_seen = (solves, total_s, fallbacks);
+    let contacts = (metrics.vehicle_contacts, metrics.obstacle_contacts);
+    if contacts != sink.contacts_seen {
+        let text = format!(
+            "contact at t = {t:.3} s: vehicle-vehicle {} (+{}), vehicle-obstacle {} (+{})",
+            contacts.0,
+            contacts.0 - sink.contacts_seen.0,
+            contacts.1,
+            contacts.1 - sink.contacts_seen.1
+        );
+        let _ = rec.log("events/contacts", &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::WARN));
+        sink.contacts_seen = contacts;
+    }
+}
