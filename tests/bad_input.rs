@@ -81,8 +81,13 @@ fn bad_command_line_values_exit_2() {
         (vec!["run", good.as_str(), "--duration-s", "abc"], "--duration-s"),
         (vec!["run", "/nonexistent/file.toml"], "/nonexistent/file.toml"),
         (vec!["frobnicate"], "frobnicate"),
+        (vec!["run", good.as_str(), "--record-hz", "7", "--mcap", "/tmp/never.mcap"], "--record-hz"),
+        (vec!["run", good.as_str(), "--record-hz", "-50", "--mcap", "/tmp/never.mcap"], "--record-hz"),
+        (vec!["run", good.as_str(), "--connect", "garbage"], "--connect"),
+        (vec!["run", good.as_str(), "--spawn"], "--spawn"),
     ] {
-        let out = common::bin().args(&args).output().expect("binary runs");
+        // An empty PATH: --spawn finds no viewer, deterministically.
+        let out = common::bin().args(&args).env("PATH", "/nonexistent").output().expect("binary runs");
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
         assert!(stderr.contains(key), "{args:?}: {stderr}");

@@ -25,3 +25,71 @@ pub fn run(v: &ValidScenario) -> Summary {
 pub fn bin() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_quadswarm"))
 }
+
+/// A small JSON-schema check covering what our schemas use: type, properties, required,
+/// items, enum, minItems, maxItems, minimum, maximum. Returns the first violation.
+pub fn validate_json(value: &serde_json::Value, schema: &serde_json::Value, at: &str) -> Result<(), String> {
+    use serde_json::Value;
+    if let Some(t) = schema.get("type").and_then(Value::as_str) {
+        let ok = match t {
+            "object" => value.is_object(),
+            "array" => value.is_array(),
+            "string" => value.is_string(),
+            "number" => value.is_number(),
+            "integer" => value.is_i64() || value.is_u64(),
+            "boolean" => value.is_boolean(),
+            _ => true,
+        };
+        if !ok {
+            return Err(format!("{at}: expected {t}, got {value}"));
+        }
+    }
+    if let Some(options) = schema.get("enum").and_then(Value::as_array) {
+        if !options.contains(value) {
+            return Err(format!("{at}: {value} not in {options:?}"));
+        }
+    }
+    if let (Some(min), Some(v)) = (schema.get("minimum").and_then(Value::as_f64), value.as_f64()) {
+        if v < min {
+            return Err(format!("{at}: {v} < minimum {min}"));
+        }
+    }
+    if let (Some(max), Some(v)) = (schema.get("maximum").and_then(Value::as_f64), value.as_f64()) {
+        if v > max {
+            return Err(format!("{at}: {v} > maximum {max}"));
+        }
+    }
+    if let Some(obj) = value.as_object() {
+        for key in schema.get("required").and_then(Value::as_array).into_iter().flatten() {
+            let k = key.as_str().unwrap_or_default();
+            if !obj.contains_key(k) {
+                return Err(format!("{at}: missing required {k}"));
+            }
+        }
+        if let Some(props) = schema.get("properties").and_then(Value::as_object) {
+            for (k, sub) in props {
+                if let Some(v) = obj.get(k) {
+                    validate_json(v, sub, &format!("{at}.{k}"))?;
+                }
+            }
+        }
+    }
+    if let Some(items) = value.as_array() {
+        if let Some(min) = schema.get("minItems").and_then(Value::as_u64) {
+            if (items.len() as u64) < min {
+                return Err(format!("{at}: {} items < {min}", items.len()));
+            }
+        }
+        if let Some(max) = schema.get("maxItems").and_then(Value::as_u64) {
+            if items.len() as u64 > max {
+                return Err(format!("{at}: {} items > {max}", items.len()));
+            }
+        }
+        if let Some(sub) = schema.get("items") {
+            for (i, v) in items.iter().enumerate() {
+                validate_json(v, sub, &format!("{at}[{i}]"))?;
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,179 @@
+//! Recorded runs read back: the MCAP file through the `mcap` crate's reader, the rerun data
+//! through rerun's own decoding (in-memory sink and .rrd file), and an interrupted run.
+
+mod common;
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::BufReader;
+
+use quadswarm::prelude::*;
+use quadswarm::recording::{RecordOptions, RecordRate};
+
+fn short_paper(duration_s: f64) -> ValidScenario {
+    let mut v = common::scenario_file("paper_constraint.toml");
+    v.scenario.sim.duration_s = duration_s;
+    v.rates.total_ticks = (duration_s / v.scenario.sim.dt_s).round() as u64;
+    v
+}
+
+fn read_mcap(bytes: &[u8]) -> (BTreeMap<String, Vec<u64>>, BTreeMap<String, serde_json::Value>) {
+    let mut times: BTreeMap<String, Vec<u64>> = BTreeMap::new();
+    let mut schemas: BTreeMap<String, serde_json::Value> = BTreeMap::new();
+    for msg in mcap::MessageStream::new(bytes).expect("valid MCAP") {
+        let msg = msg.expect("message decodes");
+        let topic = msg.channel.topic.clone();
+        assert_eq!(msg.channel.message_encoding, "json", "{topic}");
+        let schema = msg.channel.schema.as_ref().expect("every channel has a schema");
+        assert_eq!(schema.encoding, "jsonschema", "{topic}");
+        let schema_json: serde_json::Value = serde_json::from_slice(&schema.data).expect("schema is JSON");
+        let value: serde_json::Value = serde_json::from_slice(&msg.data).unwrap_or_else(|e| panic!("{topic}: message is not JSON: {e}"));
+        common::validate_json(&value, &schema_json, &topic).unwrap_or_else(|e| panic!("{topic} ({}): {e}", schema.name));
+        schemas.insert(topic.clone(), serde_json::json!(schema.name));
+        times.entry(topic).or_default().push(msg.log_time);
+    }
+    (times, schemas)
+}
+
+#[test]
+fn mcap_file_has_channels_schemas_counts_and_valid_json() {
+    let dir = std::env::temp_dir().join(format!("quadswarm-rec-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("paper.mcap");
+    let v = short_paper(10.0);
+    let mut sim = Simulation::new(&v, &SimOptions::default());
+    sim.record(&RecordOptions { mcap: Some(path.clone()), hz: 50.0, ..Default::default() }).expect("mcap opens");
+    sim.run(None, |_, _| {});
+    let (summary, errors) = sim.finish();
+    assert!(errors.is_empty(), "{errors:?}");
+    let bytes = std::fs::read(&path).unwrap();
+    let info = mcap::Summary::read(&bytes).expect("summary section reads").expect("summary section present");
+    assert!(!info.chunk_indexes.is_empty(), "chunked");
+    assert!(info.chunk_indexes.iter().all(|c| c.compression == "zstd"), "compressed");
+    assert!(info.chunk_indexes.len() >= 10, "a chunk at least every simulated second: {}", info.chunk_indexes.len());
+    let (times, schemas) = read_mcap(&bytes);
+    let samples = 50 * 10;
+    for id in 0..3 {
+        assert_eq!(times[&format!("/vehicles/{id}/state")].len(), samples);
+        assert_eq!(times[&format!("/vehicles/{id}/setpoint")].len(), samples);
+        // A plan on every planner tick: t = 0, 0.35, ..., < 10 s.
+        assert_eq!(times[&format!("/vehicles/{id}/plan")].len(), 29);
+    }
+    assert_eq!(times["/tf"].len(), 3 * samples);
+    assert_eq!(times["/scene"].len(), samples);
+    assert_eq!(times["/scene/obstacles"].len(), 1);
+    assert_eq!(times["/summary"].len(), 1);
+    assert_eq!(schemas["/tf"], "foxglove.FrameTransform");
+    assert_eq!(schemas["/scene"], "foxglove.SceneUpdate");
+    for (topic, t) in &times {
+        assert!(t.windows(2).all(|w| w[0] <= w[1]), "{topic}: log times go backwards");
+    }
+    // Log time is simulation time: the last state sample is at 10 s.
+    assert_eq!(*times["/vehicles/0/state"].last().unwrap(), 10_000_000_000);
+    assert_eq!(times["/vehicles/0/state"][0], 20_000_000);
+    assert!(summary.sim_time_s > 9.99);
+}
+
+fn chunks_of(msgs: impl IntoIterator<Item = rerun::log::LogMsg>) -> BTreeMap<String, usize> {
+    let mut rows: BTreeMap<String, usize> = BTreeMap::new();
+    for msg in msgs {
+        if let rerun::log::LogMsg::ArrowMsg(_, arrow) = msg {
+            let chunk = rerun::log::Chunk::from_arrow_msg(&arrow).expect("chunk decodes");
+            *rows.entry(chunk.entity_path().to_string()).or_default() += chunk.num_rows();
+        }
+    }
+    rows
+}
+
+fn expect_rerun_content(rows: &BTreeMap<String, usize>, samples: usize) {
+    let paths: BTreeSet<&str> = rows.keys().map(|s| s.as_str()).collect();
+    for p in [
+        "/world/obstacles",
+        "/world/obstacles/danger",
+        "/world/vehicles/0",
+        "/world/vehicles/0/body",
+        "/world/vehicles/0/up",
+        "/world/trails/0",
+        "/world/plans/0",
+        "/world/reference/0/path",
+        "/world/reference/0/now",
+        "/world/formations/0/links",
+        "/plots/attitude/0/roll_deg",
+        "/plots/attitude/0/pitch_setpoint_deg",
+        "/plots/pair_distance_m/0-1",
+        "/plots/obstacle_clearance_m/2",
+        "/plots/formation_error_m/1",
+        "/plots/planner/mean_solve_time_us",
+        "/plots/planner/fallbacks",
+    ] {
+        assert!(paths.contains(p), "missing {p}; have {paths:?}");
+    }
+    for p in ["/world/vehicles/1", "/plots/attitude/1/roll_deg", "/world/trails/2", "/plots/pair_distance_m/1-2"] {
+        assert_eq!(rows[p], samples, "{p}");
+    }
+    assert_eq!(rows["/world/obstacles"], 1, "static, logged once");
+}
+
+#[test]
+fn rerun_memory_sink_holds_every_entity_path_and_row() {
+    let v = short_paper(4.0);
+    let mut sim = Simulation::new(&v, &SimOptions::default());
+    let (rec, storage) = rerun::RecordingStreamBuilder::new("quadswarm-test").memory().expect("memory sink");
+    sim.add_rerun(rec, true, RecordRate { every: 10 });
+    sim.run(None, |_, _| {});
+    let (_, errors) = sim.finish();
+    assert!(errors.is_empty(), "{errors:?}");
+    let rows = chunks_of(storage.take());
+    expect_rerun_content(&rows, 200);
+}
+
+fn decode_rrd(path: &std::path::Path) -> BTreeMap<String, usize> {
+    let file = std::fs::File::open(path).expect("rrd exists");
+    let decoder = rerun::external::re_log_encoding::DecoderApp::decode_eager(BufReader::new(file)).expect("rrd decodes");
+    chunks_of(decoder.map(|m| m.expect("message decodes")))
+}
+
+#[test]
+fn rrd_file_decodes_with_rerun() {
+    let dir = std::env::temp_dir().join(format!("quadswarm-rrd-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("paper.rrd");
+    let v = short_paper(4.0);
+    let mut sim = Simulation::new(&v, &SimOptions::default());
+    sim.record(&RecordOptions { rrd: Some(path.clone()), hz: 50.0, ..Default::default() }).expect("rrd opens");
+    sim.run(None, |_, _| {});
+    let (_, errors) = sim.finish();
+    assert!(errors.is_empty(), "{errors:?}");
+    expect_rerun_content(&decode_rrd(&path), 200);
+}
+
+#[test]
+fn sigint_stops_the_run_and_leaves_both_files_readable() {
+    let dir = std::env::temp_dir().join(format!("quadswarm-int-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (rrd, mcap_path) = (dir.join("int.rrd"), dir.join("int.mcap"));
+    let scenario = format!("{}/scenarios/paper_constraint.toml", env!("CARGO_MANIFEST_DIR"));
+    let child = common::bin()
+        .args(["run", &scenario, "--duration-s", "100000", "--threads", "1"])
+        .arg("--rrd")
+        .arg(&rrd)
+        .arg("--mcap")
+        .arg(&mcap_path)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("binary starts");
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    let status = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().expect("kill runs");
+    assert!(status.success());
+    let out = child.wait_with_output().expect("binary ends");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted at t ="), "{stderr}");
+    assert!(stderr.contains("contacts"), "summary printed: {stderr}");
+    let bytes = std::fs::read(&mcap_path).unwrap();
+    assert!(mcap::Summary::read(&bytes).expect("summary reads").is_some(), "mcap finished");
+    let (times, _) = read_mcap(&bytes);
+    assert_eq!(times["/summary"].len(), 1);
+    assert!(times["/vehicles/0/state"].len() > 50);
+    let rows = decode_rrd(&rrd);
+    assert!(rows["/world/vehicles/0"] > 50);
+}
