@@ -36,10 +36,18 @@ fn write_trace(sim: &mut Simulation, f: &mut impl Write) -> std::io::Result<()> 
     let t = sim.tick() as f64 * sim.scenario().scenario.sim.dt_s;
     let world = sim.app_mut().world_mut();
     let mut q = world.query::<(&VehicleId, &RigidBody, &MemberOf)>();
-    let rows: Vec<_> = q.iter(world).map(|(id, b, m)| (id.0, b.0.position, *m)).collect();
+    let rows: Vec<_> = q
+        .iter(world)
+        .map(|(id, b, m)| (id.0, b.0.position, *m))
+        .collect();
     for (id, p, m) in &rows {
-        let formation = world.get::<Formation>(m.formation).expect("formation entity");
-        let leader = rows.iter().find(|r| r.2.formation == m.formation && r.2.slot == 0).map_or(*p, |r| r.1);
+        let formation = world
+            .get::<Formation>(m.formation)
+            .expect("formation entity");
+        let leader = rows
+            .iter()
+            .find(|r| r.2.formation == m.formation && r.2.slot == 0)
+            .map_or(*p, |r| r.1);
         let err = (*p - (leader + formation.offsets[m.slot])).length();
         writeln!(f, "{t:.3},{id},{:.4},{:.4},{:.4},{err:.4}", p.x, p.y, p.z)?;
     }

@@ -29,7 +29,11 @@ pub fn lower_layer_scenario(n: usize, duration_s: f64) -> Scenario {
     s.planner.enabled = false;
     s.formations.push(FormationSection {
         offsets_m: None,
-        shape: Some(ShapeSection { kind: ShapeKind::Grid, count: n, spacing_m: 3.0 }),
+        shape: Some(ShapeSection {
+            kind: ShapeKind::Grid,
+            count: n,
+            spacing_m: 3.0,
+        }),
         start_m: [0.0, 0.0, 2.0],
         waypoints_m: vec![[1000.0, 0.0, 2.0]],
         cruise_speed_mps: 1.0,
@@ -53,7 +57,11 @@ fn row(label: &str, s: &Summary) -> String {
         per_vehicle_us(s.attitude_mpc.total_time_s, s),
         s.planner.solve_time_us.median,
         s.planner.solve_time_us.p99,
-        if s.planner.solves > 0 { 100.0 * s.planner.constrained as f64 / s.planner.solves as f64 } else { 0.0 },
+        if s.planner.solves > 0 {
+            100.0 * s.planner.constrained as f64 / s.planner.solves as f64
+        } else {
+            0.0
+        },
     )
 }
 
@@ -62,7 +70,10 @@ pub fn run(opts: &BenchOptions) -> Result<String, ScenarioError> {
     let mut out = String::new();
     out += "| case | vehicles | sim s | real-time factor | planner us/veh-s | position MPC us/veh-s | attitude MPC us/veh-s | planner solve median / p99 us | planner QPs via clarabel |\n";
     out += "|---|---|---|---|---|---|---|---|---|\n";
-    let options = SimOptions { duration_s: None, threads: opts.threads };
+    let options = SimOptions {
+        duration_s: None,
+        threads: opts.threads,
+    };
     for &n in &opts.vehicles {
         let v = lower_layer_scenario(n, opts.duration_s).validate()?;
         let mut sim = Simulation::new(&v, &options);

@@ -17,7 +17,9 @@ pub mod systems;
 /// The types most users need.
 pub mod prelude {
     pub use crate::components::*;
-    pub use crate::mpc::planner::{PlannerParams, PlannerRole, PlannerTerm, QpBuilder, Quantity, TermContext};
+    pub use crate::mpc::planner::{
+        PlannerParams, PlannerRole, PlannerTerm, QpBuilder, Quantity, TermContext,
+    };
     pub use crate::plugins::*;
     pub use crate::resources::*;
     pub use crate::scenario::{Scenario, ScenarioError, ValidScenario};

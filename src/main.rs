@@ -77,7 +77,12 @@ struct RecordArgs {
     #[arg(long, value_name = "PATH")]
     mcap: Option<PathBuf>,
     /// Samples per simulated second for the recordings.
-    #[arg(long, value_name = "HZ", default_value_t = 50.0, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "HZ",
+        default_value_t = 50.0,
+        allow_negative_numbers = true
+    )]
     record_hz: f64,
     /// Leave the obstacles' danger shells out of the recordings.
     #[arg(long)]
@@ -109,8 +114,15 @@ fn load(path: &PathBuf) -> Result<ValidScenario, ScenarioError> {
 
 fn check_duration(d: Option<f64>) -> Result<(), String> {
     match d {
-        Some(v) if !(v.is_finite() && v > 0.0 && v <= quadswarm::scenario::validate::MAX_DURATION_S) => {
-            Err(format!("--duration-s must be a number in (0, {}], got {v}", quadswarm::scenario::validate::MAX_DURATION_S))
+        Some(v)
+            if !(v.is_finite()
+                && v > 0.0
+                && v <= quadswarm::scenario::validate::MAX_DURATION_S) =>
+        {
+            Err(format!(
+                "--duration-s must be a number in (0, {}], got {v}",
+                quadswarm::scenario::validate::MAX_DURATION_S
+            ))
         }
         _ => Ok(()),
     }
@@ -118,12 +130,21 @@ fn check_duration(d: Option<f64>) -> Result<(), String> {
 
 fn check_threads(t: Option<usize>) -> Result<(), String> {
     match t {
-        Some(n) if n == 0 || n > 1024 => Err(format!("--threads must be between 1 and 1024, got {n}")),
+        Some(n) if n == 0 || n > 1024 => {
+            Err(format!("--threads must be between 1 and 1024, got {n}"))
+        }
         _ => Ok(()),
     }
 }
 
-fn run(path: PathBuf, duration_s: Option<f64>, summary: Option<String>, quiet: bool, threads: Option<usize>, record: RecordArgs) -> ExitCode {
+fn run(
+    path: PathBuf,
+    duration_s: Option<f64>,
+    summary: Option<String>,
+    quiet: bool,
+    threads: Option<usize>,
+    record: RecordArgs,
+) -> ExitCode {
     if let Err(e) = check_duration(duration_s).and(check_threads(threads)) {
         return bad_input(e);
     }
@@ -141,7 +162,13 @@ fn run(path: PathBuf, duration_s: Option<f64>, summary: Option<String>, quiet: b
             }
         });
     }
-    let mut sim = Simulation::new(&scenario, &SimOptions { duration_s, threads });
+    let mut sim = Simulation::new(
+        &scenario,
+        &SimOptions {
+            duration_s,
+            threads,
+        },
+    );
     if let Err(e) = sim.record(&record.options()) {
         return match e {
             quadswarm::recording::RecordError::Option(_) => bad_input(e),
@@ -155,8 +182,10 @@ fn run(path: PathBuf, duration_s: Option<f64>, summary: Option<String>, quiet: b
     let bar = indicatif::ProgressBar::new(sim.total_ticks());
     if show_bar {
         bar.set_style(
-            indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {percent:>3}% sim {msg} eta {eta}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:40}] {percent:>3}% sim {msg} eta {eta}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
     } else {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
@@ -172,7 +201,10 @@ fn run(path: PathBuf, duration_s: Option<f64>, summary: Option<String>, quiet: b
     });
     bar.finish_and_clear();
     if stopped {
-        eprintln!("interrupted at t = {:.3} s; summary of the run so far:", sim.tick() as f64 * dt);
+        eprintln!(
+            "interrupted at t = {:.3} s; summary of the run so far:",
+            sim.tick() as f64 * dt
+        );
     }
     let (s, record_errors) = sim.finish();
     for e in &record_errors {
@@ -205,29 +237,58 @@ fn run(path: PathBuf, duration_s: Option<f64>, summary: Option<String>, quiet: b
     if !record_errors.is_empty() {
         return ExitCode::from(1);
     }
-    if stopped { ExitCode::from(130) } else { ExitCode::SUCCESS }
+    if stopped {
+        ExitCode::from(130)
+    } else {
+        ExitCode::SUCCESS
+    }
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { scenario, duration_s, summary, quiet, threads, record } => run(scenario, duration_s, summary, quiet, threads, record),
+        Command::Run {
+            scenario,
+            duration_s,
+            summary,
+            quiet,
+            threads,
+            record,
+        } => run(scenario, duration_s, summary, quiet, threads, record),
         Command::Validate { scenario } => match load(&scenario) {
             Ok(v) => {
                 let n: usize = v.formations.iter().map(|f| f.offsets.len()).sum();
-                println!("{}: ok ({} vehicles, {} obstacles, {} ticks)", scenario.display(), n, v.obstacles.len(), v.rates.total_ticks);
+                println!(
+                    "{}: ok ({} vehicles, {} obstacles, {} ticks)",
+                    scenario.display(),
+                    n,
+                    v.obstacles.len(),
+                    v.rates.total_ticks
+                );
                 ExitCode::SUCCESS
             }
             Err(e) => bad_input(e),
         },
-        Command::Bench { duration_s, vehicles, paper, threads } => {
+        Command::Bench {
+            duration_s,
+            vehicles,
+            paper,
+            threads,
+        } => {
             if let Err(e) = check_duration(Some(duration_s)).and(check_threads(threads)) {
                 return bad_input(e);
             }
             if let Some(bad) = vehicles.iter().find(|n| **n == 0 || **n > 100_000) {
-                return bad_input(format!("--vehicles must be between 1 and 100000, got {bad}"));
+                return bad_input(format!(
+                    "--vehicles must be between 1 and 100000, got {bad}"
+                ));
             }
-            match bench::run(&bench::BenchOptions { duration_s, vehicles, paper_dir: paper, threads }) {
+            match bench::run(&bench::BenchOptions {
+                duration_s,
+                vehicles,
+                paper_dir: paper,
+                threads,
+            }) {
                 Ok(report) => {
                     println!("{report}");
                     ExitCode::SUCCESS

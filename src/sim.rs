@@ -7,7 +7,8 @@ use bevy_app::prelude::*;
 use bevy_tasks::{ComputeTaskPool, TaskPoolBuilder};
 
 use crate::plugins::{
-    CollisionMonitorPlugin, DirectTrackingPlugin, DynamicsPlugin, LowerLayerPlugin, PlannerPlugin, ScenarioPlugin, SimSchedulePlugin,
+    CollisionMonitorPlugin, DirectTrackingPlugin, DynamicsPlugin, LowerLayerPlugin, PlannerPlugin,
+    ScenarioPlugin, SimSchedulePlugin,
 };
 use crate::resources::{SimClock, SimRates};
 use crate::scenario::ValidScenario;
@@ -53,7 +54,11 @@ impl Simulation {
         app.add_plugins((
             SimSchedulePlugin {
                 dt_s: dt,
-                rates: SimRates { attitude_every: r.attitude_every, position_every: r.position_every, planner_every: r.planner_every },
+                rates: SimRates {
+                    attitude_every: r.attitude_every,
+                    position_every: r.position_every,
+                    planner_every: r.planner_every,
+                },
             },
             ScenarioPlugin(scenario.clone()),
             LowerLayerPlugin,
@@ -69,7 +74,12 @@ impl Simulation {
             Some(d) => (d / dt).round() as u64,
             None => r.total_ticks,
         };
-        Self { app, scenario: scenario.clone(), total_ticks, wall: Duration::ZERO }
+        Self {
+            app,
+            scenario: scenario.clone(),
+            total_ticks,
+            wall: Duration::ZERO,
+        }
     }
 
     /// The app, to add plugins or inspect the world.
@@ -142,27 +152,46 @@ impl Simulation {
     }
 
     /// Adds the sinks `opts` asks for (rerun file/viewer, MCAP). Call before the first step.
-    pub fn record(&mut self, opts: &crate::recording::RecordOptions) -> Result<(), crate::recording::RecordError> {
+    pub fn record(
+        &mut self,
+        opts: &crate::recording::RecordOptions,
+    ) -> Result<(), crate::recording::RecordError> {
         let every = opts.every_ticks(self.scenario.scenario.sim.dt_s)?;
         let rate = crate::recording::RecordRate { every };
         #[cfg(feature = "rerun")]
         if opts.rrd.is_some() || opts.spawn || opts.connect.is_some() {
-            let stream = crate::recording::rerun_stream(opts, self.scenario.scenario.name.as_deref().unwrap_or("unnamed"))?;
+            let stream = crate::recording::rerun_stream(
+                opts,
+                self.scenario.scenario.name.as_deref().unwrap_or("unnamed"),
+            )?;
             self.add_rerun(stream, opts.danger_shells, rate);
         }
         #[cfg(not(feature = "rerun"))]
         if opts.rrd.is_some() || opts.spawn || opts.connect.is_some() {
-            return Err(crate::recording::RecordError::Option("this build has no rerun support (built without the `rerun` feature)".into()));
+            return Err(crate::recording::RecordError::Option(
+                "this build has no rerun support (built without the `rerun` feature)".into(),
+            ));
         }
         #[cfg(feature = "mcap")]
         if let Some(path) = &opts.mcap {
-            let danger = if opts.danger_shells { self.scenario.planner.obstacle.danger_m } else { 0.0 };
-            let sink = crate::systems::record_mcap::McapSink::create(path, &self.scenario.obstacles, danger)?;
-            self.app.add_plugins(crate::plugins::McapPlugin::new(sink, rate));
+            let danger = if opts.danger_shells {
+                self.scenario.planner.obstacle.danger_m
+            } else {
+                0.0
+            };
+            let sink = crate::systems::record_mcap::McapSink::create(
+                path,
+                &self.scenario.obstacles,
+                danger,
+            )?;
+            self.app
+                .add_plugins(crate::plugins::McapPlugin::new(sink, rate));
         }
         #[cfg(not(feature = "mcap"))]
         if opts.mcap.is_some() {
-            return Err(crate::recording::RecordError::Option("this build has no MCAP support (built without the `mcap` feature)".into()));
+            return Err(crate::recording::RecordError::Option(
+                "this build has no MCAP support (built without the `mcap` feature)".into(),
+            ));
         }
         Ok(())
     }
@@ -170,7 +199,12 @@ impl Simulation {
     /// Records to an already created rerun stream (a file, a viewer, or `memory()` in tests):
     /// logs the static scene and the default blueprint now, samples every `rate.every` ticks.
     #[cfg(feature = "rerun")]
-    pub fn add_rerun(&mut self, stream: rerun::RecordingStream, danger_shells: bool, rate: crate::recording::RecordRate) {
+    pub fn add_rerun(
+        &mut self,
+        stream: rerun::RecordingStream,
+        danger_shells: bool,
+        rate: crate::recording::RecordRate,
+    ) {
         use crate::systems::record_rerun::{RerunSink, log_static_scene, send_blueprint};
         send_blueprint(&stream);
         let obstacles = crate::resources::ObstacleList(self.scenario.obstacles.clone());
@@ -181,12 +215,17 @@ impl Simulation {
             .map(|f| {
                 let n = 64;
                 let t_end = f.path.arrival_time_s();
-                (0..=n).map(|k| f.path.sample(t_end * k as f64 / n as f64).position).collect()
+                (0..=n)
+                    .map(|k| f.path.sample(t_end * k as f64 / n as f64).position)
+                    .collect()
             })
             .collect();
         let danger = danger_shells.then_some(self.scenario.planner.obstacle.danger_m);
         log_static_scene(&stream, &obstacles, danger, &paths);
-        self.app.add_plugins(crate::plugins::RerunPlugin::new(RerunSink::new(stream), rate));
+        self.app.add_plugins(crate::plugins::RerunPlugin::new(
+            RerunSink::new(stream),
+            rate,
+        ));
     }
 
     /// Ends the run: collects the summary, writes it to the MCAP file and finishes that file
@@ -197,13 +236,21 @@ impl Simulation {
         #[allow(unused_mut, reason = "only pushed to when a sink feature is on")]
         let mut errors = Vec::new();
         #[cfg(feature = "mcap")]
-        if let Some(sink) = self.app.world_mut().remove_resource::<crate::systems::record_mcap::McapSink>() {
+        if let Some(sink) = self
+            .app
+            .world_mut()
+            .remove_resource::<crate::systems::record_mcap::McapSink>()
+        {
             if let Err(e) = sink.finish(&summary) {
                 errors.push(e);
             }
         }
         #[cfg(feature = "rerun")]
-        if let Some(sink) = self.app.world_mut().remove_resource::<crate::systems::record_rerun::RerunSink>() {
+        if let Some(sink) = self
+            .app
+            .world_mut()
+            .remove_resource::<crate::systems::record_rerun::RerunSink>()
+        {
             if let Err(e) = sink.stream.flush_blocking() {
                 errors.push(crate::recording::RecordError::Rerun(e.to_string()));
             }

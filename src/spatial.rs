@@ -19,6 +19,23 @@ fn cell_of(p: DVec3, cell: f64) -> [i64; 3] {
     [c.x.floor() as i64, c.y.floor() as i64, c.z.floor() as i64]
 }
 
+/// Half of the 26 neighbour offsets: each unordered pair of adjacent cells appears once.
+const FORWARD: [(i64, i64, i64); 13] = [
+    (1, 0, 0),
+    (1, 1, 0),
+    (1, -1, 0),
+    (0, 1, 0),
+    (1, 0, 1),
+    (1, 1, 1),
+    (1, -1, 1),
+    (0, 1, 1),
+    (0, 0, 1),
+    (-1, 1, 1),
+    (-1, 0, 1),
+    (-1, -1, 1),
+    (0, -1, 1),
+];
+
 fn key(c: [i64; 3]) -> u64 {
     // 21 bits per axis, wrapping: collisions only cost extra distance checks.
     let m = (1u64 << 21) - 1;
@@ -33,13 +50,58 @@ impl SpatialGrid {
         self.points.extend(points);
         self.keyed.clear();
         let cell = self.cell_m;
-        self.keyed.extend(self.points.iter().enumerate().map(|(i, p)| (key(cell_of(*p, cell)), i as u32)));
+        self.keyed.extend(
+            self.points
+                .iter()
+                .enumerate()
+                .map(|(i, p)| (key(cell_of(*p, cell)), i as u32)),
+        );
         self.keyed.sort_unstable();
     }
 
     /// The indexed points.
     pub fn points(&self) -> &[DVec3] {
         &self.points
+    }
+
+    /// Calls `f(i, j, distance)` once for every pair i < j closer than `radius` (≤ the cell
+    /// size), visiting each occupied cell with its 13 forward neighbours: no per-point search.
+    /// The visiting order depends only on the points, so accumulations are deterministic.
+    pub fn for_each_pair(&self, radius: f64, mut f: impl FnMut(usize, usize, f64)) {
+        let r2 = radius * radius;
+        let keyed = &self.keyed;
+        let mut start = 0;
+        while start < keyed.len() {
+            let k = keyed[start].0;
+            let end = start + keyed[start..].iter().take_while(|e| e.0 == k).count();
+            let here = &keyed[start..end];
+            // Pairs inside the cell.
+            for (a, ea) in here.iter().enumerate() {
+                for eb in &here[a + 1..] {
+                    self.check(ea.1, eb.1, r2, &mut f);
+                }
+            }
+            // Pairs with the 13 neighbour cells that come "after" this one.
+            let c = cell_of(self.points[here[0].1 as usize], self.cell_m);
+            for (dx, dy, dz) in FORWARD {
+                let nk = key([c[0] + dx, c[1] + dy, c[2] + dz]);
+                let from = keyed.partition_point(|e| e.0 < nk);
+                for eb in keyed[from..].iter().take_while(|e| e.0 == nk) {
+                    for ea in here {
+                        self.check(ea.1, eb.1, r2, &mut f);
+                    }
+                }
+            }
+            start = end;
+        }
+    }
+
+    fn check(&self, a: u32, b: u32, r2: f64, f: &mut impl FnMut(usize, usize, f64)) {
+        let (a, b) = (a.min(b) as usize, a.max(b) as usize);
+        let d2 = (self.points[a] - self.points[b]).length_squared();
+        if d2 <= r2 {
+            f(a, b, d2.sqrt());
+        }
     }
 
     /// Indices of the points within `radius` of `at` (radius ≤ cell size), ascending, into `out`.
@@ -50,17 +112,11 @@ impl SpatialGrid {
         }
         let c = cell_of(at, self.cell_m);
         let r2 = radius * radius;
-        let mut seen_keys = [u64::MAX; 27];
-        let mut n_keys = 0;
+        // The 27 neighbour keys are distinct: ±1 never wraps a 21-bit axis onto itself.
         for dx in -1..=1 {
             for dy in -1..=1 {
                 for dz in -1..=1 {
                     let k = key([c[0] + dx, c[1] + dy, c[2] + dz]);
-                    if seen_keys[..n_keys].contains(&k) {
-                        continue;
-                    }
-                    seen_keys[n_keys] = k;
-                    n_keys += 1;
                     let start = self.keyed.partition_point(|e| e.0 < k);
                     for e in self.keyed[start..].iter().take_while(|e| e.0 == k) {
                         let i = e.1 as usize;
@@ -80,11 +136,48 @@ mod tests {
     use super::*;
 
     #[test]
+    fn pairs_match_brute_force() {
+        let pts: Vec<DVec3> = (0..400)
+            .map(|i| {
+                let f = i as f64;
+                DVec3::new(
+                    (f * 2.13).sin() * 25.0,
+                    (f * 0.37).cos() * 25.0,
+                    (f * 0.91).sin() * 8.0,
+                )
+            })
+            .collect();
+        let mut g = SpatialGrid::default();
+        g.rebuild(pts.iter().copied(), 5.0);
+        let mut got = Vec::new();
+        g.for_each_pair(5.0, |i, j, d| got.push((i, j, d)));
+        got.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+        let mut want = Vec::new();
+        for i in 0..pts.len() {
+            for j in i + 1..pts.len() {
+                let d = (pts[i] - pts[j]).length();
+                if d <= 5.0 {
+                    want.push((i, j, d));
+                }
+            }
+        }
+        assert_eq!(got.len(), want.len());
+        for (a, b) in got.iter().zip(&want) {
+            assert_eq!((a.0, a.1), (b.0, b.1));
+            assert!((a.2 - b.2).abs() < 1e-12);
+        }
+    }
+
+    #[test]
     fn grid_matches_brute_force() {
         let pts: Vec<DVec3> = (0..300)
             .map(|i| {
                 let f = i as f64;
-                DVec3::new((f * 1.37).sin() * 30.0, (f * 0.71).cos() * 30.0, (f * 0.13).sin() * 5.0)
+                DVec3::new(
+                    (f * 1.37).sin() * 30.0,
+                    (f * 0.71).cos() * 30.0,
+                    (f * 0.13).sin() * 5.0,
+                )
             })
             .collect();
         let mut g = SpatialGrid::default();
@@ -92,7 +185,9 @@ mod tests {
         let mut out = Vec::new();
         for p in &pts {
             g.query(*p, 3.5, &mut out);
-            let want: Vec<usize> = (0..pts.len()).filter(|j| (pts[*j] - *p).length() <= 3.5).collect();
+            let want: Vec<usize> = (0..pts.len())
+                .filter(|j| (pts[*j] - *p).length() <= 3.5)
+                .collect();
             assert_eq!(out, want);
         }
     }

@@ -16,14 +16,22 @@ pub struct TimingHistogram {
 
 impl Default for TimingHistogram {
     fn default() -> Self {
-        Self { counts: Box::new([0; BUCKETS]), total: 0, max_us: 0.0 }
+        Self {
+            counts: Box::new([0; BUCKETS]),
+            total: 0,
+            max_us: 0.0,
+        }
     }
 }
 
 impl TimingHistogram {
     /// Records one duration [µs].
     pub fn record(&mut self, us: f64) {
-        let k = if us <= BASE_US { 0 } else { ((us / BASE_US).ln() / GROWTH.ln()).ceil() as usize };
+        let k = if us <= BASE_US {
+            0
+        } else {
+            ((us / BASE_US).ln() / GROWTH.ln()).ceil() as usize
+        };
         self.counts[k.min(BUCKETS - 1)] += 1;
         self.total += 1;
         self.max_us = self.max_us.max(us);

@@ -5,7 +5,10 @@ use std::time::Duration;
 use bevy_ecs::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::components::{AttitudeMpcStats, Formation, LayerStats, MemberOf, PlannerState, PlannerStats, PositionMpcStats, Quadrotor, RigidBody};
+use crate::components::{
+    AttitudeMpcStats, Formation, LayerStats, MemberOf, PlannerState, PlannerStats,
+    PositionMpcStats, Quadrotor, RigidBody,
+};
 use crate::resources::{RunMetrics, SimClock};
 use crate::scenario::ValidScenario;
 
@@ -55,7 +58,11 @@ pub struct LayerSummary {
 
 impl LayerSummary {
     fn from_stats(s: &LayerStats) -> Self {
-        let q = |h: &crate::stats::TimingHistogram| SolveTimes { median: h.quantile_us(0.5), p99: h.quantile_us(0.99), max: h.max_us() };
+        let q = |h: &crate::stats::TimingHistogram| SolveTimes {
+            median: h.quantile_us(0.5),
+            p99: h.quantile_us(0.99),
+            max: h.max_us(),
+        };
         Self {
             solves: s.solves,
             closed_form: s.closed_form,
@@ -127,9 +134,18 @@ impl Summary {
     pub fn collect(world: &mut World, scenario: &ValidScenario, wall: Duration) -> Self {
         let clock = *world.resource::<SimClock>();
         let m = world.resource::<RunMetrics>().clone();
-        let (mut planner, mut position, mut attitude) = (LayerStats::default(), LayerStats::default(), LayerStats::default());
+        let (mut planner, mut position, mut attitude) = (
+            LayerStats::default(),
+            LayerStats::default(),
+            LayerStats::default(),
+        );
         let (mut builds, mut updates) = (0, 0);
-        let mut q = world.query::<(Option<&PlannerStats>, &PositionMpcStats, &AttitudeMpcStats, Option<&PlannerState>)>();
+        let mut q = world.query::<(
+            Option<&PlannerStats>,
+            &PositionMpcStats,
+            &AttitudeMpcStats,
+            Option<&PlannerState>,
+        )>();
         let mut vehicles = 0;
         for (p, pos, att, st) in q.iter(world) {
             vehicles += 1;
@@ -146,11 +162,21 @@ impl Summary {
         let mut goal_error: f64 = 0.0;
         let mut leader_error: f64 = 0.0;
         let mut final_formation: f64 = 0.0;
-        let mut members = world.query_filtered::<(Entity, &RigidBody, &MemberOf), With<Quadrotor>>();
-        let bodies: Vec<(Entity, glam::DVec3, MemberOf)> = members.iter(world).map(|(e, b, m)| (e, b.0.position, *m)).collect();
-        let formations: Vec<(Entity, Formation)> = world.query::<(Entity, &Formation)>().iter(world).map(|(e, f)| (e, f.clone())).collect();
+        let mut members =
+            world.query_filtered::<(Entity, &RigidBody, &MemberOf), With<Quadrotor>>();
+        let bodies: Vec<(Entity, glam::DVec3, MemberOf)> = members
+            .iter(world)
+            .map(|(e, b, m)| (e, b.0.position, *m))
+            .collect();
+        let formations: Vec<(Entity, Formation)> = world
+            .query::<(Entity, &Formation)>()
+            .iter(world)
+            .map(|(e, f)| (e, f.clone()))
+            .collect();
         for (_, position, member) in &bodies {
-            let Some((_, f)) = formations.iter().find(|(e, _)| *e == member.formation) else { continue };
+            let Some((_, f)) = formations.iter().find(|(e, _)| *e == member.formation) else {
+                continue;
+            };
             let err = (*position - (f.path.goal() + f.offsets[member.slot])).length();
             goal_error = goal_error.max(if err.is_finite() { err } else { f64::INFINITY });
             if member.slot == 0 {
@@ -163,16 +189,29 @@ impl Summary {
         let sim_time = clock.time_s();
         let wall_s = wall.as_secs_f64();
         let rms = |s: f64, n: u64| if n == 0 { 0.0 } else { (s / n as f64).sqrt() };
-        let name = scenario.scenario.name.clone().unwrap_or_else(|| "unnamed".into());
+        let name = scenario
+            .scenario
+            .name
+            .clone()
+            .unwrap_or_else(|| "unnamed".into());
         Self {
             scenario: name,
             vehicles,
             sim_time_s: sim_time,
             wall_time_s: wall_s,
             real_time_factor: if wall_s > 0.0 { sim_time / wall_s } else { 0.0 },
-            collisions: Collisions { vehicle_vehicle: m.vehicle_contacts, vehicle_obstacle: m.obstacle_contacts },
-            min_vehicle_distance_m: m.min_vehicle_distance_m.is_finite().then_some(m.min_vehicle_distance_m),
-            min_obstacle_clearance_m: m.min_obstacle_clearance_m.is_finite().then_some(m.min_obstacle_clearance_m),
+            collisions: Collisions {
+                vehicle_vehicle: m.vehicle_contacts,
+                vehicle_obstacle: m.obstacle_contacts,
+            },
+            min_vehicle_distance_m: m
+                .min_vehicle_distance_m
+                .is_finite()
+                .then_some(m.min_vehicle_distance_m),
+            min_obstacle_clearance_m: m
+                .min_obstacle_clearance_m
+                .is_finite()
+                .then_some(m.min_obstacle_clearance_m),
             formation_error_rms_m: rms(m.formation_sq_sum, m.formation_samples),
             formation_error_free_rms_m: rms(m.formation_free_sq_sum, m.formation_free_samples),
             formation_error_free_max_m: m.formation_free_max_m,
@@ -198,25 +237,53 @@ impl Summary {
         let layer = |name: &str, l: &LayerSummary| {
             format!(
                 "{name:<13} solves {:>9}  closed-form {:>9}  clarabel {:>7}  failures {:>4}  fallbacks {:>4}  median {:>7.1} us  p99 {:>7.1} us\n",
-                l.solves, l.closed_form, l.constrained, l.failures, l.fallbacks, l.solve_time_us.median, l.solve_time_us.p99
+                l.solves,
+                l.closed_form,
+                l.constrained,
+                l.failures,
+                l.fallbacks,
+                l.solve_time_us.median,
+                l.solve_time_us.p99
             )
         };
         let mut s = String::new();
         s += &format!("scenario            {}\n", self.scenario);
         s += &format!("vehicles            {}\n", self.vehicles);
-        s += &format!("sim time            {:.2} s in {:.2} s wall ({:.1}x real time)\n", self.sim_time_s, self.wall_time_s, self.real_time_factor);
-        s += &format!("contacts            vehicle-vehicle {}, vehicle-obstacle {}\n", self.collisions.vehicle_vehicle, self.collisions.vehicle_obstacle);
-        s += &format!("min pair distance   {} m\n", opt(self.min_vehicle_distance_m));
-        s += &format!("min clearance       {} m\n", opt(self.min_obstacle_clearance_m));
+        s += &format!(
+            "sim time            {:.2} s in {:.2} s wall ({:.1}x real time)\n",
+            self.sim_time_s, self.wall_time_s, self.real_time_factor
+        );
+        s += &format!(
+            "contacts            vehicle-vehicle {}, vehicle-obstacle {}\n",
+            self.collisions.vehicle_vehicle, self.collisions.vehicle_obstacle
+        );
+        s += &format!(
+            "min pair distance   {} m\n",
+            opt(self.min_vehicle_distance_m)
+        );
+        s += &format!(
+            "min clearance       {} m\n",
+            opt(self.min_obstacle_clearance_m)
+        );
         s += &format!(
             "formation error     rms {:.3} m, free-flight rms {:.3} / max {:.3} m, max {:.3} m, final {:.3} m\n",
-            self.formation_error_rms_m, self.formation_error_free_rms_m, self.formation_error_free_max_m, self.formation_error_max_m, self.formation_error_final_m
+            self.formation_error_rms_m,
+            self.formation_error_free_rms_m,
+            self.formation_error_free_max_m,
+            self.formation_error_max_m,
+            self.formation_error_final_m
         );
         s += &format!(
             "goal                max error {:.3} m, leader {:.3} m, reached {}, leader arrival {} s\n",
-            self.goal_error_max_m, self.leader_goal_error_m, self.goal_reached, opt(self.time_to_goal_s)
+            self.goal_error_max_m,
+            self.leader_goal_error_m,
+            self.goal_reached,
+            opt(self.time_to_goal_s)
         );
-        s += &format!("max tilt            {:.1} deg, non-finite states {}\n", self.max_tilt_deg, self.nonfinite_states);
+        s += &format!(
+            "max tilt            {:.1} deg, non-finite states {}\n",
+            self.max_tilt_deg, self.nonfinite_states
+        );
         s += &layer("planner", &self.planner);
         s += &layer("position MPC", &self.position_mpc);
         s += &layer("attitude MPC", &self.attitude_mpc);

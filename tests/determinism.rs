@@ -5,10 +5,24 @@ mod common;
 fn summary_with_threads(threads: usize, scenario: &str) -> serde_json::Value {
     let path = format!("{}/scenarios/{scenario}", env!("CARGO_MANIFEST_DIR"));
     let out = common::bin()
-        .args(["run", &path, "--quiet", "--summary", "-", "--threads", &threads.to_string(), "--duration-s", "30"])
+        .args([
+            "run",
+            &path,
+            "--quiet",
+            "--summary",
+            "-",
+            "--threads",
+            &threads.to_string(),
+            "--duration-s",
+            "30",
+        ])
         .output()
         .expect("binary runs");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let mut v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("summary is JSON");
     strip_timing(&mut v);
     v
@@ -17,7 +31,12 @@ fn summary_with_threads(threads: usize, scenario: &str) -> serde_json::Value {
 /// Removes wall-clock measurements, which legitimately differ between runs.
 fn strip_timing(v: &mut serde_json::Value) {
     if let Some(map) = v.as_object_mut() {
-        map.retain(|k, _| !(k.starts_with("wall_time") || k == "real_time_factor" || k.ends_with("time_us") || k == "total_time_s"));
+        map.retain(|k, _| {
+            !(k.starts_with("wall_time")
+                || k == "real_time_factor"
+                || k.ends_with("time_us")
+                || k == "total_time_s")
+        });
         for (_, child) in map.iter_mut() {
             strip_timing(child);
         }

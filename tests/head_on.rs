@@ -30,9 +30,20 @@ fn swap(lateral_m: f64) -> quadswarm::summary::Summary {
 fn head_on_swap_keeps_one_metre_for_every_lateral_offset() {
     for lateral in [0.0, 0.1, 0.5] {
         let s = swap(lateral);
-        println!("lateral {lateral}: min pair {:?}, goal error {:.3}", s.min_vehicle_distance_m, s.goal_error_max_m);
+        println!(
+            "lateral {lateral}: min pair {:?}, goal error {:.3}",
+            s.min_vehicle_distance_m, s.goal_error_max_m
+        );
         assert_eq!(s.collisions.vehicle_vehicle, 0);
-        assert!(s.min_vehicle_distance_m.unwrap() >= 1.0, "lateral {lateral}: {:?}", s.min_vehicle_distance_m);
-        assert!(s.goal_reached, "lateral {lateral}: goal error {}", s.goal_error_max_m);
+        assert!(
+            s.min_vehicle_distance_m.unwrap() >= 1.0,
+            "lateral {lateral}: {:?}",
+            s.min_vehicle_distance_m
+        );
+        assert!(
+            s.goal_reached,
+            "lateral {lateral}: goal error {}",
+            s.goal_error_max_m
+        );
     }
 }

@@ -30,7 +30,12 @@ fn step_response(axis: usize) -> Vec<f64> {
     while sim.tick() < sim.total_ticks() {
         sim.step_n(5);
         let world = sim.app_mut().world_mut();
-        let p = world.query::<&RigidBody>().single(world).expect("one vehicle").0.position;
+        let p = world
+            .query::<&RigidBody>()
+            .single(world)
+            .expect("one vehicle")
+            .0
+            .position;
         out.push(p[axis] - [0.0, 0.0, 2.0][axis]);
     }
     out
@@ -42,10 +47,21 @@ fn one_metre_steps_settle_within_2_cm_with_under_10_percent_overshoot() {
         let r = step_response(axis);
         // r goes from −1 to 0: overshoot is how far it passes 0.
         let overshoot = r.iter().copied().fold(f64::MIN, f64::max).max(0.0);
-        let settle = r.iter().rposition(|e| e.abs() > 0.02).map_or(0.0, |k| (k + 1) as f64 * 0.01);
-        println!("{name}: overshoot {:.1} %, settles (2 cm) at {settle:.2} s, final {:.4} m", overshoot * 100.0, r.last().unwrap());
+        let settle = r
+            .iter()
+            .rposition(|e| e.abs() > 0.02)
+            .map_or(0.0, |k| (k + 1) as f64 * 0.01);
+        println!(
+            "{name}: overshoot {:.1} %, settles (2 cm) at {settle:.2} s, final {:.4} m",
+            overshoot * 100.0,
+            r.last().unwrap()
+        );
         assert!(overshoot < 0.10, "{name} overshoot {overshoot}");
-        assert!(r.last().unwrap().abs() < 0.02, "{name} not settled: {}", r.last().unwrap());
+        assert!(
+            r.last().unwrap().abs() < 0.02,
+            "{name} not settled: {}",
+            r.last().unwrap()
+        );
         assert!(settle < 9.0, "{name} settles only at {settle} s");
     }
 }
@@ -73,8 +89,16 @@ fn three_vehicles_follow_a_ramped_straight_reference_within_10_cm() {
         sim.step_n(45);
         let t = sim.tick() as f64 * dt;
         let world = sim.app_mut().world_mut();
-        let rows: Vec<(DVec3, MemberOf)> = world.query::<(&RigidBody, &MemberOf)>().iter(world).map(|(b, m)| (b.0.position, *m)).collect();
-        let f = world.query::<&Formation>().single(world).expect("one formation").clone();
+        let rows: Vec<(DVec3, MemberOf)> = world
+            .query::<(&RigidBody, &MemberOf)>()
+            .iter(world)
+            .map(|(b, m)| (b.0.position, *m))
+            .collect();
+        let f = world
+            .query::<&Formation>()
+            .single(world)
+            .expect("one formation")
+            .clone();
         if t > 10.0 {
             for (p, m) in rows {
                 let target = f.path.sample(t).position + f.offsets[m.slot];

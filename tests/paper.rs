@@ -7,20 +7,58 @@ mod common;
 fn constraint_formulation_meets_the_default_table() {
     let s = common::run(&common::scenario_file("paper_constraint.toml"));
     println!("{}", s.table());
-    assert_eq!(s.collisions.vehicle_vehicle + s.collisions.vehicle_obstacle, 0);
+    assert_eq!(
+        s.collisions.vehicle_vehicle + s.collisions.vehicle_obstacle,
+        0
+    );
     assert_eq!(s.nonfinite_states, 0);
-    assert!(s.min_obstacle_clearance_m.unwrap() >= 1.75, "clearance {:?}", s.min_obstacle_clearance_m);
-    assert!(s.min_vehicle_distance_m.unwrap() >= 1.0, "pair {:?}", s.min_vehicle_distance_m);
-    assert!(s.formation_error_free_max_m <= 0.25, "free-flight formation error {}", s.formation_error_free_max_m);
-    assert!(s.formation_error_max_m <= 3.0, "max formation error {}", s.formation_error_max_m);
-    assert!(s.formation_error_final_m <= 0.05, "final formation error {}", s.formation_error_final_m);
-    assert!(s.leader_goal_error_m <= 0.1, "leader final error {}", s.leader_goal_error_m);
-    assert!(s.time_to_goal_s.is_some_and(|t| t <= 65.0), "t_reach {:?}", s.time_to_goal_s);
+    assert!(
+        s.min_obstacle_clearance_m.unwrap() >= 1.75,
+        "clearance {:?}",
+        s.min_obstacle_clearance_m
+    );
+    assert!(
+        s.min_vehicle_distance_m.unwrap() >= 1.0,
+        "pair {:?}",
+        s.min_vehicle_distance_m
+    );
+    assert!(
+        s.formation_error_free_max_m <= 0.25,
+        "free-flight formation error {}",
+        s.formation_error_free_max_m
+    );
+    assert!(
+        s.formation_error_max_m <= 3.0,
+        "max formation error {}",
+        s.formation_error_max_m
+    );
+    assert!(
+        s.formation_error_final_m <= 0.05,
+        "final formation error {}",
+        s.formation_error_final_m
+    );
+    assert!(
+        s.leader_goal_error_m <= 0.1,
+        "leader final error {}",
+        s.leader_goal_error_m
+    );
+    assert!(
+        s.time_to_goal_s.is_some_and(|t| t <= 65.0),
+        "t_reach {:?}",
+        s.time_to_goal_s
+    );
     assert!(s.max_tilt_deg <= 35.0, "tilt {}", s.max_tilt_deg);
     let solved = s.planner.solves - s.planner.failures;
-    assert!(solved as f64 >= 0.99 * s.planner.solves as f64, "{solved} of {} planner ticks solved", s.planner.solves);
+    assert!(
+        solved as f64 >= 0.99 * s.planner.solves as f64,
+        "{solved} of {} planner ticks solved",
+        s.planner.solves
+    );
     assert_eq!(s.planner.solves, 3 * 229, "80 s at 0.35 s, 3 vehicles");
-    assert!(s.planner.closed_form > 0 && s.planner.constrained > 0, "both planner paths are exercised");
+    assert!(
+        s.planner.closed_form > 0 && s.planner.constrained > 0,
+        "both planner paths are exercised"
+    );
 }
 
 /// The paper's own penalty formulation against the relaxed table. One deviation, measured
@@ -31,13 +69,40 @@ fn constraint_formulation_meets_the_default_table() {
 fn penalty_formulation_meets_the_relaxed_table() {
     let s = common::run(&common::scenario_file("paper.toml"));
     println!("{}", s.table());
-    assert_eq!(s.collisions.vehicle_vehicle + s.collisions.vehicle_obstacle, 0);
+    assert_eq!(
+        s.collisions.vehicle_vehicle + s.collisions.vehicle_obstacle,
+        0
+    );
     assert_eq!(s.nonfinite_states, 0);
-    assert!(s.min_obstacle_clearance_m.unwrap() >= 0.5, "clearance {:?}", s.min_obstacle_clearance_m);
-    assert!(s.min_vehicle_distance_m.unwrap() >= 1.0, "pair {:?}", s.min_vehicle_distance_m);
-    assert!(s.leader_goal_error_m <= 0.1, "leader final error {}", s.leader_goal_error_m);
-    assert!(s.time_to_goal_s.is_some_and(|t| t <= 75.0), "t_reach {:?}", s.time_to_goal_s);
-    assert!(s.formation_error_final_m <= 0.1, "final formation error {}", s.formation_error_final_m);
-    assert!(s.formation_error_max_m <= 10.5, "max formation error {}", s.formation_error_max_m);
+    assert!(
+        s.min_obstacle_clearance_m.unwrap() >= 0.5,
+        "clearance {:?}",
+        s.min_obstacle_clearance_m
+    );
+    assert!(
+        s.min_vehicle_distance_m.unwrap() >= 1.0,
+        "pair {:?}",
+        s.min_vehicle_distance_m
+    );
+    assert!(
+        s.leader_goal_error_m <= 0.1,
+        "leader final error {}",
+        s.leader_goal_error_m
+    );
+    assert!(
+        s.time_to_goal_s.is_some_and(|t| t <= 75.0),
+        "t_reach {:?}",
+        s.time_to_goal_s
+    );
+    assert!(
+        s.formation_error_final_m <= 0.1,
+        "final formation error {}",
+        s.formation_error_final_m
+    );
+    assert!(
+        s.formation_error_max_m <= 10.5,
+        "max formation error {}",
+        s.formation_error_max_m
+    );
     assert!(s.max_tilt_deg <= 45.0, "tilt {}", s.max_tilt_deg);
 }

@@ -31,7 +31,11 @@ fn random_scenario(seed: u64) -> String {
     let start = DVec3::new(0.0, 0.0, rng.range(1.5, 4.0));
     let heading = rng.range(0.0, std::f64::consts::TAU);
     let dist = rng.range(40.0, 60.0);
-    let goal = DVec3::new(heading.cos() * dist, heading.sin() * dist, rng.range(1.5, 5.0));
+    let goal = DVec3::new(
+        heading.cos() * dist,
+        heading.sin() * dist,
+        rng.range(1.5, 5.0),
+    );
     let spacing = 3.0;
     let offsets = quadswarm::scenario::shapes::shape_offsets(
         serde_plain_kind(kind),
@@ -49,9 +53,13 @@ fn random_scenario(seed: u64) -> String {
         let along = start.lerp(goal, rng.range(0.15, 0.85));
         let c = DVec3::new(0.0, 0.0, 0.0) + along + lateral * rng.range(-6.0, 6.0);
         let c = DVec3::new(c.x, c.y, rng.range(0.0, 6.0));
-        let apart = obstacles.iter().all(|(o, ro)| (c - *o).length() - r - ro >= 5.0);
+        let apart = obstacles
+            .iter()
+            .all(|(o, ro)| (c - *o).length() - r - ro >= 5.0);
         let clear_of = |p: DVec3| (p - c).length() - r > 4.0 + 0.5;
-        let ends_clear = offsets.iter().all(|o| clear_of(start + *o) && clear_of(goal + *o));
+        let ends_clear = offsets
+            .iter()
+            .all(|o| clear_of(start + *o) && clear_of(goal + *o));
         if apart && ends_clear {
             obstacles.push((c, r));
         }
@@ -64,7 +72,10 @@ fn random_scenario(seed: u64) -> String {
         start.x, start.y, start.z, goal.x, goal.y, goal.z
     );
     for (c, r) in obstacles {
-        s += &format!("[[obstacles]]\ncenter_m = [{}, {}, {}]\nradius_m = {r}\n", c.x, c.y, c.z);
+        s += &format!(
+            "[[obstacles]]\ncenter_m = [{}, {}, {}]\nradius_m = {r}\n",
+            c.x, c.y, c.z
+        );
     }
     s
 }
@@ -96,27 +107,47 @@ fn random_formations_cross_random_fields_without_contact() {
             s.min_obstacle_clearance_m,
             s.goal_error_max_m
         );
-        assert_eq!(s.collisions.vehicle_vehicle + s.collisions.vehicle_obstacle, 0, "contact in:\n{text}");
+        assert_eq!(
+            s.collisions.vehicle_vehicle + s.collisions.vehicle_obstacle,
+            0,
+            "contact in:\n{text}"
+        );
         assert_eq!(s.nonfinite_states, 0);
         if s.goal_reached {
             at_goal += 1;
         }
     }
-    assert!(at_goal as f64 >= 0.98 * runs as f64, "{at_goal} of {runs} runs had every vehicle at its goal");
+    assert!(
+        at_goal as f64 >= 0.98 * runs as f64,
+        "{at_goal} of {runs} runs had every vehicle at its goal"
+    );
 }
 
 /// A vehicle (and a whole formation) aimed exactly at an obstacle's centre, at its height:
 /// the half-space alone gives no sideways pull there; the tie-break must carry it round.
 #[test]
 fn dead_centre_approach_does_not_stall() {
-    for shape in ["offsets_m = [[0.0, 0.0, 0.0]]", "shape = { kind = \"triangle\", count = 3, spacing_m = 3.0 }"] {
+    for shape in [
+        "offsets_m = [[0.0, 0.0, 0.0]]",
+        "shape = { kind = \"triangle\", count = 3, spacing_m = 3.0 }",
+    ] {
         let v = common::scenario(&format!(
             "[sim]\nduration_s = 60.0\n[[formations]]\n{shape}\nstart_m = [0.0, 0.0, 3.0]\nwaypoints_m = [[30.0, 0.0, 3.0]]\n\
              [[obstacles]]\ncenter_m = [15.0, 0.0, 3.0]\nradius_m = 3.0\n"
         ));
         let s = common::run(&v);
-        println!("{shape}: goal error {:.3}, clearance {:?}", s.goal_error_max_m, s.min_obstacle_clearance_m);
-        assert_eq!(s.collisions.vehicle_obstacle + s.collisions.vehicle_vehicle, 0);
-        assert!(s.goal_reached, "{shape}: stalled, goal error {}", s.goal_error_max_m);
+        println!(
+            "{shape}: goal error {:.3}, clearance {:?}",
+            s.goal_error_max_m, s.min_obstacle_clearance_m
+        );
+        assert_eq!(
+            s.collisions.vehicle_obstacle + s.collisions.vehicle_vehicle,
+            0
+        );
+        assert!(
+            s.goal_reached,
+            "{shape}: stalled, goal error {}",
+            s.goal_error_max_m
+        );
     }
 }

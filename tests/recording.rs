@@ -16,18 +16,30 @@ fn short_paper(duration_s: f64) -> ValidScenario {
     v
 }
 
-fn read_mcap(bytes: &[u8]) -> (BTreeMap<String, Vec<u64>>, BTreeMap<String, serde_json::Value>) {
+fn read_mcap(
+    bytes: &[u8],
+) -> (
+    BTreeMap<String, Vec<u64>>,
+    BTreeMap<String, serde_json::Value>,
+) {
     let mut times: BTreeMap<String, Vec<u64>> = BTreeMap::new();
     let mut schemas: BTreeMap<String, serde_json::Value> = BTreeMap::new();
     for msg in mcap::MessageStream::new(bytes).expect("valid MCAP") {
         let msg = msg.expect("message decodes");
         let topic = msg.channel.topic.clone();
         assert_eq!(msg.channel.message_encoding, "json", "{topic}");
-        let schema = msg.channel.schema.as_ref().expect("every channel has a schema");
+        let schema = msg
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
         assert_eq!(schema.encoding, "jsonschema", "{topic}");
-        let schema_json: serde_json::Value = serde_json::from_slice(&schema.data).expect("schema is JSON");
-        let value: serde_json::Value = serde_json::from_slice(&msg.data).unwrap_or_else(|e| panic!("{topic}: message is not JSON: {e}"));
-        common::validate_json(&value, &schema_json, &topic).unwrap_or_else(|e| panic!("{topic} ({}): {e}", schema.name));
+        let schema_json: serde_json::Value =
+            serde_json::from_slice(&schema.data).expect("schema is JSON");
+        let value: serde_json::Value = serde_json::from_slice(&msg.data)
+            .unwrap_or_else(|e| panic!("{topic}: message is not JSON: {e}"));
+        common::validate_json(&value, &schema_json, &topic)
+            .unwrap_or_else(|e| panic!("{topic} ({}): {e}", schema.name));
         schemas.insert(topic.clone(), serde_json::json!(schema.name));
         times.entry(topic).or_default().push(msg.log_time);
     }
@@ -41,15 +53,29 @@ fn mcap_file_has_channels_schemas_counts_and_valid_json() {
     let path = dir.join("paper.mcap");
     let v = short_paper(10.0);
     let mut sim = Simulation::new(&v, &SimOptions::default());
-    sim.record(&RecordOptions { mcap: Some(path.clone()), hz: 50.0, ..Default::default() }).expect("mcap opens");
+    sim.record(&RecordOptions {
+        mcap: Some(path.clone()),
+        hz: 50.0,
+        ..Default::default()
+    })
+    .expect("mcap opens");
     sim.run(None, |_, _| {});
     let (summary, errors) = sim.finish();
     assert!(errors.is_empty(), "{errors:?}");
     let bytes = std::fs::read(&path).unwrap();
-    let info = mcap::Summary::read(&bytes).expect("summary section reads").expect("summary section present");
+    let info = mcap::Summary::read(&bytes)
+        .expect("summary section reads")
+        .expect("summary section present");
     assert!(!info.chunk_indexes.is_empty(), "chunked");
-    assert!(info.chunk_indexes.iter().all(|c| c.compression == "zstd"), "compressed");
-    assert!(info.chunk_indexes.len() >= 10, "a chunk at least every simulated second: {}", info.chunk_indexes.len());
+    assert!(
+        info.chunk_indexes.iter().all(|c| c.compression == "zstd"),
+        "compressed"
+    );
+    assert!(
+        info.chunk_indexes.len() >= 10,
+        "a chunk at least every simulated second: {}",
+        info.chunk_indexes.len()
+    );
     let (times, schemas) = read_mcap(&bytes);
     let samples = 50 * 10;
     for id in 0..3 {
@@ -65,7 +91,10 @@ fn mcap_file_has_channels_schemas_counts_and_valid_json() {
     assert_eq!(schemas["/tf"], "foxglove.FrameTransform");
     assert_eq!(schemas["/scene"], "foxglove.SceneUpdate");
     for (topic, t) in &times {
-        assert!(t.windows(2).all(|w| w[0] <= w[1]), "{topic}: log times go backwards");
+        assert!(
+            t.windows(2).all(|w| w[0] <= w[1]),
+            "{topic}: log times go backwards"
+        );
     }
     // Log time is simulation time: the last state sample is at 10 s.
     assert_eq!(*times["/vehicles/0/state"].last().unwrap(), 10_000_000_000);
@@ -107,7 +136,12 @@ fn expect_rerun_content(rows: &BTreeMap<String, usize>, samples: usize) {
     ] {
         assert!(paths.contains(p), "missing {p}; have {paths:?}");
     }
-    for p in ["/world/vehicles/1", "/plots/attitude/1/roll_deg", "/world/trails/2", "/plots/pair_distance_m/1-2"] {
+    for p in [
+        "/world/vehicles/1",
+        "/plots/attitude/1/roll_deg",
+        "/world/trails/2",
+        "/plots/pair_distance_m/1-2",
+    ] {
         assert_eq!(rows[p], samples, "{p}");
     }
     assert_eq!(rows["/world/obstacles"], 1, "static, logged once");
@@ -117,7 +151,9 @@ fn expect_rerun_content(rows: &BTreeMap<String, usize>, samples: usize) {
 fn rerun_memory_sink_holds_every_entity_path_and_row() {
     let v = short_paper(4.0);
     let mut sim = Simulation::new(&v, &SimOptions::default());
-    let (rec, storage) = rerun::RecordingStreamBuilder::new("quadswarm-test").memory().expect("memory sink");
+    let (rec, storage) = rerun::RecordingStreamBuilder::new("quadswarm-test")
+        .memory()
+        .expect("memory sink");
     sim.add_rerun(rec, true, RecordRate { every: 10 });
     sim.run(None, |_, _| {});
     let (_, errors) = sim.finish();
@@ -128,7 +164,8 @@ fn rerun_memory_sink_holds_every_entity_path_and_row() {
 
 fn decode_rrd(path: &std::path::Path) -> BTreeMap<String, usize> {
     let file = std::fs::File::open(path).expect("rrd exists");
-    let decoder = rerun::external::re_log_encoding::DecoderApp::decode_eager(BufReader::new(file)).expect("rrd decodes");
+    let decoder = rerun::external::re_log_encoding::DecoderApp::decode_eager(BufReader::new(file))
+        .expect("rrd decodes");
     chunks_of(decoder.map(|m| m.expect("message decodes")))
 }
 
@@ -139,7 +176,12 @@ fn rrd_file_decodes_with_rerun() {
     let path = dir.join("paper.rrd");
     let v = short_paper(4.0);
     let mut sim = Simulation::new(&v, &SimOptions::default());
-    sim.record(&RecordOptions { rrd: Some(path.clone()), hz: 50.0, ..Default::default() }).expect("rrd opens");
+    sim.record(&RecordOptions {
+        rrd: Some(path.clone()),
+        hz: 50.0,
+        ..Default::default()
+    })
+    .expect("rrd opens");
     sim.run(None, |_, _| {});
     let (_, errors) = sim.finish();
     assert!(errors.is_empty(), "{errors:?}");
@@ -151,7 +193,10 @@ fn sigint_stops_the_run_and_leaves_both_files_readable() {
     let dir = std::env::temp_dir().join(format!("quadswarm-int-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let (rrd, mcap_path) = (dir.join("int.rrd"), dir.join("int.mcap"));
-    let scenario = format!("{}/scenarios/paper_constraint.toml", env!("CARGO_MANIFEST_DIR"));
+    let scenario = format!(
+        "{}/scenarios/paper_constraint.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
     let child = common::bin()
         .args(["run", &scenario, "--duration-s", "100000", "--threads", "1"])
         .arg("--rrd")
@@ -162,7 +207,10 @@ fn sigint_stops_the_run_and_leaves_both_files_readable() {
         .spawn()
         .expect("binary starts");
     std::thread::sleep(std::time::Duration::from_millis(2500));
-    let status = std::process::Command::new("kill").args(["-INT", &child.id().to_string()]).status().expect("kill runs");
+    let status = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill runs");
     assert!(status.success());
     let out = child.wait_with_output().expect("binary ends");
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -170,7 +218,12 @@ fn sigint_stops_the_run_and_leaves_both_files_readable() {
     assert!(stderr.contains("interrupted at t ="), "{stderr}");
     assert!(stderr.contains("contacts"), "summary printed: {stderr}");
     let bytes = std::fs::read(&mcap_path).unwrap();
-    assert!(mcap::Summary::read(&bytes).expect("summary reads").is_some(), "mcap finished");
+    assert!(
+        mcap::Summary::read(&bytes)
+            .expect("summary reads")
+            .is_some(),
+        "mcap finished"
+    );
     let (times, _) = read_mcap(&bytes);
     assert_eq!(times["/summary"].len(), 1);
     assert!(times["/vehicles/0/state"].len() > 50);

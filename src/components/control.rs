@@ -2,7 +2,9 @@
 
 use bevy_ecs::prelude::*;
 
-use crate::mpc::lower::{AttitudeTarget, RotationalState, SolvePath, TranslationalReference, TranslationalState};
+use crate::mpc::lower::{
+    AttitudeTarget, RotationalState, SolvePath, TranslationalReference, TranslationalState,
+};
 use crate::mpc::quadrotor::Actuation;
 use crate::stats::TimingHistogram;
 

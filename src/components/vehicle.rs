@@ -5,7 +5,10 @@ use glam::DVec3;
 
 use crate::mpc::quadrotor::{Airframe, QuadState};
 
-use super::{AttitudeController, AttitudeSetpoint, AttitudeMpcStats, PositionController, PositionMpcStats, RotorCommand, RotorSpeeds, TrackingReference};
+use super::{
+    AttitudeController, AttitudeMpcStats, AttitudeSetpoint, PositionController, PositionMpcStats,
+    RotorCommand, RotorSpeeds, TrackingReference,
+};
 
 /// Marks a quadrotor; requiring the components every vehicle needs.
 #[derive(Component, Debug, Clone, Copy, Default)]

@@ -87,12 +87,23 @@ impl AxisMpc {
         let hessian = rht.mul(&h).add_scaled(&Mat::identity(n), w.input_weight);
         let cross = rht.mul(&f);
         let gain_sequence = hessian.spd_solve(&cross)?;
-        Some(Self { beta, dt_s: w.dt_s, horizon: n, hessian, cross, gain_sequence })
+        Some(Self {
+            beta,
+            dt_s: w.dt_s,
+            horizon: n,
+            hessian,
+            cross,
+            gain_sequence,
+        })
     }
 
     /// The receding-horizon gain K (first row of G): `δ = −K e`.
     pub fn gain(&self) -> [f64; 3] {
-        [self.gain_sequence[(0, 0)], self.gain_sequence[(0, 1)], self.gain_sequence[(0, 2)]]
+        [
+            self.gain_sequence[(0, 0)],
+            self.gain_sequence[(0, 1)],
+            self.gain_sequence[(0, 2)],
+        ]
     }
 
     /// Unconstrained optimal move sequence `−G e` written into `out` (length N).
@@ -114,7 +125,13 @@ mod tests {
     use super::*;
 
     fn weights(dt: f64, n: usize, q: f64, r: f64, w: [f64; 3]) -> AxisWeights {
-        AxisWeights { dt_s: dt, horizon: n, input_weight: q, tracking_weight: r, state_weights: w }
+        AxisWeights {
+            dt_s: dt,
+            horizon: n,
+            input_weight: q,
+            tracking_weight: r,
+            state_weights: w,
+        }
     }
 
     fn assert_gain(k: [f64; 3], want: [f64; 3]) {
@@ -137,7 +154,8 @@ mod tests {
         assert_gain(xy_lit.gain(), [0.89786, 1.20988, 0.27262]);
         let rp = AxisMpc::new(&weights(0.01, 10, 1.0, 1e4, [1.0, 0.0, 1.0]), 52.5).unwrap();
         assert_gain(rp.gain(), [59.4139, 1.82942, 4.09273]);
-        let yaw = AxisMpc::new(&weights(0.01, 10, 1.0, 1e4, [1.0, 0.0, 1.0]), 1.0 / 0.0084).unwrap();
+        let yaw =
+            AxisMpc::new(&weights(0.01, 10, 1.0, 1e4, [1.0, 0.0, 1.0]), 1.0 / 0.0084).unwrap();
         assert_gain(yaw.gain(), [44.83935, 1.11993, 3.34869]);
         let roll_lit = AxisMpc::new(&weights(0.09, 10, 1.0, 1e4, [1.0; 3]), 52.5).unwrap();
         assert_gain(roll_lit.gain(), [0.16800, 0.22635, 0.05102]);

@@ -14,7 +14,11 @@ pub struct Mat {
 impl Mat {
     /// All zeros.
     pub fn zeros(rows: usize, cols: usize) -> Self {
-        Self { rows, cols, data: vec![0.0; rows * cols] }
+        Self {
+            rows,
+            cols,
+            data: vec![0.0; rows * cols],
+        }
     }
 
     /// The identity.
@@ -28,7 +32,11 @@ impl Mat {
 
     /// Builds from nested rows.
     pub fn from_rows<const C: usize>(rows: &[[f64; C]]) -> Self {
-        Self { rows: rows.len(), cols: C, data: rows.iter().flatten().copied().collect() }
+        Self {
+            rows: rows.len(),
+            cols: C,
+            data: rows.iter().flatten().copied().collect(),
+        }
     }
 
     /// The transpose.
@@ -167,6 +175,10 @@ mod tests {
                 assert!((id[(r, c)] - e).abs() < 1e-12);
             }
         }
-        assert!(Mat::from_rows(&[[1.0, 2.0], [2.0, 1.0]]).cholesky().is_none());
+        assert!(
+            Mat::from_rows(&[[1.0, 2.0], [2.0, 1.0]])
+                .cholesky()
+                .is_none()
+        );
     }
 }

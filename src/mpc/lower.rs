@@ -123,7 +123,14 @@ fn within(moves: &[f64], lo: f64, hi: f64) -> bool {
 }
 
 /// One box-limited axis move: closed form when it fits, else clarabel.
-fn box_limited_move(mpc: &AxisMpc, e: [f64; 3], lo: f64, hi: f64, limits: LimitHandling, buf: &mut [f64]) -> (f64, SolvePath) {
+fn box_limited_move(
+    mpc: &AxisMpc,
+    e: [f64; 3],
+    lo: f64,
+    hi: f64,
+    limits: LimitHandling,
+    buf: &mut [f64],
+) -> (f64, SolvePath) {
     let n = mpc.horizon;
     mpc.unconstrained_moves(e, &mut buf[..n]);
     if within(&buf[..n], lo, hi) {
@@ -161,7 +168,14 @@ pub fn translational_step(
     let ff = m * (GRAVITY + r.acceleration.z);
     let u1_max = frame.max_thrust_n();
     let e_z = [err.z, derr.z, state.integral.z];
-    let (dz, z_path) = box_limited_move(&model.z, e_z, -ff, u1_max * tilt_cos - ff, model.position_limits, &mut buf);
+    let (dz, z_path) = box_limited_move(
+        &model.z,
+        e_z,
+        -ff,
+        u1_max * tilt_cos - ff,
+        model.position_limits,
+        &mut buf,
+    );
     let u1 = ((ff + dz) / tilt_cos).clamp(0.0, u1_max);
 
     // xy loop (§2.3): β = U1/m, gain cached on a β grid.
@@ -175,7 +189,14 @@ pub fn translational_step(
     let ffx = (m * r.acceleration.x / u1_safe).clamp(-1.0, 1.0);
     let ffy = (m * r.acceleration.y / u1_safe).clamp(-1.0, 1.0);
     let (ux, uy, xy_path) = match state.xy_cache.as_ref() {
-        Some(xy) => xy_moves(xy, [err.x, derr.x, state.integral.x], [err.y, derr.y, state.integral.y], (ffx, ffy), limit, model.position_limits),
+        Some(xy) => xy_moves(
+            xy,
+            [err.x, derr.x, state.integral.x],
+            [err.y, derr.y, state.integral.y],
+            (ffx, ffy),
+            limit,
+            model.position_limits,
+        ),
         None => (ffx, ffy, SolvePath::Fallback),
     };
     // Final guard: the tilt limit holds whatever path was taken.
@@ -186,10 +207,15 @@ pub fn translational_step(
     // §2.4: exact inverse of the thrust direction for the current yaw.
     let (spsi, cpsi) = s.attitude.z.sin_cos();
     let roll = (ux * spsi - uy * cpsi).clamp(-1.0, 1.0).asin();
-    let pitch = ((ux * cpsi + uy * spsi) / roll.cos()).clamp(-1.0, 1.0).asin();
+    let pitch = ((ux * cpsi + uy * spsi) / roll.cos())
+        .clamp(-1.0, 1.0)
+        .asin();
 
     state.integral += err * dt;
-    let target = AttitudeTarget { thrust_n: u1, attitude_rad: DVec3::new(roll, pitch, 0.0) };
+    let target = AttitudeTarget {
+        thrust_n: u1,
+        attitude_rad: DVec3::new(roll, pitch, 0.0),
+    };
     (target, [z_path, xy_path])
 }
 
@@ -258,12 +284,26 @@ pub fn rotational_step(
     for axis in 0..3 {
         let e = [err[axis], s.rates[axis], state.integral[axis]];
         let lim = if axis == 2 { yaw_lim } else { force_lim };
-        let (u, path) = box_limited_move(&model.attitude[axis], e, -lim, lim, model.attitude_limits, &mut buf);
+        let (u, path) = box_limited_move(
+            &model.attitude[axis],
+            e,
+            -lim,
+            lim,
+            model.attitude_limits,
+            &mut buf,
+        );
         out[axis] = u;
         paths[axis] = path;
     }
     state.integral += err * dt;
-    (TorqueCommand { u2_n: out[0], u3_n: out[1], u4_nm: out[2] }, paths)
+    (
+        TorqueCommand {
+            u2_n: out[0],
+            u3_n: out[1],
+            u4_nm: out[2],
+        },
+        paths,
+    )
 }
 
 #[cfg(test)]
@@ -271,7 +311,13 @@ mod tests {
     use super::*;
 
     fn model() -> LowerLayerModel {
-        let t = |dt, n, q, r, w| AxisWeights { dt_s: dt, horizon: n, input_weight: q, tracking_weight: r, state_weights: w };
+        let t = |dt, n, q, r, w| AxisWeights {
+            dt_s: dt,
+            horizon: n,
+            input_weight: q,
+            tracking_weight: r,
+            state_weights: w,
+        };
         LowerLayerModel::new(
             Airframe::default(),
             t(0.09, 3, 10.0, 1e4, [1.0, 0.1, 0.1]),
@@ -287,7 +333,10 @@ mod tests {
         let m = model();
         let mut st = TranslationalState::default();
         let s = QuadState::at_rest(DVec3::new(0.0, 0.0, 1.0));
-        let r = TranslationalReference { position: s.position, ..Default::default() };
+        let r = TranslationalReference {
+            position: s.position,
+            ..Default::default()
+        };
         let (t, paths) = translational_step(&m, &mut st, &s, &r);
         assert!((t.thrust_n - 0.74 * GRAVITY).abs() < 1e-9);
         assert_eq!(t.attitude_rad, DVec3::ZERO);
@@ -299,7 +348,10 @@ mod tests {
         let m = model();
         let mut st = TranslationalState::default();
         let s = QuadState::at_rest(DVec3::new(0.0, 0.0, 1.0));
-        let r = TranslationalReference { position: DVec3::new(5.0, 5.0, 3.0), ..Default::default() };
+        let r = TranslationalReference {
+            position: DVec3::new(5.0, 5.0, 3.0),
+            ..Default::default()
+        };
         let (t, paths) = translational_step(&m, &mut st, &s, &r);
         assert!(t.thrust_n <= m.frame.max_thrust_n() + 1e-9);
         let tilt = (t.attitude_rad.x.cos() * t.attitude_rad.y.cos()).acos();

@@ -36,7 +36,12 @@ impl ReferencePath {
             let last = *cumulative.last().expect("non-empty");
             cumulative.push(last + (w[1] - w[0]).length());
         }
-        Self { points, cumulative, cruise_speed_mps, ramp_s }
+        Self {
+            points,
+            cumulative,
+            cruise_speed_mps,
+            ramp_s,
+        }
     }
 
     /// Total length [m].
@@ -64,20 +69,38 @@ impl ReferencePath {
     fn progress(&self, t: f64) -> (f64, f64, f64) {
         let (v, tr) = (self.cruise_speed_mps, self.ramp_s);
         let t = t.max(0.0);
-        let (s, ds, dds) = if t < tr { (v * t * t / (2.0 * tr), v * t / tr, v / tr) } else { (v * (t - 0.5 * tr), v, 0.0) };
-        if s >= self.length_m() { (self.length_m(), 0.0, 0.0) } else { (s, ds, dds) }
+        let (s, ds, dds) = if t < tr {
+            (v * t * t / (2.0 * tr), v * t / tr, v / tr)
+        } else {
+            (v * (t - 0.5 * tr), v, 0.0)
+        };
+        if s >= self.length_m() {
+            (self.length_m(), 0.0, 0.0)
+        } else {
+            (s, ds, dds)
+        }
     }
 
     /// The reference at time t [s].
     pub fn sample(&self, t: f64) -> PathSample {
         let (s, ds, dds) = self.progress(t);
-        let seg = self.cumulative.partition_point(|c| *c <= s).clamp(1, self.points.len().max(2) - 1);
+        let seg = self
+            .cumulative
+            .partition_point(|c| *c <= s)
+            .clamp(1, self.points.len().max(2) - 1);
         if self.points.len() < 2 {
-            return PathSample { position: self.points[0], ..Default::default() };
+            return PathSample {
+                position: self.points[0],
+                ..Default::default()
+            };
         }
         let (a, b) = (self.points[seg - 1], self.points[seg]);
         let len = self.cumulative[seg] - self.cumulative[seg - 1];
-        let dir = if len > 0.0 { (b - a) / len } else { DVec3::ZERO };
+        let dir = if len > 0.0 {
+            (b - a) / len
+        } else {
+            DVec3::ZERO
+        };
         PathSample {
             position: a + dir * (s - self.cumulative[seg - 1]).min(len),
             velocity: dir * ds,
@@ -92,7 +115,12 @@ mod tests {
 
     #[test]
     fn paper_reference_arrives_at_58_1_s() {
-        let p = ReferencePath::new(DVec3::new(0.0, 0.0, 1.5), &[DVec3::new(40.0, 40.0, 3.5)], 1.0, 3.0);
+        let p = ReferencePath::new(
+            DVec3::new(0.0, 0.0, 1.5),
+            &[DVec3::new(40.0, 40.0, 3.5)],
+            1.0,
+            3.0,
+        );
         assert!((p.length_m() - 56.604).abs() < 1e-3);
         assert!((p.arrival_time_s() - 58.104).abs() < 1e-3);
         let end = p.sample(80.0);
@@ -105,7 +133,12 @@ mod tests {
 
     #[test]
     fn polyline_turns_at_waypoints() {
-        let p = ReferencePath::new(DVec3::ZERO, &[DVec3::X * 10.0, DVec3::new(10.0, 10.0, 0.0)], 1.0, 0.0);
+        let p = ReferencePath::new(
+            DVec3::ZERO,
+            &[DVec3::X * 10.0, DVec3::new(10.0, 10.0, 0.0)],
+            1.0,
+            0.0,
+        );
         let s = p.sample(15.0);
         assert!((s.position - DVec3::new(10.0, 5.0, 0.0)).length() < 1e-9);
         assert!((s.velocity - DVec3::Y).length() < 1e-9);

@@ -3,9 +3,7 @@
 //! Clarabel solves `min ½xᵀPx + qᵀx  s.t.  Ax + s = b, s ∈ K`.
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 
 use super::dense::Mat;
 
@@ -90,7 +88,11 @@ pub fn solve_dense(
         return Err(QpFailure::Status(status));
     }
     let x = solver.solution.x.clone();
-    if x.iter().all(|v| v.is_finite()) { Ok(x) } else { Err(QpFailure::NonFinite) }
+    if x.iter().all(|v| v.is_finite()) {
+        Ok(x)
+    } else {
+        Err(QpFailure::NonFinite)
+    }
 }
 
 /// `min ½uᵀHu + gᵀu` with `lo ≤ u_k ≤ hi` for every k.

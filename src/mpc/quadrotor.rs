@@ -73,7 +73,10 @@ pub struct QuadState {
 impl QuadState {
     /// A vehicle at rest at `position`.
     pub fn at_rest(position: DVec3) -> Self {
-        Self { position, ..Self::default() }
+        Self {
+            position,
+            ..Self::default()
+        }
     }
 
     /// Whether every component is finite.
@@ -86,7 +89,12 @@ impl QuadState {
 
     /// Orientation quaternion of the ZYX Euler angles.
     pub fn orientation(&self) -> glam::DQuat {
-        glam::DQuat::from_euler(glam::EulerRot::ZYX, self.attitude.z, self.attitude.y, self.attitude.x)
+        glam::DQuat::from_euler(
+            glam::EulerRot::ZYX,
+            self.attitude.z,
+            self.attitude.y,
+            self.attitude.x,
+        )
     }
 
     /// Tilt angle of the thrust axis from vertical [rad].
@@ -114,7 +122,10 @@ pub struct Actuation {
 impl Actuation {
     /// Hover thrust with no torque.
     pub fn hover(frame: &Airframe) -> Self {
-        Self { u1_n: frame.mass_kg * GRAVITY, ..Self::default() }
+        Self {
+            u1_n: frame.mass_kg * GRAVITY,
+            ..Self::default()
+        }
     }
 }
 
@@ -134,7 +145,13 @@ pub fn actuation_from_rotor_speeds(frame: &Airframe, omega: [f64; 4]) -> Actuati
 
 /// Inverse rotor map with clamping (spec §1.2): commanded U1..U4 to rotor speeds within
 /// `[Ω_min, Ω_max]`. Non-finite commands give the lowest speeds, never NaN.
-pub fn rotor_speeds_from_commands(frame: &Airframe, u1: f64, u2: f64, u3: f64, u4: f64) -> [f64; 4] {
+pub fn rotor_speeds_from_commands(
+    frame: &Airframe,
+    u1: f64,
+    u2: f64,
+    u3: f64,
+    u4: f64,
+) -> [f64; 4] {
     let b = frame.thrust_coeff;
     let d = frame.drag_coeff;
     let base = u1 / (4.0 * b);
@@ -146,7 +163,13 @@ pub fn rotor_speeds_from_commands(frame: &Airframe, u1: f64, u2: f64, u3: f64, u
         base + u2 / (2.0 * b) + yaw,
     ];
     let (lo, hi) = (frame.rotor_speed_min_radps, frame.rotor_speed_max_radps);
-    sq.map(|s| if s.is_finite() { s.max(0.0).sqrt().clamp(lo, hi) } else { lo })
+    sq.map(|s| {
+        if s.is_finite() {
+            s.max(0.0).sqrt().clamp(lo, hi)
+        } else {
+            lo
+        }
+    })
 }
 
 /// Time derivative of the state under the held actuation and an additive acceleration
@@ -232,7 +255,10 @@ mod tests {
         for _ in 0..5000 {
             s = rk4_step(&frame, &s, &u, DVec3::ZERO, DVec3::ZERO, 0.002);
         }
-        assert!((s.position - DVec3::new(1.0, 2.0, 3.0)).length() < 1e-9, "{s:?}");
+        assert!(
+            (s.position - DVec3::new(1.0, 2.0, 3.0)).length() < 1e-9,
+            "{s:?}"
+        );
         assert!(s.attitude.length() < 1e-12);
     }
 
@@ -263,7 +289,14 @@ mod tests {
         let frame = Airframe::default();
         let mut s = QuadState::at_rest(DVec3::new(0.0, 0.0, 10.0));
         for _ in 0..500 {
-            s = rk4_step(&frame, &s, &Actuation::default(), DVec3::ZERO, DVec3::ZERO, 0.002);
+            s = rk4_step(
+                &frame,
+                &s,
+                &Actuation::default(),
+                DVec3::ZERO,
+                DVec3::ZERO,
+                0.002,
+            );
         }
         assert!((s.position.z - (10.0 - 0.5 * GRAVITY)).abs() < 1e-9);
     }
@@ -273,10 +306,22 @@ mod tests {
         let frame = Airframe::default();
         let mut s = QuadState::at_rest(DVec3::ZERO);
         s.attitude.y = 0.1;
-        let d = derivative(&frame, &s, &Actuation::hover(&frame), DVec3::ZERO, DVec3::ZERO);
+        let d = derivative(
+            &frame,
+            &s,
+            &Actuation::hover(&frame),
+            DVec3::ZERO,
+            DVec3::ZERO,
+        );
         assert!(d.velocity.x > 0.0 && d.velocity.y.abs() < 1e-12);
         s.attitude = DVec3::new(0.1, 0.0, 0.0);
-        let d = derivative(&frame, &s, &Actuation::hover(&frame), DVec3::ZERO, DVec3::ZERO);
+        let d = derivative(
+            &frame,
+            &s,
+            &Actuation::hover(&frame),
+            DVec3::ZERO,
+            DVec3::ZERO,
+        );
         assert!(d.velocity.y < 0.0, "positive roll tilts thrust towards -y");
     }
 }

@@ -11,6 +11,11 @@ pub struct DynamicsPlugin;
 
 impl Plugin for DynamicsPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, (map_rotor_commands, integrate_rigid_bodies).chain().in_set(SimSystems::Integrate));
+        app.add_systems(
+            SimStep,
+            (map_rotor_commands, integrate_rigid_bodies)
+                .chain()
+                .in_set(SimSystems::Integrate),
+        );
     }
 }

@@ -12,7 +12,13 @@ pub struct LowerLayerPlugin;
 
 impl Plugin for LowerLayerPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, solve_position_mpc.in_set(PositionControlSystems::Solve))
-            .add_systems(SimStep, solve_attitude_mpc.in_set(SimSystems::AttitudeControl));
+        app.add_systems(
+            SimStep,
+            solve_position_mpc.in_set(PositionControlSystems::Solve),
+        )
+        .add_systems(
+            SimStep,
+            solve_attitude_mpc.in_set(SimSystems::AttitudeControl),
+        );
     }
 }

@@ -14,7 +14,10 @@ impl Plugin for CollisionMonitorPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<RunMetrics>().add_systems(
             SimStep,
-            (detect_collisions, sample_flight_metrics.run_if(every(|r| r.attitude_every)))
+            (
+                detect_collisions,
+                sample_flight_metrics.run_if(every(|r| r.attitude_every)),
+            )
                 .chain()
                 .in_set(SimSystems::Monitor),
         );

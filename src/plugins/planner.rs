@@ -5,7 +5,9 @@ use bevy_ecs::prelude::*;
 
 use super::schedule::{PositionControlSystems, SimStep, SimSystems};
 use crate::mpc::planner::PlannerTerm;
-use crate::mpc::planner::terms::{AccelerationEffort, LeaderTracking, ObstacleAvoidance, SlotTracking, VehicleAvoidance};
+use crate::mpc::planner::terms::{
+    AccelerationEffort, LeaderTracking, ObstacleAvoidance, SlotTracking, VehicleAvoidance,
+};
 use crate::resources::{PlanExchange, PlannerTerms};
 use crate::systems::exchange::publish_plan_board;
 use crate::systems::planner::plan_trajectories;
@@ -35,7 +37,10 @@ impl Plugin for PlannerPlugin {
         app.init_resource::<PlanExchange>()
             .add_systems(SimStep, publish_plan_board.in_set(SimSystems::Prepare))
             .add_systems(SimStep, plan_trajectories.in_set(SimSystems::Plan))
-            .add_systems(SimStep, reference_from_plan.in_set(PositionControlSystems::Reference));
+            .add_systems(
+                SimStep,
+                reference_from_plan.in_set(PositionControlSystems::Reference),
+            );
     }
 }
 
@@ -44,6 +49,9 @@ pub struct DirectTrackingPlugin;
 
 impl Plugin for DirectTrackingPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(SimStep, reference_from_path.in_set(PositionControlSystems::Reference));
+        app.add_systems(
+            SimStep,
+            reference_from_path.in_set(PositionControlSystems::Reference),
+        );
     }
 }

@@ -20,7 +20,10 @@ pub struct McapPlugin {
 impl McapPlugin {
     /// A plugin that will own `sink` and sample every `rate.every` ticks.
     pub fn new(sink: crate::systems::record_mcap::McapSink, rate: RecordRate) -> Self {
-        Self { sink: Mutex::new(Some(sink)), rate }
+        Self {
+            sink: Mutex::new(Some(sink)),
+            rate,
+        }
     }
 }
 
@@ -33,7 +36,10 @@ impl Plugin for McapPlugin {
         app.insert_resource(self.rate).add_systems(
             SimStep,
             crate::systems::record_mcap::record_mcap
-                .run_if(resource_exists::<crate::systems::record_mcap::McapSink>.and_then(on_record_tick))
+                .run_if(
+                    resource_exists::<crate::systems::record_mcap::McapSink>
+                        .and_then(on_record_tick),
+                )
                 .in_set(SimSystems::Record),
         );
     }
@@ -50,7 +56,10 @@ pub struct RerunPlugin {
 impl RerunPlugin {
     /// A plugin that will own `sink` and sample every `rate.every` ticks.
     pub fn new(sink: crate::systems::record_rerun::RerunSink, rate: RecordRate) -> Self {
-        Self { sink: Mutex::new(Some(sink)), rate }
+        Self {
+            sink: Mutex::new(Some(sink)),
+            rate,
+        }
     }
 }
 
@@ -63,7 +72,10 @@ impl Plugin for RerunPlugin {
         app.insert_resource(self.rate).add_systems(
             SimStep,
             crate::systems::record_rerun::record_rerun
-                .run_if(resource_exists::<crate::systems::record_rerun::RerunSink>.and_then(on_record_tick))
+                .run_if(
+                    resource_exists::<crate::systems::record_rerun::RerunSink>
+                        .and_then(on_record_tick),
+                )
                 .in_set(SimSystems::Record),
         );
     }

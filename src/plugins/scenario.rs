@@ -2,7 +2,10 @@
 
 use bevy_app::prelude::*;
 
-use crate::components::{Formation, MemberOf, Obstacle, Plan, PlannerState, PlannerStats, QuadParams, Quadrotor, RigidBody, VehicleId};
+use crate::components::{
+    Formation, MemberOf, Obstacle, Plan, PlannerState, PlannerStats, QuadParams, Quadrotor,
+    RigidBody, VehicleId,
+};
 use crate::mpc::lower::LowerLayerModel;
 use crate::mpc::planner::PlannerSolver;
 use crate::mpc::quadrotor::{Actuation, QuadState};
@@ -51,12 +54,24 @@ impl Plugin for ScenarioPlugin {
                     Plan::default(),
                     PlannerStats::default(),
                 ));
-                e.insert(crate::components::RotorCommand { u1_n: hover.u1_n, u2_n: 0.0, u3_n: 0.0, u4_nm: 0.0 });
-                e.insert(crate::components::AttitudeSetpoint(crate::mpc::lower::AttitudeTarget { thrust_n: hover.u1_n, ..Default::default() }));
-                e.insert(crate::components::TrackingReference(crate::mpc::lower::TranslationalReference {
-                    position: state.position,
-                    ..Default::default()
-                }));
+                e.insert(crate::components::RotorCommand {
+                    u1_n: hover.u1_n,
+                    u2_n: 0.0,
+                    u3_n: 0.0,
+                    u4_nm: 0.0,
+                });
+                e.insert(crate::components::AttitudeSetpoint(
+                    crate::mpc::lower::AttitudeTarget {
+                        thrust_n: hover.u1_n,
+                        ..Default::default()
+                    },
+                ));
+                e.insert(crate::components::TrackingReference(
+                    crate::mpc::lower::TranslationalReference {
+                        position: state.position,
+                        ..Default::default()
+                    },
+                ));
                 if v.scenario.planner.enabled {
                     e.insert(PlannerState(PlannerSolver::new(&v.planner)));
                 }
@@ -65,7 +80,13 @@ impl Plugin for ScenarioPlugin {
                 }
                 next_id += 1;
             }
-            world.entity_mut(formation).insert(Formation { offsets: f.offsets.clone(), path: f.path.clone(), leader, leader_id, index });
+            world.entity_mut(formation).insert(Formation {
+                offsets: f.offsets.clone(),
+                path: f.path.clone(),
+                leader,
+                leader_id,
+                index,
+            });
         }
     }
 }

@@ -59,7 +59,10 @@ impl Plugin for SimSchedulePlugin {
         // Systems are chained stage by stage; the parallelism is inside them (par_iter_mut).
         schedule.set_executor(SingleThreadedExecutor::new());
         app.add_schedule(schedule)
-            .insert_resource(SimClock { tick: 0, dt_s: self.dt_s })
+            .insert_resource(SimClock {
+                tick: 0,
+                dt_s: self.dt_s,
+            })
             .insert_resource(self.rates)
             .configure_sets(
                 SimStep,
@@ -86,7 +89,10 @@ impl Plugin for SimSchedulePlugin {
             )
             .configure_sets(
                 SimStep,
-                (PositionControlSystems::Reference, PositionControlSystems::Solve)
+                (
+                    PositionControlSystems::Reference,
+                    PositionControlSystems::Solve,
+                )
                     .chain()
                     .in_set(SimSystems::PositionControl),
             )

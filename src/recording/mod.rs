@@ -29,7 +29,14 @@ pub struct RecordOptions {
 
 impl Default for RecordOptions {
     fn default() -> Self {
-        Self { rrd: None, spawn: false, connect: None, mcap: None, hz: 50.0, danger_shells: true }
+        Self {
+            rrd: None,
+            spawn: false,
+            connect: None,
+            mcap: None,
+            hz: 50.0,
+            danger_shells: true,
+        }
     }
 }
 
@@ -43,7 +50,9 @@ impl RecordOptions {
     pub fn every_ticks(&self, dt_s: f64) -> Result<u64, RecordError> {
         let hz = self.hz;
         if !(hz.is_finite() && hz > 0.0) {
-            return Err(RecordError::Option(format!("--record-hz must be a positive number, got {hz}")));
+            return Err(RecordError::Option(format!(
+                "--record-hz must be a positive number, got {hz}"
+            )));
         }
         let ratio = 1.0 / (hz * dt_s);
         let n = ratio.round();
@@ -96,11 +105,15 @@ pub fn sample_time_ns(clock: &SimClock) -> u64 {
 /// Opens the rerun stream `opts` asks for: a file sink, a spawned viewer, a remote viewer, or
 /// several at once.
 #[cfg(feature = "rerun")]
-pub fn rerun_stream(opts: &RecordOptions, name: &str) -> Result<rerun::RecordingStream, RecordError> {
+pub fn rerun_stream(
+    opts: &RecordOptions,
+    name: &str,
+) -> Result<rerun::RecordingStream, RecordError> {
     use rerun::sink::{FileSink, GrpcSink, LogSink};
     let mut sinks: Vec<Box<dyn LogSink>> = Vec::new();
     if let Some(path) = &opts.rrd {
-        let sink = FileSink::new(path).map_err(|e| RecordError::Rerun(format!("cannot write {}: {e}", path.display())))?;
+        let sink = FileSink::new(path)
+            .map_err(|e| RecordError::Rerun(format!("cannot write {}: {e}", path.display())))?;
         sinks.push(Box::new(sink));
     }
     if opts.spawn {
@@ -111,7 +124,9 @@ pub fn rerun_stream(opts: &RecordOptions, name: &str) -> Result<rerun::Recording
             ))
         })?;
         let uri = format!("rerun+http://{}/proxy", spawn.connect_addr());
-        let uri = uri.parse().map_err(|e| RecordError::Rerun(format!("{uri}: {e}")))?;
+        let uri = uri
+            .parse()
+            .map_err(|e| RecordError::Rerun(format!("{uri}: {e}")))?;
         sinks.push(Box::new(GrpcSink::new(uri)));
     }
     if let Some(addr) = &opts.connect {

@@ -69,7 +69,9 @@ const QUATERNION: &str = r#"{"type": "object", "properties": {"x": {"type": "num
 const COLOR: &str = r#"{"type": "object", "properties": {"r": {"type": "number", "minimum": 0, "maximum": 1}, "g": {"type": "number", "minimum": 0, "maximum": 1}, "b": {"type": "number", "minimum": 0, "maximum": 1}, "a": {"type": "number", "minimum": 0, "maximum": 1}}, "required": ["r", "g", "b", "a"]}"#;
 
 fn pose() -> String {
-    format!(r#"{{"type": "object", "properties": {{"position": {VECTOR3}, "orientation": {QUATERNION}}}, "required": ["position", "orientation"]}}"#)
+    format!(
+        r#"{{"type": "object", "properties": {{"position": {VECTOR3}, "orientation": {QUATERNION}}}, "required": ["position", "orientation"]}}"#
+    )
 }
 
 /// `foxglove.FrameTransform`.
@@ -95,7 +97,9 @@ pub fn frame_transform() -> String {
 /// primitive arrays are declared so Foxglove's readers find the fields they expect).
 pub fn scene_update() -> String {
     let pose = pose();
-    let sphere = format!(r#"{{"type": "object", "properties": {{"pose": {pose}, "size": {VECTOR3}, "color": {COLOR}}}, "required": ["pose", "size", "color"]}}"#);
+    let sphere = format!(
+        r#"{{"type": "object", "properties": {{"pose": {pose}, "size": {VECTOR3}, "color": {COLOR}}}, "required": ["pose", "size", "color"]}}"#
+    );
     let cube = sphere.clone();
     let arrow = format!(
         r#"{{"type": "object", "properties": {{"pose": {pose}, "shaft_length": {{"type": "number"}}, "shaft_diameter": {{"type": "number"}}, "head_length": {{"type": "number"}}, "head_diameter": {{"type": "number"}}, "color": {COLOR}}}, "required": ["pose", "shaft_length", "shaft_diameter", "head_length", "head_diameter", "color"]}}"#

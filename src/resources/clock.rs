@@ -30,6 +30,8 @@ pub struct SimRates {
 }
 
 /// A run condition: true on ticks that are multiples of the divisor `rate` picks.
-pub fn every(rate: fn(&SimRates) -> u64) -> impl FnMut(Res<SimClock>, Res<SimRates>) -> bool + Clone {
+pub fn every(
+    rate: fn(&SimRates) -> u64,
+) -> impl FnMut(Res<SimClock>, Res<SimRates>) -> bool + Clone {
     move |clock: Res<SimClock>, rates: Res<SimRates>| clock.tick.is_multiple_of(rate(&rates).max(1))
 }

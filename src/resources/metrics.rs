@@ -37,8 +37,15 @@ pub struct RunMetrics {
     pub touching_pairs: Vec<(u32, u32)>,
     /// (vehicle, obstacle) in contact on the last check.
     pub touching_obstacles: Vec<(u32, u32)>,
-    /// Grid reused for the pair search.
+    /// Grid reused for the pair search (points in the order of `ids`).
     pub grid: SpatialGrid,
+    /// Vehicle id of each grid point.
+    pub ids: Vec<u32>,
+    /// Grid point of each vehicle id (`u32::MAX` if absent).
+    pub index_of: Vec<u32>,
+    /// Distance from each grid point to its nearest vehicle within the monitor range [m]
+    /// (infinite if none).
+    pub nearest_m: Vec<f64>,
 }
 
 impl Default for RunMetrics {
@@ -60,6 +67,9 @@ impl Default for RunMetrics {
             touching_pairs: Vec::new(),
             touching_obstacles: Vec::new(),
             grid: SpatialGrid::default(),
+            ids: Vec::new(),
+            index_of: Vec::new(),
+            nearest_m: Vec::new(),
         }
     }
 }

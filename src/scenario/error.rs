@@ -27,6 +27,9 @@ pub enum ScenarioError {
 impl ScenarioError {
     /// An `Invalid` error.
     pub fn invalid(key: impl Into<String>, message: impl Into<String>) -> Self {
-        Self::Invalid { key: key.into(), message: message.into() }
+        Self::Invalid {
+            key: key.into(),
+            message: message.into(),
+        }
     }
 }

@@ -50,7 +50,11 @@ pub struct SimSection {
 
 impl Default for SimSection {
     fn default() -> Self {
-        Self { dt_s: 0.002, duration_s: 80.0, seed: 0 }
+        Self {
+            dt_s: 0.002,
+            duration_s: 80.0,
+            seed: 0,
+        }
     }
 }
 
@@ -160,7 +164,14 @@ pub struct AttitudeMpcSection {
 
 impl Default for AttitudeMpcSection {
     fn default() -> Self {
-        Self { period_s: 0.01, horizon: 10, input_weight: 1.0, tracking_weight: 1e4, state_weights: [1.0, 0.0, 1.0], limits: LimitHandling::Qp }
+        Self {
+            period_s: 0.01,
+            horizon: 10,
+            input_weight: 1.0,
+            tracking_weight: 1e4,
+            state_weights: [1.0, 0.0, 1.0],
+            limits: LimitHandling::Qp,
+        }
     }
 }
 
@@ -231,7 +242,13 @@ pub struct ObstacleTermSection {
 
 impl Default for ObstacleTermSection {
     fn default() -> Self {
-        Self { weight: 1e3, danger_m: 4.0, margin_m: 2.0, buffer_m: 0.25, tie_break_rad: 0.2 }
+        Self {
+            weight: 1e3,
+            danger_m: 4.0,
+            margin_m: 2.0,
+            buffer_m: 0.25,
+            tie_break_rad: 0.2,
+        }
     }
 }
 
@@ -253,7 +270,13 @@ pub struct VehicleTermSection {
 
 impl Default for VehicleTermSection {
     fn default() -> Self {
-        Self { weight: 500.0, danger_m: 1.25, margin_m: 0.5, buffer_m: 0.5, tie_break_rad: 0.2 }
+        Self {
+            weight: 500.0,
+            danger_m: 1.25,
+            margin_m: 0.5,
+            buffer_m: 0.5,
+            tie_break_rad: 0.2,
+        }
     }
 }
 

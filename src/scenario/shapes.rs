@@ -13,7 +13,9 @@ pub fn shape_offsets(kind: ShapeKind, count: usize, spacing: f64, heading: DVec3
     let (c30, s30) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
     let side = |k: usize| if k % 2 == 1 { 1.0 } else { -1.0 };
     let mut out: Vec<DVec3> = match kind {
-        ShapeKind::Line => (0..count).map(|i| s * (spacing * i.div_ceil(2) as f64 * side(i))).collect(),
+        ShapeKind::Line => (0..count)
+            .map(|i| s * (spacing * i.div_ceil(2) as f64 * side(i)))
+            .collect(),
         ShapeKind::V => (0..count)
             .map(|i| {
                 let k = i.div_ceil(2) as f64;
@@ -40,7 +42,8 @@ pub fn shape_offsets(kind: ShapeKind, count: usize, spacing: f64, heading: DVec3
             (0..count)
                 .map(|i| {
                     let (r, c) = (i / cols, i % cols);
-                    -h * (r as f64 * spacing) + s * ((c as f64 - (cols as f64 - 1.0) / 2.0) * spacing)
+                    -h * (r as f64 * spacing)
+                        + s * ((c as f64 - (cols as f64 - 1.0) / 2.0) * spacing)
                 })
                 .collect()
         }
@@ -76,7 +79,10 @@ mod tests {
         // Follower slots are leader − D_j with D_1 = (0.7765, 2.8978, 0), D_2 = (2.8978, 0.7765, 0).
         let d: Vec<DVec3> = o.iter().map(|x| -*x).collect();
         assert!(d[0].length() < 1e-12);
-        let want = [DVec3::new(0.7765, 2.8978, 0.0), DVec3::new(2.8978, 0.7765, 0.0)];
+        let want = [
+            DVec3::new(0.7765, 2.8978, 0.0),
+            DVec3::new(2.8978, 0.7765, 0.0),
+        ];
         for w in want {
             assert!(d.iter().any(|x| (*x - w).length() < 1e-3), "{d:?}");
         }
@@ -84,7 +90,13 @@ mod tests {
 
     #[test]
     fn shapes_have_count_slots_spaced_apart() {
-        for kind in [ShapeKind::Triangle, ShapeKind::Line, ShapeKind::V, ShapeKind::Grid, ShapeKind::Ring] {
+        for kind in [
+            ShapeKind::Triangle,
+            ShapeKind::Line,
+            ShapeKind::V,
+            ShapeKind::Grid,
+            ShapeKind::Ring,
+        ] {
             let o = shape_offsets(kind, 12, 2.5, DVec3::X);
             assert_eq!(o.len(), 12);
             assert_eq!(o[0], DVec3::ZERO);

@@ -70,24 +70,55 @@ fn at(key: impl Into<String>) -> Check {
 
 impl Check {
     fn finite(&self, v: f64) -> Result<f64, ScenarioError> {
-        if v.is_finite() { Ok(v) } else { Err(ScenarioError::invalid(&self.key, format!("must be a finite number, got {v}"))) }
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(ScenarioError::invalid(
+                &self.key,
+                format!("must be a finite number, got {v}"),
+            ))
+        }
     }
     fn positive(&self, v: f64) -> Result<f64, ScenarioError> {
         self.finite(v)?;
-        if v > 0.0 { Ok(v) } else { Err(ScenarioError::invalid(&self.key, format!("must be > 0, got {v}"))) }
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(ScenarioError::invalid(
+                &self.key,
+                format!("must be > 0, got {v}"),
+            ))
+        }
     }
     fn non_negative(&self, v: f64) -> Result<f64, ScenarioError> {
         self.finite(v)?;
-        if v >= 0.0 { Ok(v) } else { Err(ScenarioError::invalid(&self.key, format!("must be >= 0, got {v}"))) }
+        if v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(ScenarioError::invalid(
+                &self.key,
+                format!("must be >= 0, got {v}"),
+            ))
+        }
     }
     fn at_most(&self, v: f64, max: f64) -> Result<f64, ScenarioError> {
-        if v <= max { Ok(v) } else { Err(ScenarioError::invalid(&self.key, format!("must be <= {max}, got {v}"))) }
+        if v <= max {
+            Ok(v)
+        } else {
+            Err(ScenarioError::invalid(
+                &self.key,
+                format!("must be <= {max}, got {v}"),
+            ))
+        }
     }
     fn count(&self, v: usize, min: usize, max: usize) -> Result<usize, ScenarioError> {
         if (min..=max).contains(&v) {
             Ok(v)
         } else {
-            Err(ScenarioError::invalid(&self.key, format!("must be between {min} and {max}, got {v}")))
+            Err(ScenarioError::invalid(
+                &self.key,
+                format!("must be between {min} and {max}, got {v}"),
+            ))
         }
     }
     fn vec3(&self, v: [f64; 3]) -> Result<DVec3, ScenarioError> {
@@ -143,7 +174,10 @@ fn resolve_formation(i: usize, f: &FormationSection) -> Result<ResolvedFormation
     let ramp = at(format!("{key}.ramp_s")).non_negative(f.ramp_s)?;
     let offsets = match (&f.offsets_m, &f.shape) {
         (Some(_), Some(_)) => {
-            return Err(ScenarioError::invalid(&key, "must have either offsets_m or shape, not both"));
+            return Err(ScenarioError::invalid(
+                &key,
+                "must have either offsets_m or shape, not both",
+            ));
         }
         (None, None) => return Err(ScenarioError::invalid(&key, "must have offsets_m or shape")),
         (Some(list), None) => {
@@ -154,7 +188,13 @@ fn resolve_formation(i: usize, f: &FormationSection) -> Result<ResolvedFormation
                 out.push(at(format!("{k}[{j}]")).vec3(*o)?);
             }
             if out[0] != DVec3::ZERO {
-                return Err(ScenarioError::invalid(format!("{k}[0]"), format!("is the leader's slot and must be [0, 0, 0], got {:?}", list[0])));
+                return Err(ScenarioError::invalid(
+                    format!("{k}[0]"),
+                    format!(
+                        "is the leader's slot and must be [0, 0, 0], got {:?}",
+                        list[0]
+                    ),
+                ));
             }
             out
         }
@@ -164,7 +204,10 @@ fn resolve_formation(i: usize, f: &FormationSection) -> Result<ResolvedFormation
             shape_offsets(shape.kind, shape.count, spacing, heading(start, &waypoints))
         }
     };
-    Ok(ResolvedFormation { offsets, path: ReferencePath::new(start, &waypoints, speed, ramp) })
+    Ok(ResolvedFormation {
+        offsets,
+        path: ReferencePath::new(start, &waypoints, speed, ramp),
+    })
 }
 
 impl Scenario {
@@ -187,20 +230,31 @@ impl Scenario {
             inertia_kgm2: inertia,
             thrust_coeff: at("quadrotor.thrust_coeff").positive(q.thrust_coeff)?,
             drag_coeff: at("quadrotor.drag_coeff").positive(q.drag_coeff)?,
-            rotor_inertia_kgm2: at("quadrotor.rotor_inertia_kgm2").non_negative(q.rotor_inertia_kgm2)?,
-            rotor_speed_min_radps: at("quadrotor.rotor_speed_min_radps").non_negative(q.rotor_speed_min_radps)?,
-            rotor_speed_max_radps: at("quadrotor.rotor_speed_max_radps").positive(q.rotor_speed_max_radps)?,
+            rotor_inertia_kgm2: at("quadrotor.rotor_inertia_kgm2")
+                .non_negative(q.rotor_inertia_kgm2)?,
+            rotor_speed_min_radps: at("quadrotor.rotor_speed_min_radps")
+                .non_negative(q.rotor_speed_min_radps)?,
+            rotor_speed_max_radps: at("quadrotor.rotor_speed_max_radps")
+                .positive(q.rotor_speed_max_radps)?,
         };
         if airframe.rotor_speed_max_radps <= airframe.rotor_speed_min_radps {
             return Err(ScenarioError::invalid(
                 "quadrotor.rotor_speed_max_radps",
-                format!("must be > rotor_speed_min_radps ({}), got {}", q.rotor_speed_min_radps, q.rotor_speed_max_radps),
+                format!(
+                    "must be > rotor_speed_min_radps ({}), got {}",
+                    q.rotor_speed_min_radps, q.rotor_speed_max_radps
+                ),
             ));
         }
         if airframe.max_thrust_n() <= airframe.mass_kg * GRAVITY * 1.05 {
             return Err(ScenarioError::invalid(
                 "quadrotor.rotor_speed_max_radps",
-                format!("gives {:.3} N of thrust, too little to lift {:.3} N, got {}", airframe.max_thrust_n(), airframe.mass_kg * GRAVITY, q.rotor_speed_max_radps),
+                format!(
+                    "gives {:.3} N of thrust, too little to lift {:.3} N, got {}",
+                    airframe.max_thrust_n(),
+                    airframe.mass_kg * GRAVITY,
+                    q.rotor_speed_max_radps
+                ),
             ));
         }
         let body_radius_m = at("quadrotor.body_radius_m").positive(q.body_radius_m)?;
@@ -211,14 +265,16 @@ impl Scenario {
             dt_s: p.period_s,
             horizon: at("position_mpc.horizon_z").count(p.horizon_z, 1, 50)?,
             input_weight: at("position_mpc.z_input_weight").positive(p.z_input_weight)?,
-            tracking_weight: at("position_mpc.z_tracking_weight").non_negative(p.z_tracking_weight)?,
+            tracking_weight: at("position_mpc.z_tracking_weight")
+                .non_negative(p.z_tracking_weight)?,
             state_weights: at("position_mpc.z_state_weights").weights(p.z_state_weights)?,
         };
         let xy = AxisWeights {
             dt_s: p.period_s,
             horizon: at("position_mpc.horizon_xy").count(p.horizon_xy, 1, 30)?,
             input_weight: at("position_mpc.xy_input_weight").positive(p.xy_input_weight)?,
-            tracking_weight: at("position_mpc.xy_tracking_weight").non_negative(p.xy_tracking_weight)?,
+            tracking_weight: at("position_mpc.xy_tracking_weight")
+                .non_negative(p.xy_tracking_weight)?,
             state_weights: at("position_mpc.xy_state_weights").weights(p.xy_state_weights)?,
         };
         let tilt = at("position_mpc.tilt_max_deg").positive(p.tilt_max_deg)?;
@@ -236,7 +292,10 @@ impl Scenario {
         if position_every % attitude_every != 0 {
             return Err(ScenarioError::invalid(
                 "position_mpc.period_s",
-                format!("must be an integer multiple of attitude_mpc.period_s ({}), got {}", a.period_s, p.period_s),
+                format!(
+                    "must be an integer multiple of attitude_mpc.period_s ({}), got {}",
+                    a.period_s, p.period_s
+                ),
             ));
         }
 
@@ -257,21 +316,26 @@ impl Scenario {
                 danger_m: at("planner.obstacle.danger_m").positive(pl.obstacle.danger_m)?,
                 margin_m: at("planner.obstacle.margin_m").non_negative(pl.obstacle.margin_m)?,
                 buffer_m: at("planner.obstacle.buffer_m").non_negative(pl.obstacle.buffer_m)?,
-                tie_break_rad: at("planner.obstacle.tie_break_rad").finite(pl.obstacle.tie_break_rad)?,
+                tie_break_rad: at("planner.obstacle.tie_break_rad")
+                    .finite(pl.obstacle.tie_break_rad)?,
             },
             vehicle: VehicleParams {
                 weight: at("planner.vehicle.weight").non_negative(pl.vehicle.weight)?,
                 danger_m: at("planner.vehicle.danger_m").positive(pl.vehicle.danger_m)?,
                 margin_m: at("planner.vehicle.margin_m").non_negative(pl.vehicle.margin_m)?,
                 buffer_m: at("planner.vehicle.buffer_m").non_negative(pl.vehicle.buffer_m)?,
-                tie_break_rad: at("planner.vehicle.tie_break_rad").finite(pl.vehicle.tie_break_rad)?,
+                tie_break_rad: at("planner.vehicle.tie_break_rad")
+                    .finite(pl.vehicle.tie_break_rad)?,
             },
         };
         at("planner.obstacle.tie_break_rad").at_most(pl.obstacle.tie_break_rad.abs(), 1.0)?;
         at("planner.vehicle.tie_break_rad").at_most(pl.vehicle.tie_break_rad.abs(), 1.0)?;
 
         if self.formations.is_empty() {
-            return Err(ScenarioError::invalid("formations", "must hold at least one [[formations]] entry, got none"));
+            return Err(ScenarioError::invalid(
+                "formations",
+                "must hold at least one [[formations]] entry, got none",
+            ));
         }
         let mut formations = Vec::with_capacity(self.formations.len());
         let mut vehicles = 0usize;
@@ -279,7 +343,10 @@ impl Scenario {
             let r = resolve_formation(i, f)?;
             vehicles += r.offsets.len();
             if vehicles > MAX_VEHICLES {
-                return Err(ScenarioError::invalid("formations", format!("must hold at most {MAX_VEHICLES} vehicles in all, got {vehicles}")));
+                return Err(ScenarioError::invalid(
+                    "formations",
+                    format!("must hold at most {MAX_VEHICLES} vehicles in all, got {vehicles}"),
+                ));
             }
             formations.push(r);
         }
@@ -299,7 +366,10 @@ impl Scenario {
                     if clearance < body_radius_m {
                         return Err(ScenarioError::invalid(
                             format!("formations[{fi}] vehicle {j}"),
-                            format!("starts at {:?}, inside obstacles[{oi}] (clearance {clearance:.3} m < body radius {body_radius_m} m)", p.to_array()),
+                            format!(
+                                "starts at {:?}, inside obstacles[{oi}] (clearance {clearance:.3} m < body radius {body_radius_m} m)",
+                                p.to_array()
+                            ),
                         ));
                     }
                 }
@@ -309,7 +379,12 @@ impl Scenario {
         let total_ticks = (duration / dt).round() as u64;
         Ok(ValidScenario {
             scenario: self.clone(),
-            rates: Rates { attitude_every, position_every, planner_every, total_ticks },
+            rates: Rates {
+                attitude_every,
+                position_every,
+                planner_every,
+                total_ticks,
+            },
             airframe,
             body_radius_m,
             lower: [z, xy, att],

@@ -9,7 +9,11 @@ use crate::resources::SimClock;
 /// Inverse rotor map with clamping (spec §1.2): commanded U1..U4 → rotor speeds → the
 /// actuation the rotors really produce (U recomputed, Ωr derived).
 pub fn map_rotor_commands(mut vehicles: Query<(&QuadParams, &RotorCommand, &mut RotorSpeeds)>) {
-    vehicles.par_iter_mut().for_each(|(params, cmd, mut speeds)| {
+    super::for_each_vehicle!(vehicles, super::PARALLEL_CHEAP, |(
+        params,
+        cmd,
+        mut speeds,
+    )| {
         let omega = rotor_speeds_from_commands(&params.0, cmd.u1_n, cmd.u2_n, cmd.u3_n, cmd.u4_nm);
         speeds.omega_radps = omega;
         speeds.actuation = actuation_from_rotor_speeds(&params.0, omega);
@@ -22,8 +26,20 @@ pub fn integrate_rigid_bodies(
     mut vehicles: Query<(&QuadParams, &RotorSpeeds, &Disturbance, &mut RigidBody)>,
 ) {
     let h = clock.dt_s;
-    vehicles.par_iter_mut().for_each(|(params, speeds, dist, mut body)| {
-        let next = rk4_step(&params.0, &body.0, &speeds.actuation, dist.linear_mps2, dist.angular_radps2, h);
+    super::for_each_vehicle!(vehicles, super::PARALLEL_CHEAP, |(
+        params,
+        speeds,
+        dist,
+        mut body,
+    )| {
+        let next = rk4_step(
+            &params.0,
+            &body.0,
+            &speeds.actuation,
+            dist.linear_mps2,
+            dist.angular_radps2,
+            h,
+        );
         body.0 = next;
     });
 }

@@ -20,7 +20,9 @@ pub fn publish_plan_board(
     order.extend(vehicles.iter().map(|(e, id, _, _)| (id.0, e)));
     order.sort_unstable();
     let ex = &mut *exchange;
-    ex.board.entries.resize_with(order.len(), BoardEntry::default);
+    ex.board
+        .entries
+        .resize_with(order.len(), BoardEntry::default);
     ex.entities.clear();
     let max_id = order.last().map_or(0, |o| o.0 as usize + 1);
     ex.index_of.clear();
@@ -30,7 +32,14 @@ pub fn publish_plan_board(
         let entry = &mut ex.board.entries[k];
         entry.position = body.0.position;
         let end_v = plan.velocities.last().copied().unwrap_or_default();
-        shift_plan(&plan.positions, end_v, params.dt_s, body.0.position, &mut entry.plan, params.horizon);
+        shift_plan(
+            &plan.positions,
+            end_v,
+            params.dt_s,
+            body.0.position,
+            &mut entry.plan,
+            params.horizon,
+        );
         ex.entities.push(*e);
         ex.index_of[*id as usize] = k as u32;
     }

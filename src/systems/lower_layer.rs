@@ -5,8 +5,8 @@ use std::time::Instant;
 use bevy_ecs::prelude::*;
 
 use crate::components::{
-    AttitudeController, AttitudeMpcStats, AttitudeSetpoint, PositionController, PositionMpcStats, RigidBody, RotorCommand,
-    TrackingReference,
+    AttitudeController, AttitudeMpcStats, AttitudeSetpoint, PositionController, PositionMpcStats,
+    RigidBody, RotorCommand, TrackingReference,
 };
 use crate::mpc::lower::{SolvePath, rotational_step, translational_step};
 use crate::resources::LowerLayer;
@@ -24,10 +24,22 @@ fn slowest(paths: &[SolvePath]) -> SolvePath {
 /// Translational MPC (z then xy) → thrust and roll/pitch references.
 pub fn solve_position_mpc(
     model: Res<LowerLayer>,
-    mut vehicles: Query<(&RigidBody, &TrackingReference, &mut PositionController, &mut AttitudeSetpoint, &mut PositionMpcStats)>,
+    mut vehicles: Query<(
+        &RigidBody,
+        &TrackingReference,
+        &mut PositionController,
+        &mut AttitudeSetpoint,
+        &mut PositionMpcStats,
+    )>,
 ) {
     let model = &model.0;
-    vehicles.par_iter_mut().for_each(|(body, reference, mut ctrl, mut setpoint, mut stats)| {
+    super::for_each_vehicle!(vehicles, super::PARALLEL_MPC, |(
+        body,
+        reference,
+        mut ctrl,
+        mut setpoint,
+        mut stats,
+    )| {
         let started = Instant::now();
         let (target, paths) = translational_step(model, &mut ctrl.0, &body.0, &reference.0);
         setpoint.0 = target;
@@ -45,14 +57,31 @@ pub fn solve_position_mpc(
 /// Rotational MPC → U2..U4, with U1 passed through from the position MPC.
 pub fn solve_attitude_mpc(
     model: Res<LowerLayer>,
-    mut vehicles: Query<(&RigidBody, &AttitudeSetpoint, &mut AttitudeController, &mut RotorCommand, &mut AttitudeMpcStats)>,
+    mut vehicles: Query<(
+        &RigidBody,
+        &AttitudeSetpoint,
+        &mut AttitudeController,
+        &mut RotorCommand,
+        &mut AttitudeMpcStats,
+    )>,
 ) {
     let model = &model.0;
     let dt = model.attitude[0].dt_s;
-    vehicles.par_iter_mut().for_each(|(body, setpoint, mut ctrl, mut command, mut stats)| {
+    super::for_each_vehicle!(vehicles, super::PARALLEL_MPC, |(
+        body,
+        setpoint,
+        mut ctrl,
+        mut command,
+        mut stats,
+    )| {
         let started = Instant::now();
         let (torque, paths) = rotational_step(model, &mut ctrl.0, &body.0, &setpoint.0, dt);
-        *command = RotorCommand { u1_n: setpoint.0.thrust_n, u2_n: torque.u2_n, u3_n: torque.u3_n, u4_nm: torque.u4_nm };
+        *command = RotorCommand {
+            u1_n: setpoint.0.thrust_n,
+            u2_n: torque.u2_n,
+            u3_n: torque.u3_n,
+            u4_nm: torque.u4_nm,
+        };
         let us = started.elapsed().as_secs_f64() * 1e6;
         let st = &mut stats.0;
         st.record_time(us);

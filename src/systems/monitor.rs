@@ -13,32 +13,45 @@ pub fn detect_collisions(
     obstacles: Res<ObstacleList>,
     mut metrics: ResMut<RunMetrics>,
     vehicles: Query<(&VehicleId, &RigidBody), With<Quadrotor>>,
-    mut scratch: Local<(Vec<u32>, Vec<usize>, Vec<(u32, u32)>)>,
+    mut touching: Local<Vec<(u32, u32)>>,
 ) {
     let m = &mut *metrics;
-    let (ids, near, touching) = &mut *scratch;
-    ids.clear();
-    ids.extend(vehicles.iter().map(|(id, _)| id.0));
-    m.grid.rebuild(vehicles.iter().map(|(_, b)| b.0.position), MONITOR_RANGE_M);
+    m.ids.clear();
+    m.ids.extend(vehicles.iter().map(|(id, _)| id.0));
+    let max_id = m.ids.iter().max().map_or(0, |i| *i as usize + 1);
+    m.index_of.clear();
+    m.index_of.resize(max_id, u32::MAX);
+    for (k, id) in m.ids.iter().enumerate() {
+        m.index_of[*id as usize] = k as u32;
+    }
+    m.grid
+        .rebuild(vehicles.iter().map(|(_, b)| b.0.position), MONITOR_RANGE_M);
+    m.nearest_m.clear();
+    m.nearest_m.resize(m.ids.len(), f64::INFINITY);
     let contact = 2.0 * config.body_radius_m;
     touching.clear();
-    for (i, p) in m.grid.points().iter().enumerate() {
-        if !p.is_finite() {
-            continue;
+    let RunMetrics {
+        grid,
+        ids,
+        nearest_m,
+        min_vehicle_distance_m,
+        ..
+    } = m;
+    grid.for_each_pair(MONITOR_RANGE_M, |i, j, d| {
+        *min_vehicle_distance_m = min_vehicle_distance_m.min(d);
+        nearest_m[i] = nearest_m[i].min(d);
+        nearest_m[j] = nearest_m[j].min(d);
+        if d < contact {
+            touching.push((ids[i].min(ids[j]), ids[i].max(ids[j])));
         }
-        m.grid.query(*p, MONITOR_RANGE_M, near);
-        for &j in near.iter().filter(|j| **j > i) {
-            let d = (m.grid.points()[j] - *p).length();
-            m.min_vehicle_distance_m = m.min_vehicle_distance_m.min(d);
-            if d < contact {
-                let pair = (ids[i].min(ids[j]), ids[i].max(ids[j]));
-                touching.push(pair);
-            }
-        }
-    }
+    });
     touching.sort_unstable();
-    m.vehicle_contacts += touching.iter().filter(|p| m.touching_pairs.binary_search(p).is_err()).count() as u64;
-    std::mem::swap(&mut m.touching_pairs, touching);
+    m.vehicle_contacts += touching
+        .iter()
+        .filter(|p| m.touching_pairs.binary_search(p).is_err())
+        .count() as u64;
+    std::mem::swap(&mut m.touching_pairs, &mut *touching);
+    let ids = &m.ids;
 
     touching.clear();
     for (i, p) in m.grid.points().iter().enumerate() {
@@ -53,8 +66,11 @@ pub fn detect_collisions(
         }
     }
     touching.sort_unstable();
-    m.obstacle_contacts += touching.iter().filter(|p| m.touching_obstacles.binary_search(p).is_err()).count() as u64;
-    std::mem::swap(&mut m.touching_obstacles, touching);
+    m.obstacle_contacts += touching
+        .iter()
+        .filter(|p| m.touching_obstacles.binary_search(p).is_err())
+        .count() as u64;
+    std::mem::swap(&mut m.touching_obstacles, &mut *touching);
 }
 
 /// Formation error (overall and in free flight), tilt, non-finite states and goal arrival.
@@ -64,16 +80,15 @@ pub fn sample_flight_metrics(
     obstacles: Res<ObstacleList>,
     mut metrics: ResMut<RunMetrics>,
     formations: Query<(Entity, &Formation)>,
-    vehicles: Query<(&RigidBody, &MemberOf), With<Quadrotor>>,
+    vehicles: Query<(&VehicleId, &RigidBody, &MemberOf), With<Quadrotor>>,
     mut in_danger: Local<Vec<(Entity, bool)>>,
-    mut near: Local<Vec<usize>>,
 ) {
     let m = &mut *metrics;
     in_danger.clear();
     in_danger.extend(formations.iter().map(|(e, _)| (e, false)));
     in_danger.sort_unstable_by_key(|x| x.0);
-    // The grid of `detect_collisions` (same tick, same positions).
-    for (body, member) in vehicles.iter() {
+    // `nearest_m` comes from `detect_collisions` (same tick, same positions).
+    for (id, body, member) in vehicles.iter() {
         let s = &body.0;
         if !s.is_finite() {
             m.nonfinite_states += 1;
@@ -81,9 +96,15 @@ pub fn sample_flight_metrics(
         }
         m.max_tilt_rad = m.max_tilt_rad.max(s.tilt_rad());
         let p = s.position;
-        let near_obstacle = obstacles.0.iter().any(|o| (p - o.center).length() - o.radius < config.obstacle_danger_m);
-        m.grid.query(p, config.vehicle_danger_m.min(MONITOR_RANGE_M), &mut near);
-        let near_vehicle = near.len() > 1;
+        let near_obstacle = obstacles
+            .0
+            .iter()
+            .any(|o| (p - o.center).length() - o.radius < config.obstacle_danger_m);
+        let k = m.index_of.get(id.0 as usize).copied().unwrap_or(u32::MAX);
+        let near_vehicle = m
+            .nearest_m
+            .get(k as usize)
+            .is_some_and(|d| *d < config.vehicle_danger_m);
         if near_obstacle || near_vehicle {
             if let Ok(k) = in_danger.binary_search_by_key(&member.formation, |x| x.0) {
                 in_danger[k].1 = true;
@@ -91,13 +112,17 @@ pub fn sample_flight_metrics(
         }
     }
     let mut all_leaders_home = true;
-    for (body, member) in vehicles.iter() {
-        let Ok((_, f)) = formations.get(member.formation) else { continue };
+    for (_, body, member) in vehicles.iter() {
+        let Ok((_, f)) = formations.get(member.formation) else {
+            continue;
+        };
         if member.slot == 0 {
             all_leaders_home &= (body.0.position - f.path.goal()).length() < 0.1;
             continue;
         }
-        let Ok((leader, _)) = vehicles.get(f.leader) else { continue };
+        let Ok((_, leader, _)) = vehicles.get(f.leader) else {
+            continue;
+        };
         let e = (body.0.position - (leader.0.position + f.offsets[member.slot])).length();
         if !e.is_finite() {
             continue;
@@ -105,7 +130,10 @@ pub fn sample_flight_metrics(
         m.formation_sq_sum += e * e;
         m.formation_samples += 1;
         m.formation_max_m = m.formation_max_m.max(e);
-        let danger = in_danger.binary_search_by_key(&member.formation, |x| x.0).map(|k| in_danger[k].1).unwrap_or(false);
+        let danger = in_danger
+            .binary_search_by_key(&member.formation, |x| x.0)
+            .map(|k| in_danger[k].1)
+            .unwrap_or(false);
         if !danger {
             m.formation_free_sq_sum += e * e;
             m.formation_free_samples += 1;

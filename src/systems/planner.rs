@@ -5,7 +5,9 @@ use std::time::Instant;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 
-use crate::components::{Formation, MemberOf, Plan, PlannerState, PlannerStats, RigidBody, VehicleId};
+use crate::components::{
+    Formation, MemberOf, Plan, PlannerState, PlannerStats, RigidBody, VehicleId,
+};
 use crate::mpc::planner::{PlanOutcome, PlannerRole, TermContext};
 use crate::resources::{ObstacleList, PlanExchange, PlannerConfig, PlannerTerms, SimClock};
 
@@ -25,73 +27,111 @@ pub fn plan_trajectories(
     exchange: Res<PlanExchange>,
     obstacles: Res<ObstacleList>,
     formations: Query<&Formation>,
-    mut vehicles: Query<(&VehicleId, &RigidBody, &MemberOf, &mut PlannerState, &mut Plan, &mut PlannerStats)>,
+    mut vehicles: Query<(
+        &VehicleId,
+        &RigidBody,
+        &MemberOf,
+        &mut PlannerState,
+        &mut Plan,
+        &mut PlannerStats,
+    )>,
 ) {
     let params = &config.0;
     let n = params.horizon;
     let t_k = clock.time_s();
     let range = params.neighbour_range_m();
-    vehicles.par_iter_mut().for_each_init(Scratch::default, |scratch, (id, body, member, mut solver, mut plan, mut stats)| {
-        let started = Instant::now();
-        let Some(&me) = exchange.index_of.get(id.0 as usize).filter(|i| **i != u32::MAX) else { return };
-        let me = me as usize;
-        let Ok(formation) = formations.get(member.formation) else { return };
-        let (p0, v0) = (body.0.position, body.0.velocity);
-        let role = match member.slot {
-            0 => PlannerRole::Leader,
-            slot => PlannerRole::Follower { offset: formation.offsets[slot] },
-        };
-        scratch.reference.clear();
-        if role == PlannerRole::Leader {
-            scratch.reference.extend((1..=n).map(|s| formation.path.sample(t_k + s as f64 * params.dt_s).position));
-        }
-        let own_plan = &exchange.board.entries[me].plan;
-        let leader_plan = match exchange.index_of.get(formation.leader_id as usize) {
-            Some(&k) if k != u32::MAX => &exchange.board.entries[k as usize].plan,
-            _ => own_plan,
-        };
-        exchange.grid.query(p0, range, &mut scratch.neighbours);
-        scratch.neighbours.retain(|j| *j != me);
-        let ctx = TermContext {
-            me,
-            role,
-            position: p0,
-            velocity: v0,
-            reference: &scratch.reference,
-            leader_plan,
-            linearization: own_plan,
-            board: &exchange.board,
-            neighbours: &scratch.neighbours,
-            obstacles: &obstacles.0,
-            params,
-        };
-        let solver = &mut solver.0;
-        let qp = solver.begin(p0, v0);
-        for term in &terms.0 {
-            term.add_to(&ctx, qp);
-        }
-        let outcome = solver.finish(params);
-        write_plan(&mut plan, clock.tick, p0, v0, &solver.accelerations, params.dt_s, outcome);
+    vehicles.par_iter_mut().for_each_init(
+        Scratch::default,
+        |scratch, (id, body, member, mut solver, mut plan, mut stats)| {
+            let started = Instant::now();
+            let Some(&me) = exchange
+                .index_of
+                .get(id.0 as usize)
+                .filter(|i| **i != u32::MAX)
+            else {
+                return;
+            };
+            let me = me as usize;
+            let Ok(formation) = formations.get(member.formation) else {
+                return;
+            };
+            let (p0, v0) = (body.0.position, body.0.velocity);
+            let role = match member.slot {
+                0 => PlannerRole::Leader,
+                slot => PlannerRole::Follower {
+                    offset: formation.offsets[slot],
+                },
+            };
+            scratch.reference.clear();
+            if role == PlannerRole::Leader {
+                scratch.reference.extend(
+                    (1..=n).map(|s| formation.path.sample(t_k + s as f64 * params.dt_s).position),
+                );
+            }
+            let own_plan = &exchange.board.entries[me].plan;
+            let leader_plan = match exchange.index_of.get(formation.leader_id as usize) {
+                Some(&k) if k != u32::MAX => &exchange.board.entries[k as usize].plan,
+                _ => own_plan,
+            };
+            exchange.grid.query(p0, range, &mut scratch.neighbours);
+            scratch.neighbours.retain(|j| *j != me);
+            let ctx = TermContext {
+                me,
+                role,
+                position: p0,
+                velocity: v0,
+                reference: &scratch.reference,
+                leader_plan,
+                linearization: own_plan,
+                board: &exchange.board,
+                neighbours: &scratch.neighbours,
+                obstacles: &obstacles.0,
+                params,
+            };
+            let solver = &mut solver.0;
+            let qp = solver.begin(p0, v0);
+            for term in &terms.0 {
+                term.add_to(&ctx, qp);
+            }
+            let outcome = solver.finish(params);
+            write_plan(
+                &mut plan,
+                clock.tick,
+                p0,
+                v0,
+                &solver.accelerations,
+                params.dt_s,
+                outcome,
+            );
 
-        let us = started.elapsed().as_secs_f64() * 1e6;
-        let st = &mut stats.0;
-        st.record_time(us);
-        match outcome {
-            PlanOutcome::ClosedForm => st.closed_form += 1,
-            PlanOutcome::Solved => {
-                st.constrained += 1;
-                st.constrained_time_us.record(us);
+            let us = started.elapsed().as_secs_f64() * 1e6;
+            let st = &mut stats.0;
+            st.record_time(us);
+            match outcome {
+                PlanOutcome::ClosedForm => st.closed_form += 1,
+                PlanOutcome::Solved => {
+                    st.constrained += 1;
+                    st.constrained_time_us.record(us);
+                }
+                PlanOutcome::ShiftedPrevious | PlanOutcome::Brake => {
+                    st.constrained += 1;
+                    st.failures += 1;
+                    st.fallbacks += 1;
+                }
             }
-            PlanOutcome::ShiftedPrevious | PlanOutcome::Brake => {
-                st.constrained += 1;
-                st.failures += 1;
-                st.fallbacks += 1;
-            }
-        }
-    });
+        },
+    );
 }
 
-fn write_plan(plan: &mut Plan, tick: u64, p0: DVec3, v0: DVec3, acc: &[DVec3], dt: f64, outcome: PlanOutcome) {
+fn write_plan(
+    plan: &mut Plan,
+    tick: u64,
+    p0: DVec3,
+    v0: DVec3,
+    acc: &[DVec3],
+    dt: f64,
+    outcome: PlanOutcome,
+) {
     plan.tick = Some(tick);
     plan.start_position = p0;
     plan.start_velocity = v0;

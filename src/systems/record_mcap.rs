@@ -10,7 +10,9 @@ use bevy_ecs::prelude::*;
 use glam::{DQuat, DVec3};
 use serde_json::{Value, json};
 
-use crate::components::{AttitudeSetpoint, Plan, RigidBody, RotorCommand, RotorSpeeds, TrackingReference, VehicleId};
+use crate::components::{
+    AttitudeSetpoint, Plan, RigidBody, RotorCommand, RotorSpeeds, TrackingReference, VehicleId,
+};
 use crate::mpc::planner::{PlanOutcome, SphereObstacle};
 use crate::recording::{RecordError, sample_time_ns, schemas};
 use crate::resources::SimClock;
@@ -72,7 +74,6 @@ fn color(r: f64, g: f64, b: f64, a: f64) -> Value {
     json!({"r": r, "g": g, "b": b, "a": a})
 }
 
-
 fn entity(ns: u64, id: String, frame: &str, lifetime_ns: u64) -> serde_json::Map<String, Value> {
     let mut m = serde_json::Map::new();
     m.insert("timestamp".into(), stamp(ns));
@@ -80,7 +81,17 @@ fn entity(ns: u64, id: String, frame: &str, lifetime_ns: u64) -> serde_json::Map
     m.insert("id".into(), json!(id));
     m.insert("lifetime".into(), stamp(lifetime_ns));
     m.insert("frame_locked".into(), json!(false));
-    for k in ["metadata", "arrows", "cubes", "spheres", "cylinders", "lines", "triangles", "texts", "models"] {
+    for k in [
+        "metadata",
+        "arrows",
+        "cubes",
+        "spheres",
+        "cylinders",
+        "lines",
+        "triangles",
+        "texts",
+        "models",
+    ] {
         m.insert(k.into(), json!([]));
     }
     m
@@ -101,9 +112,16 @@ fn outcome_name(o: Option<PlanOutcome>) -> &'static str {
 
 impl McapSink {
     /// Creates the file, its schemas and shared channels, and writes the static obstacles.
-    pub fn create(path: &std::path::Path, obstacles: &[SphereObstacle], danger_m: f64) -> Result<Self, RecordError> {
+    pub fn create(
+        path: &std::path::Path,
+        obstacles: &[SphereObstacle],
+        danger_m: f64,
+    ) -> Result<Self, RecordError> {
         let p = path.display().to_string();
-        let err = |e: &dyn std::fmt::Display| RecordError::Mcap { path: p.clone(), message: e.to_string() };
+        let err = |e: &dyn std::fmt::Display| RecordError::Mcap {
+            path: p.clone(),
+            message: e.to_string(),
+        };
         let file = File::create(path).map_err(|e| err(&e))?;
         let mut mcap = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
@@ -115,15 +133,24 @@ impl McapSink {
         let js = "jsonschema";
         let none = BTreeMap::new();
         let mut add = |name: &str, schema: &str| mcap.add_schema(name, js, schema.as_bytes());
-        let schema_state = add("quadswarm.VehicleState", schemas::VEHICLE_STATE).map_err(|e| err(&e))?;
+        let schema_state =
+            add("quadswarm.VehicleState", schemas::VEHICLE_STATE).map_err(|e| err(&e))?;
         let schema_setpoint = add("quadswarm.Setpoint", schemas::SETPOINT).map_err(|e| err(&e))?;
         let schema_plan = add("quadswarm.Plan", schemas::PLAN).map_err(|e| err(&e))?;
         let summary_schema = add("quadswarm.Summary", schemas::SUMMARY).map_err(|e| err(&e))?;
-        let tf_schema = add("foxglove.FrameTransform", &schemas::frame_transform()).map_err(|e| err(&e))?;
-        let scene_schema = add("foxglove.SceneUpdate", &schemas::scene_update()).map_err(|e| err(&e))?;
-        let tf = mcap.add_channel(tf_schema, "/tf", "json", &none).map_err(|e| err(&e))?;
-        let scene = mcap.add_channel(scene_schema, "/scene", "json", &none).map_err(|e| err(&e))?;
-        let statics = mcap.add_channel(scene_schema, "/scene/obstacles", "json", &none).map_err(|e| err(&e))?;
+        let tf_schema =
+            add("foxglove.FrameTransform", &schemas::frame_transform()).map_err(|e| err(&e))?;
+        let scene_schema =
+            add("foxglove.SceneUpdate", &schemas::scene_update()).map_err(|e| err(&e))?;
+        let tf = mcap
+            .add_channel(tf_schema, "/tf", "json", &none)
+            .map_err(|e| err(&e))?;
+        let scene = mcap
+            .add_channel(scene_schema, "/scene", "json", &none)
+            .map_err(|e| err(&e))?;
+        let statics = mcap
+            .add_channel(scene_schema, "/scene/obstacles", "json", &none)
+            .map_err(|e| err(&e))?;
         let mut w = Writer {
             mcap,
             schema_state,
@@ -143,7 +170,9 @@ impl McapSink {
         for (k, o) in obstacles.iter().enumerate() {
             let mut e = entity(0, format!("obstacle/{k}"), "world", 0);
             let d = 2.0 * o.radius;
-            let mut spheres = vec![json!({"pose": identity_pose(o.center), "size": v3(DVec3::splat(d)), "color": color(0.8, 0.3, 0.2, 0.9)})];
+            let mut spheres = vec![
+                json!({"pose": identity_pose(o.center), "size": v3(DVec3::splat(d)), "color": color(0.8, 0.3, 0.2, 0.9)}),
+            ];
             if danger_m > 0.0 {
                 let dd = 2.0 * (o.radius + danger_m);
                 spheres.push(json!({"pose": identity_pose(o.center), "size": v3(DVec3::splat(dd)), "color": color(1.0, 0.6, 0.1, 0.12)}));
@@ -153,7 +182,11 @@ impl McapSink {
         }
         let msg = json!({"deletions": [], "entities": entities});
         w.write(statics, 0, &msg).map_err(|e| err(&e))?;
-        Ok(Self { path: p, inner: Mutex::new(Some(w)), error: Mutex::new(None) })
+        Ok(Self {
+            path: p,
+            inner: Mutex::new(Some(w)),
+            error: Mutex::new(None),
+        })
     }
 
     fn fail(&self, e: impl std::fmt::Display) {
@@ -165,11 +198,18 @@ impl McapSink {
 
     /// Writes the summary message, then the summary section and indexes, and closes the file.
     pub fn finish(&self, summary: &Summary) -> Result<(), RecordError> {
-        let err = |m: String| RecordError::Mcap { path: self.path.clone(), message: m };
+        let err = |m: String| RecordError::Mcap {
+            path: self.path.clone(),
+            message: m,
+        };
         let taken = self.inner.lock().unwrap_or_else(|p| p.into_inner()).take();
-        let Some(mut w) = taken else { return Err(err("already finished".into())) };
+        let Some(mut w) = taken else {
+            return Err(err("already finished".into()));
+        };
         let result = (|| -> mcap::McapResult<()> {
-            let ch = w.mcap.add_channel(w.summary_schema, "/summary", "json", &BTreeMap::new())?;
+            let ch = w
+                .mcap
+                .add_channel(w.summary_schema, "/summary", "json", &BTreeMap::new())?;
             let value = serde_json::to_value(summary).unwrap_or(Value::Null);
             let t = w.last_ns;
             w.write(ch, t, &value)?;
@@ -187,7 +227,12 @@ impl Writer {
     fn write(&mut self, channel: u16, ns: u64, v: &Value) -> mcap::McapResult<()> {
         let data = serde_json::to_vec(v).unwrap_or_default();
         self.sequence = self.sequence.wrapping_add(1);
-        let header = mcap::records::MessageHeader { channel_id: channel, sequence: self.sequence, log_time: ns, publish_time: ns };
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.sequence,
+            log_time: ns,
+            publish_time: ns,
+        };
         self.mcap.write_to_known_channel(&header, &data)
     }
 
@@ -199,16 +244,43 @@ impl Writer {
         }
         if self.vehicles[k].is_none() {
             let none = BTreeMap::new();
-            let state = self.mcap.add_channel(self.schema_state, &format!("/vehicles/{id}/state"), "json", &none)?;
-            let setpoint = self.mcap.add_channel(self.schema_setpoint, &format!("/vehicles/{id}/setpoint"), "json", &none)?;
-            let plan = self.mcap.add_channel(self.schema_plan, &format!("/vehicles/{id}/plan"), "json", &none)?;
-            self.vehicles[k] = Some(Channels { state, setpoint, plan });
+            let state = self.mcap.add_channel(
+                self.schema_state,
+                &format!("/vehicles/{id}/state"),
+                "json",
+                &none,
+            )?;
+            let setpoint = self.mcap.add_channel(
+                self.schema_setpoint,
+                &format!("/vehicles/{id}/setpoint"),
+                "json",
+                &none,
+            )?;
+            let plan = self.mcap.add_channel(
+                self.schema_plan,
+                &format!("/vehicles/{id}/plan"),
+                "json",
+                &none,
+            )?;
+            self.vehicles[k] = Some(Channels {
+                state,
+                setpoint,
+                plan,
+            });
         }
         Ok(self.vehicles[k].as_ref().expect("set above"))
     }
 }
 
-type VehicleRow<'a> = (&'a VehicleId, &'a RigidBody, &'a RotorSpeeds, &'a TrackingReference, &'a AttitudeSetpoint, &'a RotorCommand, Option<&'a Plan>);
+type VehicleRow<'a> = (
+    &'a VehicleId,
+    &'a RigidBody,
+    &'a RotorSpeeds,
+    &'a TrackingReference,
+    &'a AttitudeSetpoint,
+    &'a RotorCommand,
+    Option<&'a Plan>,
+);
 
 /// Writes one sample of every vehicle: state, set-points, new plans, transforms and the scene.
 pub fn record_mcap(clock: Res<SimClock>, sink: Res<McapSink>, vehicles: Query<VehicleRow>) {
@@ -241,14 +313,22 @@ pub fn record_mcap(clock: Res<SimClock>, sink: Res<McapSink>, vehicles: Query<Ve
             let tf = json!({"timestamp": stamp(ns), "parent_frame_id": "world", "child_frame_id": format!("vehicle/{}", id.0),
                 "translation": v3(s.position), "rotation": quat(q)});
             w.write(w.tf, ns, &tf)?;
-            let mut body_e = entity(ns, format!("vehicle/{}", id.0), &format!("vehicle/{}", id.0), 0);
+            let mut body_e = entity(
+                ns,
+                format!("vehicle/{}", id.0),
+                &format!("vehicle/{}", id.0),
+                0,
+            );
             body_e.insert("cubes".into(), json!([{"pose": identity_pose(DVec3::ZERO), "size": v3(DVec3::new(0.42, 0.42, 0.06)), "color": color(0.2, 0.5, 0.9, 1.0)}]));
             let up = DQuat::from_rotation_arc(DVec3::X, DVec3::Z);
             body_e.insert("arrows".into(), json!([{"pose": {"position": v3(DVec3::ZERO), "orientation": quat(up)}, "shaft_length": 0.3, "shaft_diameter": 0.02, "head_length": 0.08, "head_diameter": 0.05, "color": color(0.1, 0.9, 0.3, 1.0)}]));
             scene_entities.push(Value::Object(body_e));
             if let Some(plan) = plan.filter(|p| p.tick.is_some()) {
                 let mut line = entity(ns, format!("plan/{}", id.0), "world", 0);
-                let pts: Vec<Value> = std::iter::once(plan.start_position).chain(plan.positions.iter().copied()).map(v3).collect();
+                let pts: Vec<Value> = std::iter::once(plan.start_position)
+                    .chain(plan.positions.iter().copied())
+                    .map(v3)
+                    .collect();
                 line.insert("lines".into(), json!([{"type": 0, "pose": identity_pose(DVec3::ZERO), "thickness": 0.03, "scale_invariant": false,
                     "points": pts, "color": color(1.0, 0.8, 0.1, 1.0), "colors": [], "indices": []}]));
                 scene_entities.push(Value::Object(line));

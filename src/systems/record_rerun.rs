@@ -7,9 +7,12 @@ use bevy_ecs::prelude::*;
 use glam::DVec3;
 use rerun::RecordingStream;
 
-use crate::components::{AttitudeSetpoint, Formation, MemberOf, Plan, PlannerStats, RigidBody, TrackingReference, VehicleId};
+use crate::components::{
+    AttitudeSetpoint, Formation, MemberOf, Plan, PlannerStats, RigidBody, TrackingReference,
+    VehicleId,
+};
 use crate::recording::sample_time_ns;
-use crate::resources::{MONITOR_RANGE_M, ObstacleList, RunMetrics, SimClock};
+use crate::resources::{ObstacleList, RunMetrics, SimClock};
 
 /// Points kept in each vehicle's trail.
 const TRAIL_POINTS: usize = 150;
@@ -93,7 +96,8 @@ impl RerunSink {
         let k = match self.pair_paths.binary_search_by_key(&(a, b), |p| p.0) {
             Ok(k) => k,
             Err(k) => {
-                self.pair_paths.insert(k, ((a, b), format!("plots/pair_distance_m/{a}-{b}")));
+                self.pair_paths
+                    .insert(k, ((a, b), format!("plots/pair_distance_m/{a}-{b}")));
                 k
             }
         };
@@ -106,7 +110,12 @@ fn f3(v: DVec3) -> [f32; 3] {
 }
 
 /// Logs the static scene: obstacles (and their danger shells), reference paths.
-pub fn log_static_scene(rec: &RecordingStream, obstacles: &ObstacleList, danger_m: Option<f64>, paths: &[Vec<DVec3>]) {
+pub fn log_static_scene(
+    rec: &RecordingStream,
+    obstacles: &ObstacleList,
+    danger_m: Option<f64>,
+    paths: &[Vec<DVec3>],
+) {
     let centers: Vec<[f32; 3]> = obstacles.0.iter().map(|o| f3(o.center)).collect();
     let radii: Vec<f32> = obstacles.0.iter().map(|o| o.radius as f32).collect();
     if !centers.is_empty() {
@@ -120,32 +129,67 @@ pub fn log_static_scene(rec: &RecordingStream, obstacles: &ObstacleList, danger_
             let shell: Vec<f32> = radii.iter().map(|r| r + d as f32).collect();
             let _ = rec.log_static(
                 "world/obstacles/danger",
-                &rerun::Ellipsoids3D::from_centers_and_radii(centers, shell).with_colors([rerun::Color::from_unmultiplied_rgba(255, 160, 30, 60)]),
+                &rerun::Ellipsoids3D::from_centers_and_radii(centers, shell)
+                    .with_colors([rerun::Color::from_unmultiplied_rgba(255, 160, 30, 60)]),
             );
         }
     }
     for (k, p) in paths.iter().enumerate() {
         let pts: Vec<[f32; 3]> = p.iter().map(|v| f3(*v)).collect();
-        let _ = rec.log_static(format!("world/reference/{k}/path"), &rerun::LineStrips3D::new([pts]).with_colors([rerun::Color::from_rgb(120, 120, 120)]));
+        let _ = rec.log_static(
+            format!("world/reference/{k}/path"),
+            &rerun::LineStrips3D::new([pts]).with_colors([rerun::Color::from_rgb(120, 120, 120)]),
+        );
     }
 }
 
 /// Sends the default layout: the 3D view beside the paper's plots.
 pub fn send_blueprint(rec: &RecordingStream) {
-    use rerun::blueprint::{Blueprint, BlueprintActivation, BlueprintOpts, Horizontal, Spatial3DView, TimeSeriesView, Vertical};
+    use rerun::blueprint::{
+        Blueprint, BlueprintActivation, BlueprintOpts, Horizontal, Spatial3DView, TimeSeriesView,
+        Vertical,
+    };
     let plots = Vertical::new([
-        TimeSeriesView::new("roll / pitch and set-points [deg]").with_origin("plots/attitude").into(),
-        TimeSeriesView::new("inter-vehicle distance [m]").with_contents(["plots/pair_distance_m/**", "plots/nearest_vehicle_m/**"]).into(),
-        TimeSeriesView::new("obstacle clearance [m]").with_origin("plots/obstacle_clearance_m").into(),
-        TimeSeriesView::new("formation error [m]").with_origin("plots/formation_error_m").into(),
-        TimeSeriesView::new("planner").with_origin("plots/planner").into(),
+        TimeSeriesView::new("roll / pitch and set-points [deg]")
+            .with_origin("plots/attitude")
+            .into(),
+        TimeSeriesView::new("inter-vehicle distance [m]")
+            .with_contents(["plots/pair_distance_m/**", "plots/nearest_vehicle_m/**"])
+            .into(),
+        TimeSeriesView::new("obstacle clearance [m]")
+            .with_origin("plots/obstacle_clearance_m")
+            .into(),
+        TimeSeriesView::new("formation error [m]")
+            .with_origin("plots/formation_error_m")
+            .into(),
+        TimeSeriesView::new("planner")
+            .with_origin("plots/planner")
+            .into(),
     ]);
-    let root = Horizontal::new([Spatial3DView::new("swarm").with_origin("world").into(), plots.into()]).with_column_shares([0.6, 0.4]);
-    let opts = BlueprintOpts { blueprint: Blueprint::new(root), activation: BlueprintActivation { make_active: true, make_default: true } };
+    let root = Horizontal::new([
+        Spatial3DView::new("swarm").with_origin("world").into(),
+        plots.into(),
+    ])
+    .with_column_shares([0.6, 0.4]);
+    let opts = BlueprintOpts {
+        blueprint: Blueprint::new(root),
+        activation: BlueprintActivation {
+            make_active: true,
+            make_default: true,
+        },
+    };
     let _ = rec.send_blueprint_opts(&opts);
 }
 
-type Row<'a> = (&'a VehicleId, &'a RigidBody, &'a AttitudeSetpoint, &'a TrackingReference, &'a MemberOf, Option<&'a Plan>, Option<&'a PlannerStats>);
+type Row<'a> = (
+    &'a VehicleId,
+    &'a RigidBody,
+    &'a AttitudeSetpoint,
+    &'a TrackingReference,
+    &'a MemberOf,
+    Option<&'a Plan>,
+    Option<&'a PlannerStats>,
+);
 
 /// Logs one sample of every vehicle and the run-wide series.
 pub fn record_rerun(
@@ -163,21 +207,31 @@ pub fn record_rerun(
     let mut rows: Vec<Row> = vehicles.iter().collect();
     rows.sort_unstable_by_key(|r| r.0.0);
     let (mut solves, mut total_s, mut fallbacks) = (0u64, 0.0f64, 0u64);
-    let mut near = Vec::new();
     for (id, body, setpoint, _reference, member, plan, stats) in &rows {
         sink.ensure(id.0);
         let k = id.0 as usize;
         let s = &body.0;
         let p = sink.paths[k].as_ref().expect("ensured");
         let q = s.orientation().as_quat();
-        let _ = rec.log(p.pose.as_str(), &rerun::Transform3D::from_translation_rotation(f3(s.position), q));
+        let _ = rec.log(
+            p.pose.as_str(),
+            &rerun::Transform3D::from_translation_rotation(f3(s.position), q),
+        );
         if !sink.logged_bodies[k] {
-            let arms = rerun::Boxes3D::from_centers_and_half_sizes([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]], [[0.21, 0.02, 0.015], [0.02, 0.21, 0.015]])
-                .with_colors([if member.slot == 0 { rerun::Color::from_rgb(230, 60, 60) } else { rerun::Color::from_rgb(50, 120, 230) }]);
+            let arms = rerun::Boxes3D::from_centers_and_half_sizes(
+                [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+                [[0.21, 0.02, 0.015], [0.02, 0.21, 0.015]],
+            )
+            .with_colors([if member.slot == 0 {
+                rerun::Color::from_rgb(230, 60, 60)
+            } else {
+                rerun::Color::from_rgb(50, 120, 230)
+            }]);
             let _ = rec.log_static(format!("{}/body", p.pose), &arms);
             let _ = rec.log_static(
                 format!("{}/up", p.pose),
-                &rerun::Arrows3D::from_vectors([[0.0, 0.0, 0.35]]).with_colors([rerun::Color::from_rgb(40, 200, 80)]),
+                &rerun::Arrows3D::from_vectors([[0.0, 0.0, 0.35]])
+                    .with_colors([rerun::Color::from_rgb(40, 200, 80)]),
             );
             sink.logged_bodies[k] = true;
         }
@@ -190,26 +244,54 @@ pub fn record_rerun(
         let _ = rec.log(p.trail.as_str(), &rerun::LineStrips3D::new([pts]));
         if let Some(plan) = plan.filter(|pl| pl.tick.is_some() && pl.tick != sink.last_plan[k]) {
             sink.last_plan[k] = plan.tick;
-            let pts: Vec<[f32; 3]> = std::iter::once(plan.start_position).chain(plan.positions.iter().copied()).map(f3).collect();
-            let _ = rec.log(p.plan.as_str(), &rerun::LineStrips3D::new([pts]).with_colors([rerun::Color::from_rgb(250, 200, 30)]));
+            let pts: Vec<[f32; 3]> = std::iter::once(plan.start_position)
+                .chain(plan.positions.iter().copied())
+                .map(f3)
+                .collect();
+            let _ = rec.log(
+                p.plan.as_str(),
+                &rerun::LineStrips3D::new([pts])
+                    .with_colors([rerun::Color::from_rgb(250, 200, 30)]),
+            );
         }
         let deg = |r: f64| r.to_degrees();
         let _ = rec.log(p.roll.as_str(), &rerun::Scalars::single(deg(s.attitude.x)));
         let _ = rec.log(p.pitch.as_str(), &rerun::Scalars::single(deg(s.attitude.y)));
-        let _ = rec.log(p.roll_sp.as_str(), &rerun::Scalars::single(deg(setpoint.0.attitude_rad.x)));
-        let _ = rec.log(p.pitch_sp.as_str(), &rerun::Scalars::single(deg(setpoint.0.attitude_rad.y)));
-        let clearance = obstacles.0.iter().map(|o| (s.position - o.center).length() - o.radius).fold(f64::INFINITY, f64::min);
+        let _ = rec.log(
+            p.roll_sp.as_str(),
+            &rerun::Scalars::single(deg(setpoint.0.attitude_rad.x)),
+        );
+        let _ = rec.log(
+            p.pitch_sp.as_str(),
+            &rerun::Scalars::single(deg(setpoint.0.attitude_rad.y)),
+        );
+        let clearance = obstacles
+            .0
+            .iter()
+            .map(|o| (s.position - o.center).length() - o.radius)
+            .fold(f64::INFINITY, f64::min);
         if clearance.is_finite() {
             let _ = rec.log(p.clearance.as_str(), &rerun::Scalars::single(clearance));
         }
-        metrics.grid.query(s.position, MONITOR_RANGE_M, &mut near);
-        let nearest = near.iter().map(|j| (metrics.grid.points()[*j] - s.position).length()).filter(|d| *d > 0.0).fold(f64::INFINITY, f64::min);
+        let slot = metrics
+            .index_of
+            .get(id.0 as usize)
+            .copied()
+            .unwrap_or(u32::MAX) as usize;
+        let nearest = metrics
+            .nearest_m
+            .get(slot)
+            .copied()
+            .unwrap_or(f64::INFINITY);
         if nearest.is_finite() {
             let _ = rec.log(p.nearest.as_str(), &rerun::Scalars::single(nearest));
         }
         if member.slot != 0 {
             if let Some((_, f)) = formations.iter().find(|(e, _)| *e == member.formation) {
-                if let Some(leader) = rows.iter().find(|r| r.4.formation == member.formation && r.4.slot == 0) {
+                if let Some(leader) = rows
+                    .iter()
+                    .find(|r| r.4.formation == member.formation && r.4.slot == 0)
+                {
                     let e = (s.position - (leader.1.0.position + f.offsets[member.slot])).length();
                     let _ = rec.log(p.formation_error.as_str(), &rerun::Scalars::single(e));
                 }
@@ -234,18 +316,35 @@ pub fn record_rerun(
         let members: Vec<&Row> = rows.iter().filter(|r| r.4.formation == fe).collect();
         if let Some(leader) = members.iter().find(|r| r.4.slot == 0) {
             let lp = f3(leader.1.0.position);
-            let strips: Vec<Vec<[f32; 3]>> = members.iter().filter(|r| r.4.slot != 0).map(|r| vec![lp, f3(r.1.0.position)]).collect();
-            let _ = rec.log(format!("world/formations/{}/links", f.index), &rerun::LineStrips3D::new(strips).with_colors([rerun::Color::from_unmultiplied_rgba(200, 200, 200, 120)]));
+            let strips: Vec<Vec<[f32; 3]>> = members
+                .iter()
+                .filter(|r| r.4.slot != 0)
+                .map(|r| vec![lp, f3(r.1.0.position)])
+                .collect();
+            let _ = rec.log(
+                format!("world/formations/{}/links", f.index),
+                &rerun::LineStrips3D::new(strips)
+                    .with_colors([rerun::Color::from_unmultiplied_rgba(200, 200, 200, 120)]),
+            );
             let r = leader.3.0.position;
-            let _ = rec.log(format!("world/reference/{}/now", f.index), &rerun::Points3D::new([f3(r)]).with_radii([0.08]));
+            let _ = rec.log(
+                format!("world/reference/{}/now", f.index),
+                &rerun::Points3D::new([f3(r)]).with_radii([0.08]),
+            );
         }
     }
     let (s0, t0, _) = sink.planner_seen;
     if solves > s0 {
         let mean_us = (total_s - t0) * 1e6 / (solves - s0) as f64;
-        let _ = rec.log("plots/planner/mean_solve_time_us", &rerun::Scalars::single(mean_us));
+        let _ = rec.log(
+            "plots/planner/mean_solve_time_us",
+            &rerun::Scalars::single(mean_us),
+        );
     }
-    let _ = rec.log("plots/planner/fallbacks", &rerun::Scalars::single(fallbacks as f64));
+    let _ = rec.log(
+        "plots/planner/fallbacks",
+        &rerun::Scalars::single(fallbacks as f64),
+    );
     sink.planner_seen = (solves, total_s, fallbacks);
     let contacts = (metrics.vehicle_contacts, metrics.obstacle_contacts);
     if contacts != sink.contacts_seen {
@@ -256,7 +355,10 @@ pub fn record_rerun(
             contacts.1,
             contacts.1 - sink.contacts_seen.1
         );
-        let _ = rec.log("events/contacts", &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::WARN));
+        let _ = rec.log(
+            "events/contacts",
+            &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::WARN),
+        );
         sink.contacts_seen = contacts;
     }
 }

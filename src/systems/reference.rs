@@ -15,7 +15,7 @@ pub fn reference_from_plan(
     mut vehicles: Query<(&Plan, &mut TrackingReference)>,
 ) {
     let dt_h = config.0.dt_s;
-    vehicles.par_iter_mut().for_each(|(plan, mut reference)| {
+    super::for_each_vehicle!(vehicles, super::PARALLEL_CHEAP, |(plan, mut reference)| {
         let Some(tick) = plan.tick else { return };
         let mut tau = clock.tick.saturating_sub(tick) as f64 * clock.dt_s;
         let (mut p, mut v) = (plan.start_position, plan.start_velocity);
@@ -34,7 +34,11 @@ pub fn reference_from_plan(
             p += v * tau;
             a = glam::DVec3::ZERO;
         }
-        reference.0 = TranslationalReference { position: p, velocity: v, acceleration: a };
+        reference.0 = TranslationalReference {
+            position: p,
+            velocity: v,
+            acceleration: a,
+        };
     });
 }
 
@@ -45,8 +49,13 @@ pub fn reference_from_path(
     mut vehicles: Query<(&MemberOf, &mut TrackingReference)>,
 ) {
     let t = clock.time_s();
-    vehicles.par_iter_mut().for_each(|(member, mut reference)| {
-        let Ok(f) = formations.get(member.formation) else { return };
+    super::for_each_vehicle!(vehicles, super::PARALLEL_CHEAP, |(
+        member,
+        mut reference,
+    )| {
+        let Ok(f) = formations.get(member.formation) else {
+            return;
+        };
         let s = f.path.sample(t);
         reference.0 = TranslationalReference {
             position: s.position + f.offsets[member.slot],

@@ -5,13 +5,19 @@ use quadswarm::prelude::*;
 
 /// Parses and validates a scenario written inline.
 pub fn scenario(toml: &str) -> ValidScenario {
-    Scenario::from_toml(toml).expect("test scenario parses").validate().expect("test scenario validates")
+    Scenario::from_toml(toml)
+        .expect("test scenario parses")
+        .validate()
+        .expect("test scenario validates")
 }
 
 /// Loads a scenario file of the repository.
 pub fn scenario_file(name: &str) -> ValidScenario {
     let path = format!("{}/scenarios/{name}", env!("CARGO_MANIFEST_DIR"));
-    Scenario::load(&path).expect("scenario file parses").validate().expect("scenario file validates")
+    Scenario::load(&path)
+        .expect("scenario file parses")
+        .validate()
+        .expect("scenario file validates")
 }
 
 /// Runs a scenario to its end and returns the summary.
@@ -28,7 +34,11 @@ pub fn bin() -> std::process::Command {
 
 /// A small JSON-schema check covering what our schemas use: type, properties, required,
 /// items, enum, minItems, maxItems, minimum, maximum. Returns the first violation.
-pub fn validate_json(value: &serde_json::Value, schema: &serde_json::Value, at: &str) -> Result<(), String> {
+pub fn validate_json(
+    value: &serde_json::Value,
+    schema: &serde_json::Value,
+    at: &str,
+) -> Result<(), String> {
     use serde_json::Value;
     if let Some(t) = schema.get("type").and_then(Value::as_str) {
         let ok = match t {
@@ -49,18 +59,29 @@ pub fn validate_json(value: &serde_json::Value, schema: &serde_json::Value, at: 
             return Err(format!("{at}: {value} not in {options:?}"));
         }
     }
-    if let (Some(min), Some(v)) = (schema.get("minimum").and_then(Value::as_f64), value.as_f64()) {
+    if let (Some(min), Some(v)) = (
+        schema.get("minimum").and_then(Value::as_f64),
+        value.as_f64(),
+    ) {
         if v < min {
             return Err(format!("{at}: {v} < minimum {min}"));
         }
     }
-    if let (Some(max), Some(v)) = (schema.get("maximum").and_then(Value::as_f64), value.as_f64()) {
+    if let (Some(max), Some(v)) = (
+        schema.get("maximum").and_then(Value::as_f64),
+        value.as_f64(),
+    ) {
         if v > max {
             return Err(format!("{at}: {v} > maximum {max}"));
         }
     }
     if let Some(obj) = value.as_object() {
-        for key in schema.get("required").and_then(Value::as_array).into_iter().flatten() {
+        for key in schema
+            .get("required")
+            .and_then(Value::as_array)
+            .into_iter()
+            .flatten()
+        {
             let k = key.as_str().unwrap_or_default();
             if !obj.contains_key(k) {
                 return Err(format!("{at}: missing required {k}"));

@@ -101,7 +101,10 @@ impl QpBuilder {
         let n = self.pred.horizon;
         g.fill(0.0);
         let (mat, c) = match quantity {
-            Quantity::Position => (&self.pred.gamma, self.pred.free_position(self.p0, self.v0, s)),
+            Quantity::Position => (
+                &self.pred.gamma,
+                self.pred.free_position(self.p0, self.v0, s),
+            ),
             Quantity::Velocity => (&self.pred.lambda, self.v0),
             Quantity::Acceleration => {
                 for axis in 0..3 {
@@ -158,14 +161,28 @@ impl QpBuilder {
     }
 
     /// Adds the row `dirᵀ q ≥ bound` for the quantity at step s, hard or soft.
-    pub fn add_lower_bound(&mut self, quantity: Quantity, s: usize, dir: DVec3, bound: f64, soft: bool) {
+    pub fn add_lower_bound(
+        &mut self,
+        quantity: Quantity,
+        s: usize,
+        dir: DVec3,
+        bound: f64,
+        soft: bool,
+    ) {
         let n = self.pred.horizon;
         let mut g = [0.0; 96];
         let c = self.affine(quantity, s, dir, &mut g[..3 * n]);
         // dirᵀq = c + gᵀx ≥ bound  ⇔  −gᵀx ≤ c − bound
-        let (rows, len) = if soft { (&mut self.soft, &mut self.soft_len) } else { (&mut self.hard, &mut self.hard_len) };
+        let (rows, len) = if soft {
+            (&mut self.soft, &mut self.soft_len)
+        } else {
+            (&mut self.hard, &mut self.hard_len)
+        };
         if rows.len() <= *len {
-            rows.push(Row { g: vec![0.0; 3 * n], h: 0.0 });
+            rows.push(Row {
+                g: vec![0.0; 3 * n],
+                h: 0.0,
+            });
         }
         let row = &mut rows[*len];
         for i in 0..3 * n {

@@ -94,8 +94,20 @@ impl Default for PlannerParams {
             ground_min_m: 0.3,
             slack_weight: 1e4,
             avoidance: Avoidance::Constraint,
-            obstacle: ObstacleParams { weight: 1e3, danger_m: 4.0, margin_m: 2.0, buffer_m: 0.25, tie_break_rad: 0.2 },
-            vehicle: VehicleParams { weight: 500.0, danger_m: 1.25, margin_m: 0.5, buffer_m: 0.5, tie_break_rad: 0.2 },
+            obstacle: ObstacleParams {
+                weight: 1e3,
+                danger_m: 4.0,
+                margin_m: 2.0,
+                buffer_m: 0.25,
+                tie_break_rad: 0.2,
+            },
+            vehicle: VehicleParams {
+                weight: 500.0,
+                danger_m: 1.25,
+                margin_m: 0.5,
+                buffer_m: 0.5,
+                tie_break_rad: 0.2,
+            },
         }
     }
 }
@@ -106,7 +118,8 @@ impl PlannerParams {
         match self.avoidance {
             Avoidance::Penalty => 2.0 * self.vehicle.danger_m,
             Avoidance::Constraint => {
-                2.0 * self.vehicle.danger_m + 2.0 * self.max_speed_mps * self.horizon as f64 * self.dt_s
+                2.0 * self.vehicle.danger_m
+                    + 2.0 * self.max_speed_mps * self.horizon as f64 * self.dt_s
             }
         }
     }
@@ -140,7 +153,14 @@ pub struct PlanBoard {
 /// Shifts a published plan one planner step (spec §3.10): `p̂(k+s) = p(k+s|k−1)` for
 /// s < N and `p̂(k+N) = p(k+N−1|k−1) + Δt·v(k+N−1|k−1)`. With no plan yet, the current
 /// position repeated. Writes into `out` (length N).
-pub fn shift_plan(positions: &[DVec3], end_velocity: DVec3, dt: f64, current: DVec3, out: &mut Vec<DVec3>, n: usize) {
+pub fn shift_plan(
+    positions: &[DVec3],
+    end_velocity: DVec3,
+    dt: f64,
+    current: DVec3,
+    out: &mut Vec<DVec3>,
+    n: usize,
+) {
     out.clear();
     if positions.len() != n {
         out.extend(std::iter::repeat_n(current, n));

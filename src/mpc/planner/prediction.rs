@@ -35,7 +35,12 @@ impl Prediction {
                 }
             }
         }
-        Self { dt_s, horizon, gamma, lambda }
+        Self {
+            dt_s,
+            horizon,
+            gamma,
+            lambda,
+        }
     }
 
     /// Number of decision variables (3N).

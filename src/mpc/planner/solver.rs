@@ -135,7 +135,9 @@ impl PlannerSolver {
                 let e = DVec3::AXES[axis];
                 b.add_lower_bound(Quantity::Acceleration, s, e, -params.max_accel_mps2, false);
                 b.add_lower_bound(Quantity::Acceleration, s, -e, -params.max_accel_mps2, false);
-                let vbar = params.max_speed_mps.max(v0[axis].abs() - s as f64 * dt * params.max_accel_mps2);
+                let vbar = params
+                    .max_speed_mps
+                    .max(v0[axis].abs() - s as f64 * dt * params.max_accel_mps2);
                 b.add_lower_bound(Quantity::Velocity, s, e, -vbar, false);
                 b.add_lower_bound(Quantity::Velocity, s, -e, -vbar, false);
             }
@@ -146,7 +148,9 @@ impl PlannerSolver {
     /// Tries the unconstrained optimum; true if it satisfies every row (then it is exact).
     fn closed_form(&mut self) -> bool {
         let b = &self.builder;
-        let Some(l) = b.hessian.cholesky() else { return false };
+        let Some(l) = b.hessian.cholesky() else {
+            return false;
+        };
         for (x, q) in self.x.iter_mut().zip(&b.linear) {
             *x = -q;
         }
@@ -155,7 +159,9 @@ impl PlannerSolver {
             return false;
         }
         const TOL: f64 = 1e-9;
-        let holds = |row: &super::Row| row.g.iter().zip(&self.x).map(|(g, x)| g * x).sum::<f64>() <= row.h + TOL;
+        let holds = |row: &super::Row| {
+            row.g.iter().zip(&self.x).map(|(g, x)| g * x).sum::<f64>() <= row.h + TOL
+        };
         b.hard_rows().iter().all(holds) && b.soft_rows().iter().all(holds)
     }
 
@@ -190,7 +196,10 @@ impl PlannerSolver {
         self.b.extend(hard.iter().chain(soft).map(|r| r.h));
         self.b.extend(std::iter::repeat_n(0.0, ns));
 
-        let reuse = self.cached.as_ref().is_some_and(|c| c.hard == nh && c.soft == ns);
+        let reuse = self
+            .cached
+            .as_ref()
+            .is_some_and(|c| c.hard == nh && c.soft == ns);
         if reuse {
             let cached = self.cached.as_mut().expect("checked above");
             let s = &mut cached.solver;
@@ -209,7 +218,11 @@ impl PlannerSolver {
             let cones = [SupportedConeT::NonnegativeConeT(m)];
             let solver = DefaultSolver::new(&pm, &self.q, &am, &self.b, &cones, qp::settings())
                 .map_err(|_| QpFailure::Setup)?;
-            self.cached = Some(CachedSolver { hard: nh, soft: ns, solver });
+            self.cached = Some(CachedSolver {
+                hard: nh,
+                soft: ns,
+                solver,
+            });
             self.rebuilds += 1;
         }
         let solver = &mut self.cached.as_mut().expect("set above").solver;
@@ -247,8 +260,13 @@ impl PlannerSolver {
             let v0 = self.builder.initial_velocity();
             let brake = clip(-v0 / params.dt_s);
             self.accelerations.clear();
-            self.accelerations.push(if brake.is_finite() { brake } else { DVec3::ZERO });
-            self.accelerations.extend(std::iter::repeat_n(DVec3::ZERO, n - 1));
+            self.accelerations.push(if brake.is_finite() {
+                brake
+            } else {
+                DVec3::ZERO
+            });
+            self.accelerations
+                .extend(std::iter::repeat_n(DVec3::ZERO, n - 1));
             PlanOutcome::Brake
         }
     }
@@ -285,12 +303,13 @@ fn constraint_pattern(nv: usize, nh: usize, ns: usize, nz: Vec<f64>) -> CscMatri
     CscMatrix::new(rows + ns, nv + ns, colptr, rowval, nz)
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mpc::planner::terms::{AccelerationEffort, LeaderTracking, PlannerRole, PlannerTerm, TermContext};
     use crate::mpc::planner::PlanBoard;
+    use crate::mpc::planner::terms::{
+        AccelerationEffort, LeaderTracking, PlannerRole, PlannerTerm, TermContext,
+    };
 
     fn leader_solve(params: &PlannerParams, bounded: bool) -> (PlanOutcome, Vec<f64>) {
         let mut p = *params;
@@ -331,7 +350,11 @@ mod tests {
         for m in 0..5 {
             assert!((ax[m] - want[m]).abs() < 1e-4, "{ax:?}");
         }
-        let literal = PlannerParams { tracking_weight: 1.0, accel_weight: 10.0, ..Default::default() };
+        let literal = PlannerParams {
+            tracking_weight: 1.0,
+            accel_weight: 10.0,
+            ..Default::default()
+        };
         let (_, ax) = leader_solve(&literal, false);
         let want = [0.11467, 0.06817, 0.03375, 0.01114, 0.0];
         for m in 0..5 {

@@ -67,7 +67,12 @@ impl PlannerTerm for LeaderTracking {
             return;
         }
         for (s, target) in ctx.reference.iter().enumerate() {
-            qp.add_tracking(Quantity::Position, s + 1, ctx.params.tracking_weight, *target);
+            qp.add_tracking(
+                Quantity::Position,
+                s + 1,
+                ctx.params.tracking_weight,
+                *target,
+            );
         }
     }
 }
@@ -81,9 +86,16 @@ impl PlannerTerm for SlotTracking {
         "slot_tracking"
     }
     fn add_to(&self, ctx: &TermContext<'_>, qp: &mut QpBuilder) {
-        let PlannerRole::Follower { offset } = ctx.role else { return };
+        let PlannerRole::Follower { offset } = ctx.role else {
+            return;
+        };
         for (s, leader) in ctx.leader_plan.iter().enumerate() {
-            qp.add_tracking(Quantity::Position, s + 1, ctx.params.tracking_weight, *leader + offset);
+            qp.add_tracking(
+                Quantity::Position,
+                s + 1,
+                ctx.params.tracking_weight,
+                *leader + offset,
+            );
         }
     }
 }
@@ -98,7 +110,12 @@ impl PlannerTerm for AccelerationEffort {
     }
     fn add_to(&self, ctx: &TermContext<'_>, qp: &mut QpBuilder) {
         for s in 1..=qp.horizon() {
-            qp.add_tracking(Quantity::Acceleration, s, ctx.params.accel_weight, DVec3::ZERO);
+            qp.add_tracking(
+                Quantity::Acceleration,
+                s,
+                ctx.params.accel_weight,
+                DVec3::ZERO,
+            );
         }
     }
 }
@@ -155,7 +172,13 @@ impl PlannerTerm for ObstacleAvoidance {
                     let angle = o.tie_break_rad * head_on_weight(ctx, obs.center);
                     for (s, lin) in ctx.linearization.iter().enumerate() {
                         let n = tie_break(unit_or(*lin - obs.center, DVec3::Z), angle);
-                        qp.add_lower_bound(Quantity::Position, s + 1, n, bound + n.dot(obs.center), true);
+                        qp.add_lower_bound(
+                            Quantity::Position,
+                            s + 1,
+                            n,
+                            bound + n.dot(obs.center),
+                            true,
+                        );
                     }
                 }
             }
@@ -233,9 +256,15 @@ mod tests {
     #[test]
     fn obstacle_penalty_linear_term_matches_spec() {
         // An obstacle at +x: n̄ = (−1, 0, 0) at every s gives q_x = [1225, 735, 367.5, 122.5, 0].
-        let params = PlannerParams { avoidance: Avoidance::Penalty, ..Default::default() };
+        let params = PlannerParams {
+            avoidance: Avoidance::Penalty,
+            ..Default::default()
+        };
         let lin = vec![DVec3::ZERO; 5];
-        let obstacles = [SphereObstacle { center: DVec3::new(4.0, 0.0, 0.0), radius: 3.0 }];
+        let obstacles = [SphereObstacle {
+            center: DVec3::new(4.0, 0.0, 0.0),
+            radius: 3.0,
+        }];
         let board = PlanBoard::default();
         let ctx = TermContext {
             me: 0,
@@ -255,7 +284,11 @@ mod tests {
         ObstacleAvoidance.add_to(&ctx, &mut qp);
         let want = [1225.0, 735.0, 367.5, 122.5, 0.0];
         for m in 0..5 {
-            assert!((qp.linear[m] - want[m]).abs() < 1e-9, "q = {:?}", &qp.linear[..5]);
+            assert!(
+                (qp.linear[m] - want[m]).abs() < 1e-9,
+                "q = {:?}",
+                &qp.linear[..5]
+            );
             assert_eq!(qp.linear[5 + m], 0.0);
         }
     }
