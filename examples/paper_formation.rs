@@ -12,7 +12,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = args.next().unwrap_or_else(|| "scenarios/paper.toml".into());
     let trace_path = args.next();
     let scenario = Scenario::load(&path)?.validate()?;
-    let mut sim = Simulation::new(&scenario, &SimOptions::default());
+    let mut sim = Simulation::new(&scenario, &SimOptions::default())?;
     let mut trace = match &trace_path {
         Some(p) => {
             let mut f = std::io::BufWriter::new(std::fs::File::create(p)?);

@@ -76,7 +76,7 @@ pub fn run(opts: &BenchOptions) -> Result<String, ScenarioError> {
     };
     for &n in &opts.vehicles {
         let v = lower_layer_scenario(n, opts.duration_s).validate()?;
-        let mut sim = Simulation::new(&v, &options);
+        let mut sim = Simulation::new(&v, &options)?;
         sim.run(None, |_, _| {});
         out += &row("lower layer only", &sim.summary());
         out.push('\n');
@@ -84,7 +84,7 @@ pub fn run(opts: &BenchOptions) -> Result<String, ScenarioError> {
     if let Some(dir) = &opts.paper_dir {
         for file in ["paper.toml", "paper_constraint.toml"] {
             let v = Scenario::load(dir.join(file))?.validate()?;
-            let mut sim = Simulation::new(&v, &options);
+            let mut sim = Simulation::new(&v, &options)?;
             sim.run(None, |_, _| {});
             out += &row(file, &sim.summary());
             out.push('\n');

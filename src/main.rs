@@ -162,13 +162,16 @@ fn run(
             }
         });
     }
-    let mut sim = Simulation::new(
+    let mut sim = match Simulation::new(
         &scenario,
         &SimOptions {
             duration_s,
             threads,
         },
-    );
+    ) {
+        Ok(sim) => sim,
+        Err(e) => return bad_input(e),
+    };
     if let Err(e) = sim.record(&record.options()) {
         return match e {
             quadswarm::recording::RecordError::Option(_) => bad_input(e),
@@ -255,7 +258,9 @@ fn main() -> ExitCode {
             threads,
             record,
         } => run(scenario, duration_s, summary, quiet, threads, record),
-        Command::Validate { scenario } => match load(&scenario) {
+        Command::Validate { scenario } => match load(&scenario)
+            .and_then(|v| Simulation::new(&v, &SimOptions::default()).map(|_| v))
+        {
             Ok(v) => {
                 let n: usize = v.formations.iter().map(|f| f.offsets.len()).sum();
                 println!(

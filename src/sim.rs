@@ -10,8 +10,8 @@ use crate::plugins::{
     CollisionMonitorPlugin, DirectTrackingPlugin, DynamicsPlugin, LowerLayerPlugin, PlannerPlugin,
     ScenarioPlugin, SimSchedulePlugin,
 };
-use crate::resources::{SimClock, SimRates};
-use crate::scenario::ValidScenario;
+use crate::resources::{ExtraPlannerTerms, PlannerTermRegistry, PlannerTerms, SimClock, SimRates};
+use crate::scenario::{ScenarioError, ValidScenario};
 use crate::summary::Summary;
 
 /// Options of one run that are not part of the scenario.
@@ -44,9 +44,51 @@ pub struct Simulation {
 }
 
 impl Simulation {
-    /// Builds the app for a validated scenario with the default plugins. Add plugins of your
-    /// own (cost terms, sinks) through [`Simulation::app_mut`] before the first step.
-    pub fn new(scenario: &ValidScenario, options: &SimOptions) -> Self {
+    /// Builds the app for a validated scenario with the default plugins.
+    pub fn new(scenario: &ValidScenario, options: &SimOptions) -> Result<Self, ScenarioError> {
+        Self::with_plugins(scenario, options, |_| {})
+    }
+
+    /// Builds the app, lets `setup` add plugins of its own (planner terms, sinks, systems),
+    /// then resolves the scenario's `[[planner.terms]]` against the registered terms: an
+    /// unknown name or a bad parameter is an error.
+    pub fn with_plugins(
+        scenario: &ValidScenario,
+        options: &SimOptions,
+        setup: impl FnOnce(&mut App),
+    ) -> Result<Self, ScenarioError> {
+        let mut sim = Self::build(scenario, options);
+        setup(&mut sim.app);
+        if scenario.scenario.planner.enabled {
+            sim.resolve_terms()?;
+        }
+        Ok(sim)
+    }
+
+    fn resolve_terms(&mut self) -> Result<(), ScenarioError> {
+        let world = self.app.world_mut();
+        let registry = world
+            .remove_resource::<PlannerTermRegistry>()
+            .unwrap_or_default();
+        let built = registry
+            .0
+            .build(self.scenario.scenario.planner.terms.as_deref());
+        world.insert_resource(registry);
+        let mut terms = built.map_err(|(key, message)| {
+            if message.starts_with("planner.terms[") {
+                ScenarioError::Parse(message)
+            } else {
+                ScenarioError::invalid(key, message)
+            }
+        })?;
+        if let Some(extra) = world.remove_resource::<ExtraPlannerTerms>() {
+            terms.extend(extra.0);
+        }
+        world.insert_resource(PlannerTerms(terms));
+        Ok(())
+    }
+
+    fn build(scenario: &ValidScenario, options: &SimOptions) -> Self {
         init_task_pool(options.threads);
         let r = scenario.rates;
         let dt = scenario.scenario.sim.dt_s;

@@ -76,6 +76,17 @@ impl LayerSummary {
     }
 }
 
+/// One planner term's cost.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct TermCost {
+    /// Term name.
+    pub name: String,
+    /// Sum over vehicles and planner ticks.
+    pub total: f64,
+    /// Mean per vehicle and planner tick.
+    pub mean: f64,
+}
+
 /// Everything a run measured. Definitions are in `docs/scenario.md`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Summary {
@@ -123,6 +134,9 @@ pub struct Summary {
     pub planner_solver_builds: u64,
     /// In-place updates.
     pub planner_solver_updates: u64,
+    /// Each planner term's cost at the applied plans, summed over vehicles and ticks, in
+    /// registration order.
+    pub planner_terms: Vec<TermCost>,
     /// Translational MPC.
     pub position_mpc: LayerSummary,
     /// Rotational MPC.
@@ -159,6 +173,33 @@ impl Summary {
                 updates += s.0.updates;
             }
         }
+        let names = world
+            .get_resource::<crate::resources::PlannerTerms>()
+            .map(|t| t.names())
+            .unwrap_or_default();
+        let mut totals = vec![0.0; names.len()];
+        for c in world
+            .query::<&crate::components::PlannerTermCosts>()
+            .iter(world)
+        {
+            for (t, v) in totals.iter_mut().zip(&c.total) {
+                *t += v;
+            }
+        }
+        let priced = planner.solves;
+        let planner_terms = names
+            .into_iter()
+            .zip(totals)
+            .map(|(name, total)| TermCost {
+                name,
+                total,
+                mean: if priced > 0 {
+                    total / priced as f64
+                } else {
+                    0.0
+                },
+            })
+            .collect();
         let mut goal_error: f64 = 0.0;
         let mut leader_error: f64 = 0.0;
         let mut final_formation: f64 = 0.0;
@@ -224,6 +265,7 @@ impl Summary {
             max_tilt_deg: m.max_tilt_rad.to_degrees(),
             nonfinite_states: m.nonfinite_states,
             planner: LayerSummary::from_stats(&planner),
+            planner_terms,
             planner_solver_builds: builds,
             planner_solver_updates: updates,
             position_mpc: LayerSummary::from_stats(&position),

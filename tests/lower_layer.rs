@@ -20,7 +20,7 @@ fn step_response(axis: usize) -> Vec<f64> {
         start_m = [0.0, 0.0, 2.0]
         "#,
     );
-    let mut sim = Simulation::new(&v, &SimOptions::default());
+    let mut sim = Simulation::new(&v, &SimOptions::default()).expect("simulation builds");
     let world = sim.app_mut().world_mut();
     let mut q = world.query::<&mut RigidBody>();
     for mut body in q.iter_mut(world) {
@@ -82,7 +82,7 @@ fn three_vehicles_follow_a_ramped_straight_reference_within_10_cm() {
         ramp_s = 3.0
         "#,
     );
-    let mut sim = Simulation::new(&v, &SimOptions::default());
+    let mut sim = Simulation::new(&v, &SimOptions::default()).expect("simulation builds");
     let mut worst: f64 = 0.0;
     let dt = v.scenario.sim.dt_s;
     while sim.tick() < sim.total_ticks() {

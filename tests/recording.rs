@@ -52,7 +52,7 @@ fn mcap_file_has_channels_schemas_counts_and_valid_json() {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("paper.mcap");
     let v = short_paper(10.0);
-    let mut sim = Simulation::new(&v, &SimOptions::default());
+    let mut sim = Simulation::new(&v, &SimOptions::default()).expect("simulation builds");
     sim.record(&RecordOptions {
         mcap: Some(path.clone()),
         hz: 50.0,
@@ -150,7 +150,7 @@ fn expect_rerun_content(rows: &BTreeMap<String, usize>, samples: usize) {
 #[test]
 fn rerun_memory_sink_holds_every_entity_path_and_row() {
     let v = short_paper(4.0);
-    let mut sim = Simulation::new(&v, &SimOptions::default());
+    let mut sim = Simulation::new(&v, &SimOptions::default()).expect("simulation builds");
     let (rec, storage) = rerun::RecordingStreamBuilder::new("quadswarm-test")
         .memory()
         .expect("memory sink");
@@ -175,7 +175,7 @@ fn rrd_file_decodes_with_rerun() {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("paper.rrd");
     let v = short_paper(4.0);
-    let mut sim = Simulation::new(&v, &SimOptions::default());
+    let mut sim = Simulation::new(&v, &SimOptions::default()).expect("simulation builds");
     sim.record(&RecordOptions {
         rrd: Some(path.clone()),
         hz: 50.0,

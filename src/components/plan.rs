@@ -24,6 +24,15 @@ pub struct Plan {
     pub outcome: Option<PlanOutcome>,
 }
 
+/// Each planner term's cost at the plan the vehicle applied (registration order).
+#[derive(Component, Debug, Clone, Default, PartialEq)]
+pub struct PlannerTermCosts {
+    /// On the last planner tick.
+    pub last: Vec<f64>,
+    /// Summed over the run.
+    pub total: Vec<f64>,
+}
+
 /// One vehicle's planner QP solver (built once, updated each tick).
 #[derive(Component)]
 pub struct PlannerState(pub PlannerSolver);

@@ -1,5 +1,6 @@
 //! Bevy plugins: each registers its resources and systems in their sets; none reads files.
 
+mod cost_terms;
 mod dynamics;
 mod lower_layer;
 mod monitor;
@@ -8,6 +9,7 @@ mod recording;
 mod scenario;
 mod schedule;
 
+pub use cost_terms::{AppPlannerTermsExt, CostTermPlugin};
 pub use dynamics::DynamicsPlugin;
 pub use lower_layer::LowerLayerPlugin;
 pub use monitor::CollisionMonitorPlugin;

@@ -8,7 +8,7 @@ use crate::mpc::planner::PlannerTerm;
 use crate::mpc::planner::terms::{
     AccelerationEffort, LeaderTracking, ObstacleAvoidance, SlotTracking, VehicleAvoidance,
 };
-use crate::resources::{PlanExchange, PlannerTerms};
+use crate::resources::{PlanExchange, PlannerTermRegistry, PlannerTerms};
 use crate::systems::exchange::publish_plan_board;
 use crate::systems::planner::plan_trajectories;
 use crate::systems::reference::{reference_from_path, reference_from_plan};
@@ -17,11 +17,11 @@ use crate::systems::reference::{reference_from_path, reference_from_plan};
 /// obstacle avoidance, vehicle avoidance.
 pub fn builtin_terms() -> Vec<Box<dyn PlannerTerm>> {
     vec![
-        Box::new(LeaderTracking),
-        Box::new(SlotTracking),
-        Box::new(AccelerationEffort),
-        Box::new(ObstacleAvoidance),
-        Box::new(VehicleAvoidance),
+        Box::new(LeaderTracking::default()),
+        Box::new(SlotTracking::default()),
+        Box::new(AccelerationEffort::default()),
+        Box::new(ObstacleAvoidance::default()),
+        Box::new(VehicleAvoidance::default()),
     ]
 }
 
@@ -34,7 +34,8 @@ impl Plugin for PlannerPlugin {
         if !app.world().contains_resource::<PlannerTerms>() {
             app.insert_resource(PlannerTerms(builtin_terms()));
         }
-        app.init_resource::<PlanExchange>()
+        app.init_resource::<PlannerTermRegistry>()
+            .init_resource::<PlanExchange>()
             .add_systems(SimStep, publish_plan_board.in_set(SimSystems::Prepare))
             .add_systems(SimStep, plan_trajectories.in_set(SimSystems::Plan))
             .add_systems(

@@ -73,7 +73,10 @@ impl Plugin for ScenarioPlugin {
                     },
                 ));
                 if v.scenario.planner.enabled {
-                    e.insert(PlannerState(PlannerSolver::new(&v.planner)));
+                    e.insert((
+                        PlannerState(PlannerSolver::new(&v.planner)),
+                        crate::components::PlannerTermCosts::default(),
+                    ));
                 }
                 if slot == 0 {
                     leader = e.id();

@@ -45,7 +45,8 @@ pub const PLAN: &str = r#"{
     "outcome": {"type": "string", "enum": ["closed_form", "solved", "shifted_previous", "brake"]},
     "start_position_m": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
     "positions_m": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}},
-    "accelerations_mps2": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}}
+    "accelerations_mps2": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}},
+    "term_costs": {"type": "object", "description": "each planner term's cost at this plan, by name"}
   },
   "required": ["t_s", "vehicle", "outcome", "start_position_m", "positions_m", "accelerations_mps2"]
 }"#;

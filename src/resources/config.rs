@@ -24,6 +24,14 @@ impl PlannerTerms {
     }
 }
 
+/// Term factories by name, for `[[planner.terms]]`.
+#[derive(Resource, Default)]
+pub struct PlannerTermRegistry(pub crate::mpc::planner::TermRegistry);
+
+/// Term instances added in code (`App::add_planner_term`), run after the scenario's list.
+#[derive(Resource, Default)]
+pub struct ExtraPlannerTerms(pub Vec<Box<dyn PlannerTerm>>);
+
 /// Collision geometry for the monitor.
 #[derive(Resource, Debug, Clone, Copy)]
 pub struct CollisionConfig {

@@ -203,6 +203,10 @@ pub struct PlannerSection {
     pub obstacle: ObstacleTermSection,
     /// Inter-vehicle terms.
     pub vehicle: VehicleTermSection,
+    /// The planner's terms by name, in order, each `{ name = "...", params... }`; absent: the
+    /// built-ins (leader_tracking, slot_tracking, acceleration_effort, obstacle_avoidance,
+    /// vehicle_avoidance).
+    pub terms: Option<Vec<toml::Table>>,
 }
 
 impl Default for PlannerSection {
@@ -220,6 +224,7 @@ impl Default for PlannerSection {
             avoidance: Avoidance::Constraint,
             obstacle: ObstacleTermSection::default(),
             vehicle: VehicleTermSection::default(),
+            terms: None,
         }
     }
 }

@@ -6,9 +6,9 @@ use bevy_ecs::prelude::*;
 use glam::DVec3;
 
 use crate::components::{
-    Formation, MemberOf, Plan, PlannerState, PlannerStats, RigidBody, VehicleId,
+    Formation, MemberOf, Plan, PlannerState, PlannerStats, PlannerTermCosts, RigidBody, VehicleId,
 };
-use crate::mpc::planner::{PlanOutcome, PlannerRole, TermContext};
+use crate::mpc::planner::{PlanOutcome, PlannerRole, QpBuilder, TermContext};
 use crate::resources::{ObstacleList, PlanExchange, PlannerConfig, PlannerTerms, SimClock};
 
 /// Scratch buffers of one worker.
@@ -16,6 +16,9 @@ use crate::resources::{ObstacleList, PlanExchange, PlannerConfig, PlannerTerms, 
 struct Scratch {
     reference: Vec<DVec3>,
     neighbours: Vec<usize>,
+    /// Rebuilds one term at a time to price it at the chosen plan.
+    pricing: Option<QpBuilder>,
+    x: Vec<f64>,
 }
 
 /// Builds and solves every vehicle's planner QP from the registered terms, and publishes the
@@ -34,6 +37,7 @@ pub fn plan_trajectories(
         &mut PlannerState,
         &mut Plan,
         &mut PlannerStats,
+        &mut PlannerTermCosts,
     )>,
 ) {
     let params = &config.0;
@@ -42,7 +46,7 @@ pub fn plan_trajectories(
     let range = params.neighbour_range_m();
     vehicles.par_iter_mut().for_each_init(
         Scratch::default,
-        |scratch, (id, body, member, mut solver, mut plan, mut stats)| {
+        |scratch, (id, body, member, mut solver, mut plan, mut stats, mut costs)| {
             let started = Instant::now();
             let Some(&me) = exchange
                 .index_of
@@ -105,6 +109,15 @@ pub fn plan_trajectories(
             );
 
             let us = started.elapsed().as_secs_f64() * 1e6;
+            price_terms(
+                &mut scratch.pricing,
+                &mut scratch.x,
+                &terms.0,
+                &ctx,
+                solver,
+                params,
+                &mut costs,
+            );
             let st = &mut stats.0;
             st.record_time(us);
             match outcome {
@@ -121,6 +134,37 @@ pub fn plan_trajectories(
             }
         },
     );
+}
+
+/// Each term's cost at the accelerations applied this tick.
+fn price_terms(
+    pricing: &mut Option<QpBuilder>,
+    x: &mut Vec<f64>,
+    terms: &[Box<dyn crate::mpc::planner::PlannerTerm>],
+    ctx: &TermContext<'_>,
+    solver: &crate::mpc::planner::PlannerSolver,
+    params: &crate::mpc::planner::PlannerParams,
+    costs: &mut PlannerTermCosts,
+) {
+    let pricing =
+        pricing.get_or_insert_with(|| QpBuilder::new(solver.builder().prediction().clone()));
+    let n = params.horizon;
+    x.clear();
+    x.resize(3 * n, 0.0);
+    for (m, a) in solver.accelerations.iter().enumerate().take(n) {
+        for axis in 0..3 {
+            x[axis * n + m] = a[axis];
+        }
+    }
+    costs.last.resize(terms.len(), 0.0);
+    costs.total.resize(terms.len(), 0.0);
+    for (k, term) in terms.iter().enumerate() {
+        pricing.reset(ctx.position, ctx.velocity);
+        term.add_to(ctx, pricing);
+        let c = pricing.value(x, params.slack_weight);
+        costs.last[k] = c;
+        costs.total[k] += c;
+    }
 }
 
 fn write_plan(

@@ -11,11 +11,12 @@ use glam::{DQuat, DVec3};
 use serde_json::{Value, json};
 
 use crate::components::{
-    AttitudeSetpoint, Plan, RigidBody, RotorCommand, RotorSpeeds, TrackingReference, VehicleId,
+    AttitudeSetpoint, Plan, PlannerTermCosts, RigidBody, RotorCommand, RotorSpeeds,
+    TrackingReference, VehicleId,
 };
 use crate::mpc::planner::{PlanOutcome, SphereObstacle};
 use crate::recording::{RecordError, sample_time_ns, schemas};
-use crate::resources::SimClock;
+use crate::resources::{PlannerTerms, SimClock};
 use crate::summary::Summary;
 
 /// Longest stretch of wall time between chunk flushes [s]: a killed process loses less.
@@ -280,10 +281,17 @@ type VehicleRow<'a> = (
     &'a AttitudeSetpoint,
     &'a RotorCommand,
     Option<&'a Plan>,
+    Option<&'a PlannerTermCosts>,
 );
 
 /// Writes one sample of every vehicle: state, set-points, new plans, transforms and the scene.
-pub fn record_mcap(clock: Res<SimClock>, sink: Res<McapSink>, vehicles: Query<VehicleRow>) {
+pub fn record_mcap(
+    clock: Res<SimClock>,
+    sink: Res<McapSink>,
+    terms: Option<Res<PlannerTerms>>,
+    vehicles: Query<VehicleRow>,
+) {
+    let names = terms.map(|t| t.names()).unwrap_or_default();
     let mut guard = sink.inner.lock().unwrap_or_else(|p| p.into_inner());
     let Some(w) = guard.as_mut() else { return };
     let ns = sample_time_ns(&clock);
@@ -292,7 +300,7 @@ pub fn record_mcap(clock: Res<SimClock>, sink: Res<McapSink>, vehicles: Query<Ve
     rows.sort_unstable_by_key(|r| r.0.0);
     let mut scene_entities = Vec::with_capacity(2 * rows.len());
     let result = (|| -> mcap::McapResult<()> {
-        for (id, body, rotors, reference, setpoint, command, plan) in &rows {
+        for (id, body, rotors, reference, setpoint, command, plan, costs) in &rows {
             let s = &body.0;
             let ch = w.channels(id.0)?;
             let (state_ch, setpoint_ch, plan_ch) = (ch.state, ch.setpoint, ch.plan);
@@ -339,7 +347,8 @@ pub fn record_mcap(clock: Res<SimClock>, sink: Res<McapSink>, vehicles: Query<Ve
                     let msg = json!({"t_s": made, "vehicle": id.0, "outcome": outcome_name(plan.outcome),
                         "start_position_m": arr(plan.start_position),
                         "positions_m": plan.positions.iter().map(|p| arr(*p)).collect::<Vec<_>>(),
-                        "accelerations_mps2": plan.accelerations.iter().map(|a| arr(*a)).collect::<Vec<_>>()});
+                        "accelerations_mps2": plan.accelerations.iter().map(|a| arr(*a)).collect::<Vec<_>>(),
+                        "term_costs": names.iter().zip(costs.map(|c| c.last.as_slice()).unwrap_or(&[])).map(|(n, v)| (n.clone(), json!(v))).collect::<serde_json::Map<_, _>>()});
                     w.write(plan_ch, ns, &msg)?;
                 }
             }

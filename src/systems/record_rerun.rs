@@ -8,11 +8,11 @@ use glam::DVec3;
 use rerun::RecordingStream;
 
 use crate::components::{
-    AttitudeSetpoint, Formation, MemberOf, Plan, PlannerStats, RigidBody, TrackingReference,
-    VehicleId,
+    AttitudeSetpoint, Formation, MemberOf, Plan, PlannerStats, PlannerTermCosts, RigidBody,
+    TrackingReference, VehicleId,
 };
 use crate::recording::sample_time_ns;
-use crate::resources::{ObstacleList, RunMetrics, SimClock};
+use crate::resources::{ObstacleList, PlannerTerms, RunMetrics, SimClock};
 
 /// Points kept in each vehicle's trail.
 const TRAIL_POINTS: usize = 150;
@@ -62,6 +62,7 @@ pub struct RerunSink {
     pair_paths: Vec<((u32, u32), String)>,
     contacts_seen: (u64, u64),
     planner_seen: (u64, f64, u64),
+    term_paths: Vec<String>,
 }
 
 impl RerunSink {
@@ -76,6 +77,7 @@ impl RerunSink {
             pair_paths: Vec::new(),
             contacts_seen: (0, 0),
             planner_seen: (0, 0.0, 0),
+            term_paths: Vec::new(),
         }
     }
 
@@ -199,6 +201,8 @@ pub fn record_rerun(
     obstacles: Res<ObstacleList>,
     formations: Query<(Entity, &Formation)>,
     vehicles: Query<Row>,
+    terms: Option<Res<PlannerTerms>>,
+    costs: Query<&PlannerTermCosts>,
 ) {
     let sink = &mut *sink;
     let rec = sink.stream.clone();
@@ -346,6 +350,24 @@ pub fn record_rerun(
         &rerun::Scalars::single(fallbacks as f64),
     );
     sink.planner_seen = (solves, total_s, fallbacks);
+    if let Some(terms) = terms {
+        if sink.term_paths.len() != terms.0.len() {
+            sink.term_paths = terms
+                .0
+                .iter()
+                .map(|t| format!("plots/planner/term_cost/{}", t.name()))
+                .collect();
+        }
+        let mut sums = vec![0.0; sink.term_paths.len()];
+        for c in costs.iter() {
+            for (s, v) in sums.iter_mut().zip(&c.last) {
+                *s += v;
+            }
+        }
+        for (path, v) in sink.term_paths.iter().zip(sums) {
+            let _ = rec.log(path.as_str(), &rerun::Scalars::single(v));
+        }
+    }
     let contacts = (metrics.vehicle_contacts, metrics.obstacle_contacts);
     if contacts != sink.contacts_seen {
         let text = format!(

@@ -22,7 +22,7 @@ pub fn scenario_file(name: &str) -> ValidScenario {
 
 /// Runs a scenario to its end and returns the summary.
 pub fn run(v: &ValidScenario) -> Summary {
-    let mut sim = Simulation::new(v, &SimOptions::default());
+    let mut sim = Simulation::new(v, &SimOptions::default()).expect("simulation builds");
     sim.run(None, |_, _| {});
     sim.summary()
 }

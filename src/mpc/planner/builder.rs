@@ -18,6 +18,8 @@ pub struct Row {
     pub g: Vec<f64>,
     /// Right-hand side.
     pub h: f64,
+    /// Slack price ρ of a soft row (`None`: the planner's `slack_weight`); unused for hard rows.
+    pub price: Option<f64>,
 }
 
 /// Accumulates P, q and the rows of one planner QP. Buffers are reused across ticks.
@@ -30,6 +32,8 @@ pub struct QpBuilder {
     pub hessian: Mat,
     /// Linear term on the accelerations (3N).
     pub linear: Vec<f64>,
+    /// Constant part of the cost (does not move the optimum; makes term costs meaningful).
+    pub constant: f64,
     /// Hard rows.
     pub hard: Vec<Row>,
     /// Soft rows (one slack each).
@@ -48,6 +52,7 @@ impl QpBuilder {
             v0: DVec3::ZERO,
             hessian: Mat::zeros(n, n),
             linear: vec![0.0; n],
+            constant: 0.0,
             hard: Vec::new(),
             soft: Vec::new(),
             hard_len: 0,
@@ -61,6 +66,7 @@ impl QpBuilder {
         self.v0 = v0;
         self.hessian.data.fill(0.0);
         self.linear.fill(0.0);
+        self.constant = 0.0;
         self.hard_len = 0;
         self.soft_len = 0;
     }
@@ -126,21 +132,33 @@ impl QpBuilder {
 
     /// Adds `weight·‖q − target‖²` for the quantity at step s (accelerations: s = m + 1).
     pub fn add_tracking(&mut self, quantity: Quantity, s: usize, weight: f64, target: DVec3) {
+        for axis in 0..3 {
+            self.add_quadratic(quantity, s, DVec3::AXES[axis], weight, target[axis]);
+        }
+    }
+
+    /// Adds `weight·(dirᵀq − target)²` for the quantity at step s.
+    pub fn add_quadratic(
+        &mut self,
+        quantity: Quantity,
+        s: usize,
+        dir: DVec3,
+        weight: f64,
+        target: f64,
+    ) {
         let n = self.pred.horizon;
         let mut g = [0.0; 96];
-        for axis in 0..3 {
-            let dir = DVec3::AXES[axis];
-            let c = self.affine(quantity, s, dir, &mut g[..3 * n]) - target[axis];
-            // weight (c + gᵀx)² = weight xᵀggᵀx + 2 weight c gᵀx + const
-            for i in 0..3 * n {
-                if g[i] == 0.0 {
-                    continue;
-                }
-                self.linear[i] += 2.0 * weight * c * g[i];
-                for j in 0..3 * n {
-                    if g[j] != 0.0 {
-                        self.hessian[(i, j)] += 2.0 * weight * g[i] * g[j];
-                    }
+        let c = self.affine(quantity, s, dir, &mut g[..3 * n]) - target;
+        // weight (c + gᵀx)² = weight xᵀggᵀx + 2 weight c gᵀx + weight c²
+        self.constant += weight * c * c;
+        for i in 0..3 * n {
+            if g[i] == 0.0 {
+                continue;
+            }
+            self.linear[i] += 2.0 * weight * c * g[i];
+            for j in 0..3 * n {
+                if g[j] != 0.0 {
+                    self.hessian[(i, j)] += 2.0 * weight * g[i] * g[j];
                 }
             }
         }
@@ -154,13 +172,15 @@ impl QpBuilder {
         if len == 0.0 {
             return;
         }
-        self.affine(quantity, s, grad / len, &mut g[..3 * n]);
+        let c = self.affine(quantity, s, grad / len, &mut g[..3 * n]);
+        self.constant += len * c;
         for i in 0..3 * n {
             self.linear[i] += len * g[i];
         }
     }
 
-    /// Adds the row `dirᵀ q ≥ bound` for the quantity at step s, hard or soft.
+    /// Adds the row `dirᵀ q ≥ bound` for the quantity at step s, hard, or soft at the
+    /// planner's slack price.
     pub fn add_lower_bound(
         &mut self,
         quantity: Quantity,
@@ -168,6 +188,42 @@ impl QpBuilder {
         dir: DVec3,
         bound: f64,
         soft: bool,
+    ) {
+        self.push_row(quantity, s, dir, bound, soft, None);
+    }
+
+    /// Adds the row `dirᵀ q ≤ bound`, hard or soft at the planner's slack price.
+    pub fn add_upper_bound(
+        &mut self,
+        quantity: Quantity,
+        s: usize,
+        dir: DVec3,
+        bound: f64,
+        soft: bool,
+    ) {
+        self.push_row(quantity, s, -dir, -bound, soft, None);
+    }
+
+    /// Adds the soft row `dirᵀ q ≥ bound` whose violation σ costs `price·σ + ½σ²`.
+    pub fn add_soft_lower_bound(
+        &mut self,
+        quantity: Quantity,
+        s: usize,
+        dir: DVec3,
+        bound: f64,
+        price: f64,
+    ) {
+        self.push_row(quantity, s, dir, bound, true, Some(price));
+    }
+
+    fn push_row(
+        &mut self,
+        quantity: Quantity,
+        s: usize,
+        dir: DVec3,
+        bound: f64,
+        soft: bool,
+        price: Option<f64>,
     ) {
         let n = self.pred.horizon;
         let mut g = [0.0; 96];
@@ -182,6 +238,7 @@ impl QpBuilder {
             rows.push(Row {
                 g: vec![0.0; 3 * n],
                 h: 0.0,
+                price: None,
             });
         }
         let row = &mut rows[*len];
@@ -189,13 +246,14 @@ impl QpBuilder {
             row.g[i] = -g[i];
         }
         row.h = c - bound;
+        row.price = price;
         *len += 1;
     }
 
-    /// Value of the QP cost part `½xᵀPx + qᵀx` at `x`.
+    /// The smooth part of the cost at `x`: `½xᵀPx + qᵀx + constant`.
     pub fn cost(&self, x: &[f64]) -> f64 {
         let n = x.len();
-        let mut v = 0.0;
+        let mut v = self.constant;
         for i in 0..n {
             v += self.linear[i] * x[i];
             for j in 0..n {
@@ -203,6 +261,43 @@ impl QpBuilder {
             }
         }
         v
+    }
+
+    /// The whole cost at `x` with the slacks at their optimum: the smooth part plus
+    /// `ρσ + ½σ²` for each soft row violated by σ = max(0, gᵀx − h).
+    pub fn value(&self, x: &[f64], default_price: f64) -> f64 {
+        let slack: f64 = self
+            .soft_rows()
+            .iter()
+            .map(|r| {
+                let sigma = (r.g.iter().zip(x).map(|(g, x)| g * x).sum::<f64>() - r.h).max(0.0);
+                r.price.unwrap_or(default_price) * sigma + 0.5 * sigma * sigma
+            })
+            .sum();
+        self.cost(x) + slack
+    }
+
+    /// Gradient of [`QpBuilder::value`] (where it is differentiable): `Px + q` plus
+    /// `(ρ + σ)·g` for every violated soft row.
+    pub fn value_gradient(&self, x: &[f64], default_price: f64, out: &mut [f64]) {
+        self.gradient(x, out);
+        for r in self.soft_rows() {
+            let sigma = r.g.iter().zip(x).map(|(g, x)| g * x).sum::<f64>() - r.h;
+            if sigma > 0.0 {
+                let k = r.price.unwrap_or(default_price) + sigma;
+                for (o, g) in out.iter_mut().zip(&r.g) {
+                    *o += k * g;
+                }
+            }
+        }
+    }
+
+    /// Gradient of the smooth part, `Px + q`.
+    pub fn gradient(&self, x: &[f64], out: &mut [f64]) {
+        self.hessian.mul_vec(x, out);
+        for (o, q) in out.iter_mut().zip(&self.linear) {
+            *o += q;
+        }
     }
 }
 

@@ -4,6 +4,7 @@
 
 pub mod builder;
 pub mod prediction;
+pub mod registry;
 pub mod solver;
 pub mod terms;
 
@@ -11,6 +12,7 @@ use glam::DVec3;
 
 pub use builder::{QpBuilder, Quantity, Row};
 pub use prediction::Prediction;
+pub use registry::{TermFactory, TermParams, TermRegistry};
 pub use solver::{PlanOutcome, PlannerSolver};
 pub use terms::{PlannerRole, PlannerTerm, TermContext};
 

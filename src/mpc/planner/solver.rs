@@ -184,7 +184,8 @@ impl PlannerSolver {
         self.p_nz.extend(std::iter::repeat_n(1.0, ns));
         self.q.clear();
         self.q.extend_from_slice(&b.linear);
-        self.q.extend(std::iter::repeat_n(params.slack_weight, ns));
+        self.q
+            .extend(soft.iter().map(|r| r.price.unwrap_or(params.slack_weight)));
         // A: acceleration columns dense over the constraint rows; slack j at its row and at
         // its non-negativity row.
         self.a_nz.clear();
@@ -335,8 +336,8 @@ mod tests {
             params: &p,
         };
         let qp = s.begin(ctx.position, ctx.velocity);
-        LeaderTracking.add_to(&ctx, qp);
-        AccelerationEffort.add_to(&ctx, qp);
+        LeaderTracking::default().add_to(&ctx, qp);
+        AccelerationEffort::default().add_to(&ctx, qp);
         let out = s.finish(&p);
         (out, s.solution()[..5].to_vec())
     }

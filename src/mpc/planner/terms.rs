@@ -46,7 +46,45 @@ pub struct TermContext<'a> {
 }
 
 /// One unit of the planner's objective or constraints. The planner runs every registered term
-/// in order on every vehicle each planner tick.
+/// in order on every vehicle each planner tick; the paper's costs are terms like any other.
+///
+/// A term speaks about predicted positions, velocities and accelerations at horizon steps
+/// s = 1..N through the [`QpBuilder`]: quadratic costs (`add_quadratic`, `add_tracking`),
+/// linear costs (`add_linear`) and inequality rows, hard or with slack (`add_lower_bound`,
+/// `add_upper_bound`, `add_soft_lower_bound`). It never touches solver matrices. Units are SI;
+/// the QP minimises its cost; see `docs/cost-terms.md` for the conventions.
+///
+/// ```
+/// use glam::DVec3;
+/// use quadswarm::prelude::*;
+///
+/// /// Pulls every predicted position towards +y with a constant force-like gradient.
+/// #[derive(Clone)]
+/// struct DriftLeft { weight: f64 }
+///
+/// impl PlannerTerm for DriftLeft {
+///     fn name(&self) -> &str { "drift_left" }
+///     fn add_to(&self, _ctx: &TermContext<'_>, qp: &mut QpBuilder) {
+///         for s in 1..=qp.horizon() {
+///             // cost −weight·y(k+s): lower when further left.
+///             qp.add_linear(Quantity::Position, s, DVec3::new(0.0, -self.weight, 0.0));
+///         }
+///     }
+/// }
+///
+/// // Registered like any bevy plugin, before the first step:
+/// let scenario = Scenario::from_toml(r#"
+///     [[formations]]
+///     offsets_m = [[0.0, 0.0, 0.0]]
+///     start_m = [0.0, 0.0, 2.0]
+///     waypoints_m = [[10.0, 0.0, 2.0]]
+/// "#).unwrap().validate().unwrap();
+/// let sim = Simulation::with_plugins(&scenario, &SimOptions::default(), |app| {
+///     app.add_plugins(CostTermPlugin(DriftLeft { weight: 5.0 }));
+/// }).unwrap();
+/// let names = sim.world().resource::<PlannerTerms>().names();
+/// assert_eq!(names.last().map(String::as_str), Some("drift_left"));
+/// ```
 pub trait PlannerTerm: Send + Sync + 'static {
     /// Stable name used in scenario files, diagnostics and logs.
     fn name(&self) -> &str;
@@ -55,8 +93,11 @@ pub trait PlannerTerm: Send + Sync + 'static {
 }
 
 /// Leader tracking, eq. 18: `Σ_s Q_t ‖p(k+s) − r(t_k + sΔt)‖²`.
-#[derive(Debug, Clone, Copy)]
-pub struct LeaderTracking;
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LeaderTracking {
+    /// Q_t; `None`: the scenario's `planner.tracking_weight`.
+    pub weight: Option<f64>,
+}
 
 impl PlannerTerm for LeaderTracking {
     fn name(&self) -> &str {
@@ -78,8 +119,11 @@ impl PlannerTerm for LeaderTracking {
 }
 
 /// Follower slot tracking, eq. 18: `Σ_s Q_t ‖p(k+s) − (p̂_0(k+s) + offset)‖²`.
-#[derive(Debug, Clone, Copy)]
-pub struct SlotTracking;
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SlotTracking {
+    /// Q_t; `None`: the scenario's `planner.tracking_weight`.
+    pub weight: Option<f64>,
+}
 
 impl PlannerTerm for SlotTracking {
     fn name(&self) -> &str {
@@ -101,8 +145,11 @@ impl PlannerTerm for SlotTracking {
 }
 
 /// Acceleration effort, eq. 18: `Σ_m R_a ‖a(k+m)‖²`.
-#[derive(Debug, Clone, Copy)]
-pub struct AccelerationEffort;
+#[derive(Debug, Clone, Copy, Default)]
+pub struct AccelerationEffort {
+    /// R_a; `None`: the scenario's `planner.accel_weight`.
+    pub weight: Option<f64>,
+}
 
 impl PlannerTerm for AccelerationEffort {
     fn name(&self) -> &str {
@@ -141,8 +188,11 @@ pub fn tie_break(n: DVec3, angle: f64) -> DVec3 {
 
 /// Obstacle avoidance, in the formulation the scenario selects: the paper's linearised
 /// penalty (§3.3, §3.6) or half-space constraints with slack (§3.7).
-#[derive(Debug, Clone, Copy)]
-pub struct ObstacleAvoidance;
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ObstacleAvoidance {
+    /// Penalty weight a; `None`: the scenario's `planner.obstacle.weight`.
+    pub weight: Option<f64>,
+}
 
 impl PlannerTerm for ObstacleAvoidance {
     fn name(&self) -> &str {
@@ -161,7 +211,11 @@ impl PlannerTerm for ObstacleAvoidance {
                     }
                     for (s, lin) in ctx.linearization.iter().enumerate() {
                         let n = unit_or(*lin - obs.center, DVec3::Z);
-                        qp.add_linear(Quantity::Position, s + 1, -o.weight * n);
+                        qp.add_linear(
+                            Quantity::Position,
+                            s + 1,
+                            -self.weight.unwrap_or(o.weight) * n,
+                        );
                     }
                 }
                 Avoidance::Constraint => {
@@ -208,8 +262,11 @@ pub fn head_on_weight(ctx: &TermContext<'_>, center: DVec3) -> f64 {
 
 /// Inter-vehicle avoidance: the paper's linearised penalty (§3.4, §3.6) or buffered
 /// separating half-spaces with slack and a tie-break rotation (§3.7).
-#[derive(Debug, Clone, Copy)]
-pub struct VehicleAvoidance;
+#[derive(Debug, Clone, Copy, Default)]
+pub struct VehicleAvoidance {
+    /// Penalty weight b; `None`: the scenario's `planner.vehicle.weight`.
+    pub weight: Option<f64>,
+}
 
 impl PlannerTerm for VehicleAvoidance {
     fn name(&self) -> &str {
@@ -229,7 +286,11 @@ impl PlannerTerm for VehicleAvoidance {
                     }
                     for (s, lin) in ctx.linearization.iter().enumerate() {
                         let m = unit_or(*lin - other.plan[s], DVec3::X);
-                        qp.add_linear(Quantity::Position, s + 1, -v.weight * m);
+                        qp.add_linear(
+                            Quantity::Position,
+                            s + 1,
+                            -self.weight.unwrap_or(v.weight) * m,
+                        );
                     }
                 }
                 Avoidance::Constraint => {
@@ -243,6 +304,34 @@ impl PlannerTerm for VehicleAvoidance {
                         qp.add_lower_bound(Quantity::Position, s + 1, m, bound, true);
                     }
                 }
+            }
+        }
+    }
+}
+
+/// Keeps every predicted altitude within `[min_m, max_m]` as soft rows whose violation σ
+/// costs `weight·σ + ½σ²` (an exact penalty: no violation when the band can be held).
+#[derive(Debug, Clone, Copy)]
+pub struct AltitudeBand {
+    /// Lowest altitude [m] (−∞: none).
+    pub min_m: f64,
+    /// Highest altitude [m] (+∞: none).
+    pub max_m: f64,
+    /// Linear price of a violation.
+    pub weight: f64,
+}
+
+impl PlannerTerm for AltitudeBand {
+    fn name(&self) -> &str {
+        "altitude_band"
+    }
+    fn add_to(&self, _ctx: &TermContext<'_>, qp: &mut QpBuilder) {
+        for s in 1..=qp.horizon() {
+            if self.min_m.is_finite() {
+                qp.add_soft_lower_bound(Quantity::Position, s, DVec3::Z, self.min_m, self.weight);
+            }
+            if self.max_m.is_finite() {
+                qp.add_soft_lower_bound(Quantity::Position, s, -DVec3::Z, -self.max_m, self.weight);
             }
         }
     }
@@ -281,7 +370,7 @@ mod tests {
         };
         let mut qp = QpBuilder::new(Prediction::new(0.35, 5));
         qp.reset(DVec3::ZERO, DVec3::ZERO);
-        ObstacleAvoidance.add_to(&ctx, &mut qp);
+        ObstacleAvoidance::default().add_to(&ctx, &mut qp);
         let want = [1225.0, 735.0, 367.5, 122.5, 0.0];
         for m in 0..5 {
             assert!(
