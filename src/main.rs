@@ -58,6 +58,16 @@ enum Command {
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Full-stack scaling cases (vehicle counts), each in its own process so peak RSS is
+        /// per case; replaces the lower-layer and paper cases.
+        #[arg(long, value_delimiter = ',')]
+        scaling: Vec<usize>,
+        /// Internal: run one scaling case in this process and print it as JSON.
+        #[arg(long, hide = true)]
+        case: Option<usize>,
+        /// Print the scaling scenario for this many vehicles as TOML and exit.
+        #[arg(long, value_name = "N")]
+        write_scenario: Option<usize>,
     },
 }
 
@@ -247,6 +257,52 @@ fn run(
     }
 }
 
+/// Runs each scaling case in a child process (peak RSS per case) and prints the table.
+fn run_scaling(counts: &[usize], duration_s: f64, threads: Option<usize>) -> ExitCode {
+    let Ok(exe) = std::env::current_exe() else {
+        eprintln!("error: cannot find this executable to run the cases");
+        return ExitCode::from(1);
+    };
+    let mut rows = Vec::new();
+    for n in counts {
+        let mut cmd = std::process::Command::new(&exe);
+        cmd.args([
+            "bench",
+            "--case",
+            &n.to_string(),
+            "--duration-s",
+            &duration_s.to_string(),
+        ]);
+        if let Some(t) = threads {
+            cmd.args(["--threads", &t.to_string()]);
+        }
+        eprintln!("running {n} vehicles for {duration_s} s ...");
+        let out = match cmd.output() {
+            Ok(o) if o.status.success() => o,
+            Ok(o) => {
+                eprintln!(
+                    "error: case {n} failed: {}",
+                    String::from_utf8_lossy(&o.stderr)
+                );
+                return ExitCode::from(1);
+            }
+            Err(e) => {
+                eprintln!("error: case {n}: {e}");
+                return ExitCode::from(1);
+            }
+        };
+        match serde_json::from_slice::<bench::ScalingRow>(&out.stdout) {
+            Ok(row) => rows.push(row),
+            Err(e) => {
+                eprintln!("error: case {n} printed no result: {e}");
+                return ExitCode::from(1);
+            }
+        }
+    }
+    println!("{}", bench::scaling_table(&rows));
+    ExitCode::SUCCESS
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -279,9 +335,42 @@ fn main() -> ExitCode {
             vehicles,
             paper,
             threads,
+            scaling,
+            case,
+            write_scenario,
         } => {
+            if let Some(n) = write_scenario {
+                if n == 0 || n > 100_000 {
+                    return bad_input(format!(
+                        "--write-scenario must be between 1 and 100000, got {n}"
+                    ));
+                }
+                print!("{}", bench::swarm_scenario_toml(n, duration_s));
+                return ExitCode::SUCCESS;
+            }
             if let Err(e) = check_duration(Some(duration_s)).and(check_threads(threads)) {
                 return bad_input(e);
+            }
+            if let Some(bad) = scaling
+                .iter()
+                .chain(case.iter())
+                .find(|n| **n == 0 || **n > 100_000)
+            {
+                return bad_input(format!(
+                    "--scaling must list vehicle counts between 1 and 100000, got {bad}"
+                ));
+            }
+            if let Some(n) = case {
+                return match bench::scaling_case(n, duration_s, threads) {
+                    Ok(row) => {
+                        println!("{}", serde_json::to_string(&row).expect("row serialises"));
+                        ExitCode::SUCCESS
+                    }
+                    Err(e) => bad_input(e),
+                };
+            }
+            if !scaling.is_empty() {
+                return run_scaling(&scaling, duration_s, threads);
             }
             if let Some(bad) = vehicles.iter().find(|n| **n == 0 || **n > 100_000) {
                 return bad_input(format!(

@@ -5,9 +5,9 @@ use bevy_ecs::prelude::*;
 
 use super::schedule::{SimStep, SimSystems};
 use crate::resources::{RunMetrics, every};
-use crate::systems::monitor::{detect_collisions, sample_flight_metrics};
+use crate::systems::monitor::{detect_collisions, measure_separation, sample_flight_metrics};
 
-/// Contacts every tick; flight metrics at the attitude rate (10 ms by default).
+/// Contacts every tick; separations and flight metrics at the attitude rate (10 ms by default).
 pub struct CollisionMonitorPlugin;
 
 impl Plugin for CollisionMonitorPlugin {
@@ -16,7 +16,9 @@ impl Plugin for CollisionMonitorPlugin {
             SimStep,
             (
                 detect_collisions,
-                sample_flight_metrics.run_if(every(|r| r.attitude_every)),
+                (measure_separation, sample_flight_metrics)
+                    .chain()
+                    .run_if(every(|r| r.attitude_every)),
             )
                 .chain()
                 .in_set(SimSystems::Monitor),

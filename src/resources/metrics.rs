@@ -37,14 +37,18 @@ pub struct RunMetrics {
     pub touching_pairs: Vec<(u32, u32)>,
     /// (vehicle, obstacle) in contact on the last check.
     pub touching_obstacles: Vec<(u32, u32)>,
-    /// Grid reused for the pair search (points in the order of `ids`).
+    /// Contact grid, rebuilt every tick (points in the order of `ids`).
     pub grid: SpatialGrid,
+    /// Grid over the same points with monitor-range cells (attitude rate).
+    pub range_grid: SpatialGrid,
+    /// Scratch copy of the points for `range_grid`.
+    pub range_points: Vec<glam::DVec3>,
     /// Vehicle id of each grid point.
     pub ids: Vec<u32>,
     /// Grid point of each vehicle id (`u32::MAX` if absent).
     pub index_of: Vec<u32>,
     /// Distance from each grid point to its nearest vehicle within the monitor range [m]
-    /// (infinite if none).
+    /// (infinite if none), from the last attitude tick.
     pub nearest_m: Vec<f64>,
 }
 
@@ -67,6 +71,8 @@ impl Default for RunMetrics {
             touching_pairs: Vec::new(),
             touching_obstacles: Vec::new(),
             grid: SpatialGrid::default(),
+            range_grid: SpatialGrid::default(),
+            range_points: Vec::new(),
             ids: Vec::new(),
             index_of: Vec::new(),
             nearest_m: Vec::new(),

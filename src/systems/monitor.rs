@@ -6,8 +6,8 @@ use crate::components::{Formation, MemberOf, Quadrotor, RigidBody, VehicleId};
 use crate::resources::{CollisionConfig, MONITOR_RANGE_M, ObstacleList, RunMetrics, SimClock};
 
 /// Vehicle-vehicle (centre distance < 2 body radii) and vehicle-obstacle (distance to the
-/// surface < body radius) contacts, counted on entry, and the minimum distances, through a
-/// spatial grid. Runs every base tick so no contact is missed.
+/// surface < body radius) contacts, counted on entry, through a spatial grid whose cells are
+/// one contact distance wide. Runs every base tick so no contact is missed.
 pub fn detect_collisions(
     config: Res<CollisionConfig>,
     obstacles: Res<ObstacleList>,
@@ -24,23 +24,18 @@ pub fn detect_collisions(
     for (k, id) in m.ids.iter().enumerate() {
         m.index_of[*id as usize] = k as u32;
     }
-    m.grid
-        .rebuild(vehicles.iter().map(|(_, b)| b.0.position), MONITOR_RANGE_M);
-    m.nearest_m.clear();
-    m.nearest_m.resize(m.ids.len(), f64::INFINITY);
     let contact = 2.0 * config.body_radius_m;
+    m.grid
+        .rebuild(vehicles.iter().map(|(_, b)| b.0.position), contact);
     touching.clear();
     let RunMetrics {
         grid,
         ids,
-        nearest_m,
         min_vehicle_distance_m,
         ..
     } = m;
-    grid.for_each_pair(MONITOR_RANGE_M, |i, j, d| {
+    grid.for_each_pair(contact, |i, j, d| {
         *min_vehicle_distance_m = min_vehicle_distance_m.min(d);
-        nearest_m[i] = nearest_m[i].min(d);
-        nearest_m[j] = nearest_m[j].min(d);
         if d < contact {
             touching.push((ids[i].min(ids[j]), ids[i].max(ids[j])));
         }
@@ -71,6 +66,32 @@ pub fn detect_collisions(
         .filter(|p| m.touching_obstacles.binary_search(p).is_err())
         .count() as u64;
     std::mem::swap(&mut m.touching_obstacles, &mut *touching);
+}
+
+/// Pair distances up to the monitor range (6 m): the run's minimum and each vehicle's nearest
+/// neighbour, at the attitude rate, on the positions `detect_collisions` indexed this tick.
+pub fn measure_separation(mut metrics: ResMut<RunMetrics>) {
+    let m = &mut *metrics;
+    let points = std::mem::take(&mut m.range_points);
+    let mut points = points;
+    points.clear();
+    points.extend_from_slice(m.grid.points());
+    m.range_grid
+        .rebuild(points.iter().copied(), MONITOR_RANGE_M);
+    m.range_points = points;
+    m.nearest_m.clear();
+    m.nearest_m.resize(m.ids.len(), f64::INFINITY);
+    let RunMetrics {
+        range_grid,
+        nearest_m,
+        min_vehicle_distance_m,
+        ..
+    } = m;
+    range_grid.for_each_pair(MONITOR_RANGE_M, |i, j, d| {
+        *min_vehicle_distance_m = min_vehicle_distance_m.min(d);
+        nearest_m[i] = nearest_m[i].min(d);
+        nearest_m[j] = nearest_m[j].min(d);
+    });
 }
 
 /// Formation error (overall and in free flight), tilt, non-finite states and goal arrival.

@@ -250,6 +250,30 @@ impl QpBuilder {
         *len += 1;
     }
 
+    /// Drops every row that holds for all accelerations in the box |xᵢ| ≤ `a_max` (its largest
+    /// left side, `a_max·‖g‖₁`, is below the bound by more than 1e-9). The box rows themselves
+    /// sit exactly at the bound and stay. With the box enforced, the QP is unchanged; returns
+    /// how many rows were dropped.
+    pub fn prune_redundant(&mut self, a_max: f64) -> usize {
+        let redundant = |r: &Row| a_max * r.g.iter().map(|g| g.abs()).sum::<f64>() < r.h - 1e-9;
+        let mut dropped = 0;
+        for (rows, len) in [
+            (&mut self.hard, &mut self.hard_len),
+            (&mut self.soft, &mut self.soft_len),
+        ] {
+            let mut keep = 0;
+            for i in 0..*len {
+                if !redundant(&rows[i]) {
+                    rows.swap(keep, i);
+                    keep += 1;
+                }
+            }
+            dropped += *len - keep;
+            *len = keep;
+        }
+        dropped
+    }
+
     /// The smooth part of the cost at `x`: `½xᵀPx + qᵀx + constant`.
     pub fn cost(&self, x: &[f64]) -> f64 {
         let n = x.len();

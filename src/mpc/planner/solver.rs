@@ -30,9 +30,24 @@ impl PlanOutcome {
     }
 }
 
+/// A CSC sparsity pattern (column pointers and row indices).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+struct Pattern {
+    colptr: Vec<usize>,
+    rowval: Vec<usize>,
+}
+
+impl Pattern {
+    fn clear(&mut self) {
+        self.colptr.clear();
+        self.rowval.clear();
+    }
+}
+
 struct CachedSolver {
-    hard: usize,
-    soft: usize,
+    m: usize,
+    p: Pattern,
+    a: Pattern,
     solver: DefaultSolver<f64>,
 }
 
@@ -42,6 +57,8 @@ pub struct PlannerSolver {
     cached: Option<CachedSolver>,
     p_nz: Vec<f64>,
     a_nz: Vec<f64>,
+    p_pattern: Pattern,
+    a_pattern: Pattern,
     q: Vec<f64>,
     b: Vec<f64>,
     x: Vec<f64>,
@@ -54,6 +71,8 @@ pub struct PlannerSolver {
     pub rebuilds: u64,
     /// Solves that reused the solver with `update_*`.
     pub updates: u64,
+    /// Interior-point iterations summed over clarabel solves.
+    pub iterations: u64,
 }
 
 // The ECS stores one solver per vehicle in a component.
@@ -72,6 +91,8 @@ impl PlannerSolver {
             cached: None,
             p_nz: Vec::new(),
             a_nz: Vec::new(),
+            p_pattern: Pattern::default(),
+            a_pattern: Pattern::default(),
             q: Vec::new(),
             b: Vec::new(),
             x: vec![0.0; n],
@@ -80,6 +101,7 @@ impl PlannerSolver {
             inject_failure: false,
             rebuilds: 0,
             updates: 0,
+            iterations: 0,
         }
     }
 
@@ -103,6 +125,7 @@ impl PlannerSolver {
     /// soft ground), solves, and stores the accelerations. Never panics; never leaves NaN.
     pub fn finish(&mut self, params: &PlannerParams) -> PlanOutcome {
         self.add_common_rows(params);
+        self.builder.prune_redundant(params.max_accel_mps2);
         let n = self.builder.prediction().vars();
         let outcome = match self.closed_form() {
             true => PlanOutcome::ClosedForm,
@@ -174,25 +197,52 @@ impl PlannerSolver {
         let (hard, soft) = (b.hard_rows(), b.soft_rows());
         let (nh, ns) = (hard.len(), soft.len());
         let (n, m) = (nv + ns, nh + 2 * ns);
-        // P: dense upper triangle on the accelerations, identity on the slacks.
+        // Only structural nonzeros: dense columns with explicit zeros (the box rows would
+        // otherwise look full) make the KKT factor fill in completely.
+        let (p_pat, a_pat) = (&mut self.p_pattern, &mut self.a_pattern);
+        p_pat.clear();
+        a_pat.clear();
         self.p_nz.clear();
+        self.a_nz.clear();
+        // P: upper triangle of the Hessian's nonzeros, identity on the slacks.
+        p_pat.colptr.push(0);
         for c in 0..nv {
             for r in 0..=c {
-                self.p_nz.push(b.hessian[(r, c)]);
+                let v = b.hessian[(r, c)];
+                if v != 0.0 || r == c {
+                    p_pat.rowval.push(r);
+                    self.p_nz.push(v);
+                }
             }
+            p_pat.colptr.push(p_pat.rowval.len());
         }
-        self.p_nz.extend(std::iter::repeat_n(1.0, ns));
+        for j in 0..ns {
+            p_pat.rowval.push(nv + j);
+            self.p_nz.push(1.0);
+            p_pat.colptr.push(p_pat.rowval.len());
+        }
+        // A: each acceleration column over the rows that use it; slack j at its soft row and
+        // at its non-negativity row.
+        a_pat.colptr.push(0);
+        for c in 0..nv {
+            for (r, row) in hard.iter().chain(soft).enumerate() {
+                if row.g[c] != 0.0 {
+                    a_pat.rowval.push(r);
+                    self.a_nz.push(row.g[c]);
+                }
+            }
+            a_pat.colptr.push(a_pat.rowval.len());
+        }
+        for j in 0..ns {
+            a_pat.rowval.push(nh + j);
+            a_pat.rowval.push(nh + ns + j);
+            self.a_nz.extend([-1.0, -1.0]);
+            a_pat.colptr.push(a_pat.rowval.len());
+        }
         self.q.clear();
         self.q.extend_from_slice(&b.linear);
         self.q
             .extend(soft.iter().map(|r| r.price.unwrap_or(params.slack_weight)));
-        // A: acceleration columns dense over the constraint rows; slack j at its row and at
-        // its non-negativity row.
-        self.a_nz.clear();
-        for c in 0..nv {
-            self.a_nz.extend(hard.iter().chain(soft).map(|r| r.g[c]));
-        }
-        self.a_nz.extend(std::iter::repeat_n(-1.0, 2 * ns));
         self.b.clear();
         self.b.extend(hard.iter().chain(soft).map(|r| r.h));
         self.b.extend(std::iter::repeat_n(0.0, ns));
@@ -200,7 +250,7 @@ impl PlannerSolver {
         let reuse = self
             .cached
             .as_ref()
-            .is_some_and(|c| c.hard == nh && c.soft == ns);
+            .is_some_and(|c| c.m == m && c.p == *p_pat && c.a == *a_pat);
         if reuse {
             let cached = self.cached.as_mut().expect("checked above");
             let s = &mut cached.solver;
@@ -214,20 +264,34 @@ impl PlannerSolver {
             }
             self.updates += 1;
         } else {
-            let pm = upper_pattern(nv, ns, self.p_nz.clone());
-            let am = constraint_pattern(nv, nh, ns, self.a_nz.clone());
+            let pm = CscMatrix::new(
+                n,
+                n,
+                p_pat.colptr.clone(),
+                p_pat.rowval.clone(),
+                self.p_nz.clone(),
+            );
+            let am = CscMatrix::new(
+                m,
+                n,
+                a_pat.colptr.clone(),
+                a_pat.rowval.clone(),
+                self.a_nz.clone(),
+            );
             let cones = [SupportedConeT::NonnegativeConeT(m)];
             let solver = DefaultSolver::new(&pm, &self.q, &am, &self.b, &cones, qp::settings())
                 .map_err(|_| QpFailure::Setup)?;
             self.cached = Some(CachedSolver {
-                hard: nh,
-                soft: ns,
+                m,
+                p: p_pat.clone(),
+                a: a_pat.clone(),
                 solver,
             });
             self.rebuilds += 1;
         }
         let solver = &mut self.cached.as_mut().expect("set above").solver;
         solver.solve();
+        self.iterations += solver.solution.iterations as u64;
         let status = solver.solution.status;
         if !qp::accepted(status) {
             return Err(QpFailure::Status(status));
@@ -271,37 +335,6 @@ impl PlannerSolver {
             PlanOutcome::Brake
         }
     }
-}
-
-fn upper_pattern(nv: usize, ns: usize, nz: Vec<f64>) -> CscMatrix<f64> {
-    let n = nv + ns;
-    let mut colptr = vec![0];
-    let mut rowval = Vec::with_capacity(nz.len());
-    for c in 0..nv {
-        rowval.extend(0..=c);
-        colptr.push(rowval.len());
-    }
-    for j in 0..ns {
-        rowval.push(nv + j);
-        colptr.push(rowval.len());
-    }
-    CscMatrix::new(n, n, colptr, rowval, nz)
-}
-
-fn constraint_pattern(nv: usize, nh: usize, ns: usize, nz: Vec<f64>) -> CscMatrix<f64> {
-    let rows = nh + ns;
-    let mut colptr = vec![0];
-    let mut rowval = Vec::with_capacity(nz.len());
-    for _ in 0..nv {
-        rowval.extend(0..rows);
-        colptr.push(rowval.len());
-    }
-    for j in 0..ns {
-        rowval.push(nh + j);
-        rowval.push(rows + j);
-        colptr.push(rowval.len());
-    }
-    CscMatrix::new(rows + ns, nv + ns, colptr, rowval, nz)
 }
 
 #[cfg(test)]
