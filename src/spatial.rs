@@ -131,8 +131,90 @@ impl SpatialGrid {
     }
 }
 
+/// Sweep and prune along x for short-range pairs: the points stay sorted by x across calls
+/// (insertion sort, nearly linear when they move a little per call), and each point is
+/// compared only with the points that follow it within `radius` in x.
+#[derive(Debug, Clone, Default)]
+pub struct SweepAndPrune {
+    order: Vec<u32>,
+}
+
+impl SweepAndPrune {
+    /// Calls `f(i, j, distance)` (i < j, indices into `points`) for every pair closer than
+    /// `radius`. `points` must keep its order from call to call for the sort to stay cheap.
+    pub fn for_each_pair(
+        &mut self,
+        points: &[DVec3],
+        radius: f64,
+        mut f: impl FnMut(usize, usize, f64),
+    ) {
+        if self.order.len() != points.len() {
+            self.order = (0..points.len() as u32).collect();
+        }
+        let x = |k: u32| {
+            let v = points[k as usize].x;
+            if v.is_nan() { f64::INFINITY } else { v }
+        };
+        // Insertion sort by x (stable, so ties keep their previous order).
+        for i in 1..self.order.len() {
+            let cur = self.order[i];
+            let xc = x(cur);
+            let mut j = i;
+            while j > 0 && x(self.order[j - 1]) > xc {
+                self.order[j] = self.order[j - 1];
+                j -= 1;
+            }
+            self.order[j] = cur;
+        }
+        let r2 = radius * radius;
+        for a in 0..self.order.len() {
+            let ia = self.order[a];
+            let xa = x(ia);
+            for &ib in &self.order[a + 1..] {
+                if x(ib) - xa > radius {
+                    break;
+                }
+                let d2 = (points[ia as usize] - points[ib as usize]).length_squared();
+                if d2 < r2 {
+                    let (i, j) = (ia.min(ib) as usize, ia.max(ib) as usize);
+                    f(i, j, d2.sqrt());
+                }
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn sweep_and_prune_matches_brute_force_as_points_move() {
+        let mut sap = super::SweepAndPrune::default();
+        for step in 0..5 {
+            let pts: Vec<glam::DVec3> = (0..300)
+                .map(|i| {
+                    let f = i as f64 + 0.1 * step as f64;
+                    glam::DVec3::new(
+                        (f * 1.37).sin() * 10.0,
+                        (f * 0.71).cos() * 10.0,
+                        (f * 0.13).sin() * 2.0,
+                    )
+                })
+                .collect();
+            let mut got = Vec::new();
+            sap.for_each_pair(&pts, 1.5, |i, j, _| got.push((i, j)));
+            got.sort_unstable();
+            let mut want = Vec::new();
+            for i in 0..pts.len() {
+                for j in i + 1..pts.len() {
+                    if (pts[i] - pts[j]).length() < 1.5 {
+                        want.push((i, j));
+                    }
+                }
+            }
+            assert_eq!(got, want);
+        }
+    }
+
     use super::*;
 
     #[test]

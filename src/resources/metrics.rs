@@ -39,6 +39,15 @@ pub struct RunMetrics {
     pub touching_obstacles: Vec<(u32, u32)>,
     /// Contact grid, rebuilt every tick (points in the order of `ids`).
     pub grid: SpatialGrid,
+    /// Sweep and prune for the per-tick contact pass.
+    pub sweep: crate::spatial::SweepAndPrune,
+    /// Obstacles whose surface was within the monitor range of each point at the last
+    /// attitude tick: `near_obstacles[near_offsets[k]..near_offsets[k + 1]]`.
+    pub near_obstacles: Vec<u32>,
+    /// Offsets into `near_obstacles`, one more than points.
+    pub near_offsets: Vec<u32>,
+    /// Grid over the obstacle centres (built on first use).
+    pub obstacle_grid: Option<SpatialGrid>,
     /// Grid over the same points with monitor-range cells (attitude rate).
     pub range_grid: SpatialGrid,
     /// Scratch copy of the points for `range_grid`.
@@ -72,6 +81,10 @@ impl Default for RunMetrics {
             touching_obstacles: Vec::new(),
             grid: SpatialGrid::default(),
             range_grid: SpatialGrid::default(),
+            sweep: crate::spatial::SweepAndPrune::default(),
+            near_obstacles: Vec::new(),
+            near_offsets: Vec::new(),
+            obstacle_grid: None,
             range_points: Vec::new(),
             ids: Vec::new(),
             index_of: Vec::new(),

@@ -49,14 +49,26 @@ pub fn detect_collisions(
     let ids = &m.ids;
 
     touching.clear();
+    // Obstacles near each vehicle as of the last attitude tick: in 5 ticks a vehicle moves
+    // centimetres, far less than the 6 m margin, so no contact can be missed.
+    let n = m.grid.points().len();
+    if m.near_offsets.len() != n + 1 {
+        // Before the first attitude tick (or after the swarm changed): every obstacle.
+        let all = obstacles.0.len() as u32;
+        m.near_obstacles = (0..n as u32).flat_map(|_| 0..all).collect();
+        m.near_offsets = (0..=n as u32).map(|i| i * all).collect();
+    }
     for (i, p) in m.grid.points().iter().enumerate() {
-        for (k, o) in obstacles.0.iter().enumerate() {
+        let candidates =
+            &m.near_obstacles[m.near_offsets[i] as usize..m.near_offsets[i + 1] as usize];
+        for &k in candidates {
+            let o = &obstacles.0[k as usize];
             let clearance = (*p - o.center).length() - o.radius;
             if clearance.is_finite() {
                 m.min_obstacle_clearance_m = m.min_obstacle_clearance_m.min(clearance);
             }
             if clearance < config.body_radius_m {
-                touching.push((ids[i], k as u32));
+                touching.push((ids[i], k));
             }
         }
     }
@@ -70,8 +82,32 @@ pub fn detect_collisions(
 
 /// Pair distances up to the monitor range (6 m): the run's minimum and each vehicle's nearest
 /// neighbour, at the attitude rate, on the positions `detect_collisions` indexed this tick.
-pub fn measure_separation(mut metrics: ResMut<RunMetrics>) {
+pub fn measure_separation(
+    obstacles: Res<ObstacleList>,
+    mut metrics: ResMut<RunMetrics>,
+    mut near: Local<Vec<usize>>,
+) {
     let m = &mut *metrics;
+    let max_r = obstacles.0.iter().map(|o| o.radius).fold(0.0, f64::max);
+    let reach = max_r + MONITOR_RANGE_M;
+    let og = m.obstacle_grid.get_or_insert_with(|| {
+        let mut g = crate::spatial::SpatialGrid::default();
+        g.rebuild(obstacles.0.iter().map(|o| o.center), reach);
+        g
+    });
+    m.near_obstacles.clear();
+    m.near_offsets.clear();
+    m.near_offsets.push(0);
+    for p in m.grid.points() {
+        og.query(*p, reach, &mut near);
+        for &k in near.iter() {
+            let o = &obstacles.0[k];
+            if (*p - o.center).length() - o.radius < MONITOR_RANGE_M {
+                m.near_obstacles.push(k as u32);
+            }
+        }
+        m.near_offsets.push(m.near_obstacles.len() as u32);
+    }
     let points = std::mem::take(&mut m.range_points);
     let mut points = points;
     points.clear();
@@ -117,14 +153,20 @@ pub fn sample_flight_metrics(
         }
         m.max_tilt_rad = m.max_tilt_rad.max(s.tilt_rad());
         let p = s.position;
-        let near_obstacle = obstacles
-            .0
+        let k = m.index_of.get(id.0 as usize).copied().unwrap_or(u32::MAX) as usize;
+        let near_obstacle = m
+            .near_offsets
+            .get(k..k + 2)
+            .map(|r| &m.near_obstacles[r[0] as usize..r[1] as usize])
+            .unwrap_or(&[])
             .iter()
-            .any(|o| (p - o.center).length() - o.radius < config.obstacle_danger_m);
-        let k = m.index_of.get(id.0 as usize).copied().unwrap_or(u32::MAX);
+            .any(|&o| {
+                (p - obstacles.0[o as usize].center).length() - obstacles.0[o as usize].radius
+                    < config.obstacle_danger_m
+            });
         let near_vehicle = m
             .nearest_m
-            .get(k as usize)
+            .get(k)
             .is_some_and(|d| *d < config.vehicle_danger_m);
         if near_obstacle || near_vehicle {
             if let Ok(k) = in_danger.binary_search_by_key(&member.formation, |x| x.0) {
