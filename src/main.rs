@@ -65,6 +65,9 @@ enum Command {
         /// Internal: run one scaling case in this process and print it as JSON.
         #[arg(long, hide = true)]
         case: Option<usize>,
+        /// Runs of each scaling case; the table shows the median run and the RTF range.
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
         /// Print the scaling scenario for this many vehicles as TOML and exit.
         #[arg(long, value_name = "N")]
         write_scenario: Option<usize>,
@@ -258,48 +261,68 @@ fn run(
 }
 
 /// Runs each scaling case in a child process (peak RSS per case) and prints the table.
-fn run_scaling(counts: &[usize], duration_s: f64, threads: Option<usize>) -> ExitCode {
+fn run_scaling(
+    counts: &[usize],
+    duration_s: f64,
+    threads: Option<usize>,
+    repeat: usize,
+) -> ExitCode {
     let Ok(exe) = std::env::current_exe() else {
         eprintln!("error: cannot find this executable to run the cases");
         return ExitCode::from(1);
     };
     let mut rows = Vec::new();
+    let mut ranges = Vec::new();
     for n in counts {
-        let mut cmd = std::process::Command::new(&exe);
-        cmd.args([
-            "bench",
-            "--case",
-            &n.to_string(),
-            "--duration-s",
-            &duration_s.to_string(),
-        ]);
-        if let Some(t) = threads {
-            cmd.args(["--threads", &t.to_string()]);
+        let mut runs: Vec<bench::ScalingRow> = Vec::new();
+        for _ in 0..repeat {
+            let mut cmd = std::process::Command::new(&exe);
+            cmd.args([
+                "bench",
+                "--case",
+                &n.to_string(),
+                "--duration-s",
+                &duration_s.to_string(),
+            ]);
+            if let Some(t) = threads {
+                cmd.args(["--threads", &t.to_string()]);
+            }
+            eprintln!("running {n} vehicles for {duration_s} s ...");
+            let out = match cmd.output() {
+                Ok(o) if o.status.success() => o,
+                Ok(o) => {
+                    eprintln!(
+                        "error: case {n} failed: {}",
+                        String::from_utf8_lossy(&o.stderr)
+                    );
+                    return ExitCode::from(1);
+                }
+                Err(e) => {
+                    eprintln!("error: case {n}: {e}");
+                    return ExitCode::from(1);
+                }
+            };
+            match serde_json::from_slice::<bench::ScalingRow>(&out.stdout) {
+                Ok(row) => runs.push(row),
+                Err(e) => {
+                    eprintln!("error: case {n} printed no result: {e}");
+                    return ExitCode::from(1);
+                }
+            }
         }
-        eprintln!("running {n} vehicles for {duration_s} s ...");
-        let out = match cmd.output() {
-            Ok(o) if o.status.success() => o,
-            Ok(o) => {
-                eprintln!(
-                    "error: case {n} failed: {}",
-                    String::from_utf8_lossy(&o.stderr)
-                );
-                return ExitCode::from(1);
-            }
-            Err(e) => {
-                eprintln!("error: case {n}: {e}");
-                return ExitCode::from(1);
-            }
-        };
-        match serde_json::from_slice::<bench::ScalingRow>(&out.stdout) {
-            Ok(row) => rows.push(row),
-            Err(e) => {
-                eprintln!("error: case {n} printed no result: {e}");
-                return ExitCode::from(1);
-            }
-        }
+        runs.sort_by(|a, b| a.wall_time_s.total_cmp(&b.wall_time_s));
+        ranges.push((
+            *n,
+            runs.last().map_or(0.0, |r| r.real_time_factor),
+            runs.first().map_or(0.0, |r| r.real_time_factor),
+        ));
+        rows.push(runs.swap_remove(runs.len() / 2));
     }
     println!("{}", bench::scaling_table(&rows));
+    println!("Median of {repeat} runs per row. Real-time factor range over the runs:");
+    for (n, lo, hi) in ranges {
+        println!("- {n} vehicles: {lo:.1} to {hi:.1}");
+    }
     ExitCode::SUCCESS
 }
 
@@ -337,6 +360,7 @@ fn main() -> ExitCode {
             threads,
             scaling,
             case,
+            repeat,
             write_scenario,
         } => {
             if let Some(n) = write_scenario {
@@ -370,7 +394,10 @@ fn main() -> ExitCode {
                 };
             }
             if !scaling.is_empty() {
-                return run_scaling(&scaling, duration_s, threads);
+                if repeat == 0 || repeat > 100 {
+                    return bad_input(format!("--repeat must be between 1 and 100, got {repeat}"));
+                }
+                return run_scaling(&scaling, duration_s, threads, repeat);
             }
             if let Some(bad) = vehicles.iter().find(|n| **n == 0 || **n > 100_000) {
                 return bad_input(format!(
