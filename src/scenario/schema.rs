@@ -199,6 +199,8 @@ pub struct PlannerSection {
     pub slack_weight: f64,
     /// "penalty" (the paper's) or "constraint". Default "constraint".
     pub avoidance: Avoidance,
+    /// SQP iterations per planner tick (1 or more). Default 1.
+    pub sqp_iterations: usize,
     /// Obstacle terms.
     pub obstacle: ObstacleTermSection,
     /// Inter-vehicle terms.
@@ -222,6 +224,7 @@ impl Default for PlannerSection {
             ground_min_m: 0.3,
             slack_weight: 1e4,
             avoidance: Avoidance::Constraint,
+            sqp_iterations: 1,
             obstacle: ObstacleTermSection::default(),
             vehicle: VehicleTermSection::default(),
             terms: None,

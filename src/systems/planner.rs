@@ -19,6 +19,7 @@ struct Scratch {
     /// Rebuilds one term at a time to price it at the chosen plan.
     pricing: Option<QpBuilder>,
     x: Vec<f64>,
+    relinearized: Vec<DVec3>,
 }
 
 /// Builds and solves every vehicle's planner QP from the registered terms, and publishes the
@@ -97,7 +98,29 @@ pub fn plan_trajectories(
             for term in &terms.0 {
                 term.add_to(&ctx, qp);
             }
-            let outcome = solver.finish(params);
+            let mut outcome = solver.finish(params);
+            // Optional SQP refinement (spec §3.6): re-linearise about the new plan, solve again.
+            for _ in 1..params.sqp_iterations {
+                if !outcome.is_solved() {
+                    break;
+                }
+                scratch.relinearized.clear();
+                let (mut p, mut v) = (p0, v0);
+                for a in &solver.accelerations {
+                    p += v * params.dt_s;
+                    v += *a * params.dt_s;
+                    scratch.relinearized.push(p);
+                }
+                let ctx2 = TermContext {
+                    linearization: &scratch.relinearized,
+                    ..ctx
+                };
+                let qp = solver.begin(p0, v0);
+                for term in &terms.0 {
+                    term.add_to(&ctx2, qp);
+                }
+                outcome = solver.finish(params);
+            }
             write_plan(
                 &mut plan,
                 clock.tick,

@@ -78,6 +78,9 @@ pub struct PlannerParams {
     pub slack_weight: f64,
     /// Avoidance formulation. Default constraint.
     pub avoidance: Avoidance,
+    /// SQP iterations per planner tick: 1 = one linearisation about the previous plan (the
+    /// spec's default); 2 re-linearises about the new plan and solves again. Default 1.
+    pub sqp_iterations: usize,
     /// Obstacle terms.
     pub obstacle: ObstacleParams,
     /// Inter-vehicle terms.
@@ -96,6 +99,7 @@ impl Default for PlannerParams {
             ground_min_m: 0.3,
             slack_weight: 1e4,
             avoidance: Avoidance::Constraint,
+            sqp_iterations: 1,
             obstacle: ObstacleParams {
                 weight: 1e3,
                 danger_m: 4.0,
