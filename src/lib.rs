@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod components;
+pub mod faults;
 pub mod mpc;
 pub mod plugins;
 pub mod recording;

@@ -106,6 +106,7 @@ impl Simulation {
             LowerLayerPlugin,
             DynamicsPlugin,
             CollisionMonitorPlugin,
+            crate::plugins::FaultsPlugin,
         ));
         if scenario.scenario.planner.enabled {
             app.add_plugins(PlannerPlugin);

@@ -134,6 +134,12 @@ pub struct Summary {
     pub planner_solver_builds: u64,
     /// In-place updates.
     pub planner_solver_updates: u64,
+    /// Faults and what followed them (time, what, who, detail), in order.
+    pub events: Vec<crate::resources::Event>,
+    /// Largest disturbance (wind) acceleration applied to a vehicle [m/s²].
+    pub max_disturbance_mps2: f64,
+    /// Vehicles lost during the run.
+    pub vehicles_lost: usize,
     /// Each planner term's cost at the applied plans, summed over vehicles and ticks, in
     /// registration order.
     pub planner_terms: Vec<TermCost>,
@@ -266,6 +272,17 @@ impl Summary {
             nonfinite_states: m.nonfinite_states,
             planner: LayerSummary::from_stats(&planner),
             planner_terms,
+            events: world
+                .get_resource::<crate::resources::EventLog>()
+                .map(|l| l.0.clone())
+                .unwrap_or_default(),
+            max_disturbance_mps2: world
+                .get_resource::<crate::resources::ActiveFaults>()
+                .map_or(0.0, |a| a.max_disturbance_mps2),
+            vehicles_lost: world
+                .query::<&crate::components::Lost>()
+                .iter(world)
+                .count(),
             planner_solver_builds: builds,
             planner_solver_updates: updates,
             position_mpc: LayerSummary::from_stats(&position),

@@ -207,6 +207,7 @@ fn busy_context<'a>(
         linearization: lin,
         board,
         neighbours: &[1],
+        neighbour_plans: &board.entries[1].plan,
         obstacles,
         params,
     }

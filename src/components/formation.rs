@@ -18,6 +18,8 @@ pub struct Formation {
     pub leader_id: u32,
     /// Index of the formation in the scenario.
     pub index: usize,
+    /// Set when the formation lost its leader and re-forms: the time of the loss [s].
+    pub reforming_since: Option<f64>,
 }
 
 /// A vehicle's place in a formation.

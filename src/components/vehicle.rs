@@ -21,6 +21,8 @@ use super::{
     AttitudeController,
     RotorCommand,
     RotorSpeeds,
+    super::RotorLimits,
+    super::Turbulence,
     PositionMpcStats,
     AttitudeMpcStats
 )]

@@ -44,6 +44,15 @@ impl ReferencePath {
         }
     }
 
+    /// The same path moved by `delta` (every point).
+    pub fn shifted(&self, delta: DVec3) -> Self {
+        let mut p = self.clone();
+        for q in &mut p.points {
+            *q += delta;
+        }
+        p
+    }
+
     /// Total length [m].
     pub fn length_m(&self) -> f64 {
         *self.cumulative.last().expect("non-empty")

@@ -33,6 +33,15 @@ impl Plugin for ScenarioPlugin {
             vehicle_danger_m: 2.0 * v.planner.vehicle.danger_m,
         });
         world.insert_resource(ObstacleList(v.obstacles.clone()));
+        world.insert_resource(crate::resources::FaultSchedule {
+            faults: v.faults.clone(),
+            next: 0,
+        });
+        world.insert_resource(crate::resources::ActiveFaults {
+            seed: v.scenario.sim.seed,
+            ..Default::default()
+        });
+        world.init_resource::<crate::resources::EventLog>();
         for o in &v.obstacles {
             world.spawn(Obstacle(*o));
         }
@@ -89,6 +98,7 @@ impl Plugin for ScenarioPlugin {
                 leader,
                 leader_id,
                 index,
+                reforming_since: None,
             });
         }
     }

@@ -14,6 +14,8 @@ pub struct SimStep;
 /// The stages of one tick, chained in this order.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum SimSystems {
+    /// Scheduled faults, leader failover, wind (every tick).
+    Events,
     /// Plan exchange: the board of last tick's plans and the neighbour grid (planner ticks).
     Prepare,
     /// Top-layer planner (every `planner_every` ticks).
@@ -67,6 +69,7 @@ impl Plugin for SimSchedulePlugin {
             .configure_sets(
                 SimStep,
                 (
+                    SimSystems::Events,
                     SimSystems::Prepare,
                     SimSystems::Plan,
                     SimSystems::PositionControl,

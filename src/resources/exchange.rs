@@ -14,6 +14,24 @@ pub struct PlanExchange {
     pub grid: SpatialGrid,
     /// Entity of each board entry.
     pub entities: Vec<Entity>,
+    /// Vehicle id of each board entry.
+    pub ids: Vec<u32>,
     /// Board index of each vehicle id (`u32::MAX` if absent).
     pub index_of: Vec<u32>,
+    /// Recent publications of each vehicle id, newest last (kept for delayed and lossy links).
+    pub history: Vec<std::collections::VecDeque<Published>>,
 }
+
+/// One published plan, as sent.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Published {
+    /// Base tick it was made on.
+    pub tick: u64,
+    /// p(k+s|k), s = 1..N.
+    pub positions: Vec<glam::DVec3>,
+    /// v(k+N|k).
+    pub end_velocity: glam::DVec3,
+}
+
+/// Publications kept per vehicle.
+pub const HISTORY_LEN: usize = 32;

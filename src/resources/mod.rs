@@ -3,9 +3,11 @@
 mod clock;
 mod config;
 mod exchange;
+mod faults;
 mod metrics;
 
 pub use clock::*;
 pub use config::*;
 pub use exchange::*;
+pub use faults::*;
 pub use metrics::*;

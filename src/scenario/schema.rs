@@ -34,6 +34,99 @@ pub struct Scenario {
     /// Spherical obstacles.
     #[serde(default)]
     pub obstacles: Vec<ObstacleSection>,
+    /// Faults and disturbances, each from its time on.
+    #[serde(default)]
+    pub faults: Vec<FaultSection>,
+}
+
+/// A region of space (an axis-aligned box).
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RegionSection {
+    /// Lower corner [m].
+    pub min_m: [f64; 3],
+    /// Upper corner [m].
+    pub max_m: [f64; 3],
+}
+
+/// `[[faults]]`: what happens, when, to whom.
+#[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum FaultSection {
+    /// The vehicle stops: motors off, it falls and leaves the swarm; its last plan expires.
+    VehicleLoss {
+        /// When [s].
+        time_s: f64,
+        /// Vehicle id (0-based, formations in file order, slots in order).
+        vehicle: u32,
+    },
+    /// One rotor's highest speed drops to a fraction of Ω_max.
+    MotorFailure {
+        /// When [s].
+        time_s: f64,
+        /// Vehicle id.
+        vehicle: u32,
+        /// Rotor 1..4.
+        rotor: u32,
+        /// Remaining fraction of Ω_max, 0..1.
+        fraction: f64,
+    },
+    /// From `time_s` on, the plan exchange is delayed, lossy and range-limited.
+    Comm {
+        /// When [s].
+        time_s: f64,
+        /// Extra planner ticks a plan takes to arrive. Default 0.
+        #[serde(default)]
+        delay_ticks: u32,
+        /// Probability that a plan is lost on one link, per planner tick. Default 0.
+        #[serde(default)]
+        drop_probability: f64,
+        /// Plans travel at most this far [m]. Default unlimited.
+        #[serde(default)]
+        range_m: Option<f64>,
+    },
+    /// Wind from `time_s` on: constant plus periodic gusts plus seeded turbulence, felt as drag
+    /// towards the air velocity (the plant's additive disturbance).
+    Wind {
+        /// When [s]. Default 0.
+        #[serde(default)]
+        time_s: f64,
+        /// Mean wind [m/s].
+        velocity_mps: [f64; 3],
+        /// Gust amplitude along the mean wind [m/s] (1 − cos gusts). Default 0.
+        #[serde(default)]
+        gust_mps: f64,
+        /// Gust period [s]. Default 8.
+        #[serde(default = "default_gust_period")]
+        gust_period_s: f64,
+        /// Turbulence intensity σ per axis [m/s] (first-order Gauss-Markov). Default 0.
+        #[serde(default)]
+        turbulence_mps: f64,
+        /// Turbulence correlation time [s]. Default 2.
+        #[serde(default = "default_turbulence_time")]
+        turbulence_time_s: f64,
+        /// Only inside this box. Default everywhere.
+        #[serde(default)]
+        region: Option<RegionSection>,
+    },
+    /// The planner's QPs fail (test hook for the fallbacks).
+    SolverFailure {
+        /// When [s].
+        time_s: f64,
+        /// For how long [s].
+        duration_s: f64,
+        /// Only this vehicle. Default all.
+        #[serde(default)]
+        vehicle: Option<u32>,
+    },
+}
+
+fn default_gust_period() -> f64 {
+    8.0
+}
+
+fn default_turbulence_time() -> f64 {
+    2.0
 }
 
 /// `[sim]`.

@@ -58,6 +58,8 @@ pub struct ValidScenario {
     pub formations: Vec<ResolvedFormation>,
     /// Obstacles.
     pub obstacles: Vec<SphereObstacle>,
+    /// Faults, sorted by tick.
+    pub faults: Vec<crate::faults::Fault>,
 }
 
 struct Check {
@@ -377,7 +379,44 @@ impl Scenario {
             }
         }
 
+        // Vehicles starting inside each other.
+        let starts: Vec<(usize, usize, DVec3)> = formations
+            .iter()
+            .enumerate()
+            .flat_map(|(fi, f)| {
+                let s = f.path.sample(0.0).position;
+                f.offsets
+                    .iter()
+                    .enumerate()
+                    .map(move |(j, o)| (fi, j, s + *o))
+            })
+            .collect();
+        let points: Vec<DVec3> = starts.iter().map(|s| s.2).collect();
+        let mut overlap = None;
+        crate::spatial::SweepAndPrune::default().for_each_pair(
+            &points,
+            2.0 * body_radius_m,
+            |i, j, d| {
+                if overlap.is_none() {
+                    overlap = Some((i, j, d));
+                }
+            },
+        );
+        if let Some((i, j, d)) = overlap {
+            let (a, b) = (starts[i], starts[j]);
+            return Err(ScenarioError::invalid(
+                format!("formations[{}] vehicle {}", b.0, b.1),
+                format!(
+                    "starts {d:.3} m from formations[{}] vehicle {}, closer than two body radii ({} m)",
+                    a.0,
+                    a.1,
+                    2.0 * body_radius_m
+                ),
+            ));
+        }
+
         let total_ticks = (duration / dt).round() as u64;
+        let faults = resolve_faults(&self.faults, dt, duration, vehicles)?;
         Ok(ValidScenario {
             scenario: self.clone(),
             rates: Rates {
@@ -393,6 +432,148 @@ impl Scenario {
             planner,
             formations,
             obstacles,
+            faults,
         })
     }
+}
+
+fn resolve_faults(
+    list: &[super::schema::FaultSection],
+    dt: f64,
+    duration: f64,
+    vehicles: usize,
+) -> Result<Vec<crate::faults::Fault>, ScenarioError> {
+    use super::schema::FaultSection as F;
+    use crate::faults::{Fault, LinkModel, Wind};
+    at("faults").count(list.len(), 0, 10_000)?;
+    let mut out = Vec::with_capacity(list.len());
+    for (i, f) in list.iter().enumerate() {
+        let key = |k: &str| format!("faults[{i}].{k}");
+        let tick = |t: f64| -> Result<u64, ScenarioError> {
+            let t = at(key("time_s")).non_negative(t)?;
+            at(key("time_s")).at_most(t, duration)?;
+            Ok((t / dt).round() as u64)
+        };
+        let vehicle = |v: u32| -> Result<u32, ScenarioError> {
+            if (v as usize) < vehicles {
+                Ok(v)
+            } else {
+                Err(ScenarioError::invalid(
+                    key("vehicle"),
+                    format!(
+                        "must name one of the {vehicles} vehicles (0..{}), got {v}",
+                        vehicles.saturating_sub(1)
+                    ),
+                ))
+            }
+        };
+        out.push(match f {
+            F::VehicleLoss { time_s, vehicle: v } => Fault::VehicleLoss {
+                tick: tick(*time_s)?,
+                vehicle: vehicle(*v)?,
+            },
+            F::MotorFailure {
+                time_s,
+                vehicle: v,
+                rotor,
+                fraction,
+            } => {
+                at(key("rotor")).count(*rotor as usize, 1, 4)?;
+                let fr = at(key("fraction")).non_negative(*fraction)?;
+                at(key("fraction")).at_most(fr, 1.0)?;
+                Fault::MotorFailure {
+                    tick: tick(*time_s)?,
+                    vehicle: vehicle(*v)?,
+                    rotor: *rotor as usize - 1,
+                    fraction: fr,
+                }
+            }
+            F::Comm {
+                time_s,
+                delay_ticks,
+                drop_probability,
+                range_m,
+            } => {
+                at(key("delay_ticks")).count(*delay_ticks as usize, 0, 20)?;
+                let p = at(key("drop_probability")).non_negative(*drop_probability)?;
+                at(key("drop_probability")).at_most(p, 1.0)?;
+                let range = match range_m {
+                    Some(r) => at(key("range_m")).positive(*r)?,
+                    None => f64::INFINITY,
+                };
+                Fault::Comm {
+                    tick: tick(*time_s)?,
+                    link: LinkModel {
+                        delay_ticks: *delay_ticks,
+                        drop_probability: p,
+                        range_m: range,
+                    },
+                }
+            }
+            F::Wind {
+                time_s,
+                velocity_mps,
+                gust_mps,
+                gust_period_s,
+                turbulence_mps,
+                turbulence_time_s,
+                region,
+            } => {
+                let v = at(key("velocity_mps")).vec3(*velocity_mps)?;
+                at(key("velocity_mps")).at_most(v.length(), 50.0)?;
+                let g = at(key("gust_mps")).non_negative(*gust_mps)?;
+                at(key("gust_mps")).at_most(g, 50.0)?;
+                let tu = at(key("turbulence_mps")).non_negative(*turbulence_mps)?;
+                at(key("turbulence_mps")).at_most(tu, 20.0)?;
+                let region = match region {
+                    None => None,
+                    Some(r) => {
+                        let lo = at(key("region.min_m")).vec3(r.min_m)?;
+                        let hi = at(key("region.max_m")).vec3(r.max_m)?;
+                        if !lo.cmplt(hi).all() {
+                            return Err(ScenarioError::invalid(
+                                key("region"),
+                                format!(
+                                    "min_m must be below max_m on every axis, got {:?} and {:?}",
+                                    r.min_m, r.max_m
+                                ),
+                            ));
+                        }
+                        Some((lo, hi))
+                    }
+                };
+                Fault::Wind {
+                    tick: tick(*time_s)?,
+                    wind: Wind {
+                        velocity_mps: v,
+                        gust_mps: g,
+                        gust_period_s: at(key("gust_period_s")).positive(*gust_period_s)?,
+                        turbulence_mps: tu,
+                        turbulence_time_s: at(key("turbulence_time_s"))
+                            .positive(*turbulence_time_s)?,
+                        region,
+                    },
+                }
+            }
+            F::SolverFailure {
+                time_s,
+                duration_s,
+                vehicle: v,
+            } => {
+                let d = at(key("duration_s")).positive(*duration_s)?;
+                let start = tick(*time_s)?;
+                let vehicle = match v {
+                    Some(v) => Some(vehicle(*v)?),
+                    None => None,
+                };
+                Fault::SolverFailure {
+                    tick: start,
+                    until: start + (d / dt).round() as u64,
+                    vehicle,
+                }
+            }
+        });
+    }
+    out.sort_by_key(|f| f.tick());
+    Ok(out)
 }

@@ -2,19 +2,30 @@
 
 use bevy_ecs::prelude::*;
 
-use crate::components::{Disturbance, QuadParams, RigidBody, RotorCommand, RotorSpeeds};
+use crate::components::{
+    Disturbance, QuadParams, RigidBody, RotorCommand, RotorLimits, RotorSpeeds,
+};
 use crate::mpc::quadrotor::{actuation_from_rotor_speeds, rk4_step, rotor_speeds_from_commands};
 use crate::resources::SimClock;
 
 /// Inverse rotor map with clamping (spec §1.2): commanded U1..U4 → rotor speeds → the
 /// actuation the rotors really produce (U recomputed, Ωr derived).
-pub fn map_rotor_commands(mut vehicles: Query<(&QuadParams, &RotorCommand, &mut RotorSpeeds)>) {
+pub fn map_rotor_commands(
+    mut vehicles: Query<(&QuadParams, &RotorCommand, &RotorLimits, &mut RotorSpeeds)>,
+) {
     super::for_each_vehicle!(vehicles, super::PARALLEL_CHEAP, |(
         params,
         cmd,
+        limits,
         mut speeds,
     )| {
-        let omega = rotor_speeds_from_commands(&params.0, cmd.u1_n, cmd.u2_n, cmd.u3_n, cmd.u4_nm);
+        let mut omega =
+            rotor_speeds_from_commands(&params.0, cmd.u1_n, cmd.u2_n, cmd.u3_n, cmd.u4_nm);
+        if let Some(max) = limits.0 {
+            for (w, m) in omega.iter_mut().zip(max) {
+                *w = w.min(m);
+            }
+        }
         speeds.omega_radps = omega;
         speeds.actuation = actuation_from_rotor_speeds(&params.0, omega);
     });

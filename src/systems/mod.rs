@@ -23,6 +23,7 @@ pub(crate) const PARALLEL_MPC: usize = 64;
 pub mod clock;
 pub mod dynamics;
 pub mod exchange;
+pub mod faults;
 pub mod lower_layer;
 pub mod monitor;
 pub mod planner;

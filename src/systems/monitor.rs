@@ -12,7 +12,7 @@ pub fn detect_collisions(
     config: Res<CollisionConfig>,
     obstacles: Res<ObstacleList>,
     mut metrics: ResMut<RunMetrics>,
-    vehicles: Query<(&VehicleId, &RigidBody), With<Quadrotor>>,
+    vehicles: Query<(&VehicleId, &RigidBody), (With<Quadrotor>, Without<crate::components::Lost>)>,
     mut touching: Local<Vec<(u32, u32)>>,
 ) {
     let m = &mut *metrics;

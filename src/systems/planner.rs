@@ -8,8 +8,11 @@ use glam::DVec3;
 use crate::components::{
     Formation, MemberOf, Plan, PlannerState, PlannerStats, PlannerTermCosts, RigidBody, VehicleId,
 };
+use crate::faults::{LinkModel, dropped};
 use crate::mpc::planner::{PlanOutcome, PlannerRole, QpBuilder, TermContext};
-use crate::resources::{ObstacleList, PlanExchange, PlannerConfig, PlannerTerms, SimClock};
+use crate::resources::{
+    ActiveFaults, ObstacleList, PlanExchange, PlannerConfig, PlannerTerms, SimClock, SimRates,
+};
 
 /// Scratch buffers of one worker.
 #[derive(Default)]
@@ -20,6 +23,8 @@ struct Scratch {
     pricing: Option<QpBuilder>,
     x: Vec<f64>,
     relinearized: Vec<DVec3>,
+    neighbour_plans: Vec<DVec3>,
+    leader_plan: Vec<DVec3>,
 }
 
 /// Builds and solves every vehicle's planner QP from the registered terms, and publishes the
@@ -30,6 +35,8 @@ pub fn plan_trajectories(
     terms: Res<PlannerTerms>,
     exchange: Res<PlanExchange>,
     obstacles: Res<ObstacleList>,
+    active: Res<ActiveFaults>,
+    rates: Res<SimRates>,
     formations: Query<&Formation>,
     mut vehicles: Query<(
         &VehicleId,
@@ -74,12 +81,59 @@ pub fn plan_trajectories(
                 );
             }
             let own_plan = &exchange.board.entries[me].plan;
-            let leader_plan = match exchange.index_of.get(formation.leader_id as usize) {
-                Some(&k) if k != u32::MAX => &exchange.board.entries[k as usize].plan,
-                _ => own_plan,
-            };
+            let leader_k = exchange
+                .index_of
+                .get(formation.leader_id as usize)
+                .copied()
+                .filter(|k| *k != u32::MAX);
             exchange.grid.query(p0, range, &mut scratch.neighbours);
             scratch.neighbours.retain(|j| *j != me);
+            scratch.neighbour_plans.clear();
+            let link = active.link;
+            let received = |j: usize, out: &mut Vec<DVec3>| match &link {
+                None => {
+                    out.extend_from_slice(&exchange.board.entries[j].plan);
+                    true
+                }
+                Some(l) => receive_plan(
+                    &exchange,
+                    l,
+                    active.seed,
+                    clock.tick,
+                    rates.planner_every,
+                    id.0,
+                    j,
+                    n,
+                    params.dt_s,
+                    out,
+                ),
+            };
+            // Links that lose a plan, or are out of range, leave that neighbour unseen.
+            let mut kept = 0;
+            for idx in 0..scratch.neighbours.len() {
+                let j = scratch.neighbours[idx];
+                if received(j, &mut scratch.neighbour_plans) {
+                    scratch.neighbours[kept] = j;
+                    kept += 1;
+                }
+            }
+            scratch.neighbours.truncate(kept);
+            scratch.leader_plan.clear();
+            let leader_plan: &[DVec3] = match leader_k {
+                Some(k) if k as usize == me => own_plan,
+                Some(k) => {
+                    if !received(k as usize, &mut scratch.leader_plan) {
+                        // No recent plan from the leader: its measured position, held.
+                        scratch.leader_plan.clear();
+                        scratch.leader_plan.extend(std::iter::repeat_n(
+                            exchange.board.entries[k as usize].position,
+                            n,
+                        ));
+                    }
+                    &scratch.leader_plan
+                }
+                None => own_plan,
+            };
             let ctx = TermContext {
                 me,
                 role,
@@ -90,6 +144,7 @@ pub fn plan_trajectories(
                 linearization: own_plan,
                 board: &exchange.board,
                 neighbours: &scratch.neighbours,
+                neighbour_plans: &scratch.neighbour_plans,
                 obstacles: &obstacles.0,
                 params,
             };
@@ -157,6 +212,64 @@ pub fn plan_trajectories(
             }
         },
     );
+}
+
+/// The newest plan of board entry `j` that has reached `receiver` over a delayed, lossy,
+/// range-limited link, moved forward to this tick (spec §3.10's shift, applied once per tick of
+/// age; beyond its horizon the plan continues at its end velocity). False when nothing usable
+/// arrived (out of range, or every recent plan lost or too old).
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a pure function of the link and the board"
+)]
+fn receive_plan(
+    ex: &PlanExchange,
+    link: &LinkModel,
+    seed: u64,
+    now: u64,
+    every: u64,
+    receiver: u32,
+    j: usize,
+    n: usize,
+    dt: f64,
+    out: &mut Vec<DVec3>,
+) -> bool {
+    let Some(&sender) = ex.ids.get(j) else {
+        return false;
+    };
+    let me = ex
+        .index_of
+        .get(receiver as usize)
+        .copied()
+        .unwrap_or(u32::MAX) as usize;
+    if let Some(mine) = ex.board.entries.get(me) {
+        if (mine.position - ex.board.entries[j].position).length() > link.range_m {
+            return false;
+        }
+    }
+    let Some(history) = ex.history.get(sender as usize) else {
+        return false;
+    };
+    let travel = every * (1 + link.delay_ticks as u64);
+    for p in history.iter().rev() {
+        if p.tick + travel > now || dropped(seed, p.tick, sender, receiver, link.drop_probability) {
+            continue;
+        }
+        let age = ((now - p.tick.min(now)) / every.max(1)) as usize;
+        if age > n || p.positions.len() != n {
+            return false;
+        }
+        for s in 1..=n {
+            let k = age + s - 1;
+            if k < n {
+                out.push(p.positions[k]);
+            } else {
+                out.push(p.positions[n - 1] + p.end_velocity * (dt * (k + 1 - n) as f64));
+            }
+        }
+        return true;
+    }
+    false
 }
 
 /// Each term's cost at the accelerations applied this tick.

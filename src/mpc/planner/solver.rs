@@ -365,6 +365,7 @@ mod tests {
             linearization: &lin,
             board: &board,
             neighbours: &[],
+            neighbour_plans: &[],
             obstacles: &[],
             params: &p,
         };

@@ -39,10 +39,21 @@ pub struct TermContext<'a> {
     pub board: &'a PlanBoard,
     /// Board indices of the neighbours that may matter this tick (never `me`), ascending.
     pub neighbours: &'a [usize],
+    /// Their plans as this vehicle received them (shifted to this tick; older plans when links
+    /// are delayed or lossy), N points per neighbour in the order of `neighbours`.
+    pub neighbour_plans: &'a [DVec3],
     /// Obstacles in the world.
     pub obstacles: &'a [SphereObstacle],
     /// Planner parameters of the scenario.
     pub params: &'a PlannerParams,
+}
+
+impl TermContext<'_> {
+    /// The plan of `neighbours[k]` as received: p̂_j(k+s), s = 1..N.
+    pub fn neighbour_plan(&self, k: usize) -> &[DVec3] {
+        let n = self.params.horizon;
+        &self.neighbour_plans[k * n..(k + 1) * n]
+    }
 }
 
 /// One unit of the planner's objective or constraints. The planner runs every registered term
@@ -276,8 +287,9 @@ impl PlannerTerm for VehicleAvoidance {
         let p = ctx.params;
         let v = &p.vehicle;
         let reach = 2.0 * p.max_speed_mps * qp.horizon() as f64 * p.dt_s;
-        for &j in ctx.neighbours {
+        for (k, &j) in ctx.neighbours.iter().enumerate() {
             let other = &ctx.board.entries[j];
+            let plan = ctx.neighbour_plan(k);
             let d = (ctx.position - other.position).length();
             match p.avoidance {
                 Avoidance::Penalty => {
@@ -285,7 +297,7 @@ impl PlannerTerm for VehicleAvoidance {
                         continue;
                     }
                     for (s, lin) in ctx.linearization.iter().enumerate() {
-                        let m = unit_or(*lin - other.plan[s], DVec3::X);
+                        let m = unit_or(*lin - plan[s], DVec3::X);
                         qp.add_linear(
                             Quantity::Position,
                             s + 1,
@@ -298,8 +310,8 @@ impl PlannerTerm for VehicleAvoidance {
                         continue;
                     }
                     for (s, lin) in ctx.linearization.iter().enumerate() {
-                        let m = tie_break(unit_or(*lin - other.plan[s], DVec3::X), v.tie_break_rad);
-                        let mid = 0.5 * (*lin + other.plan[s]);
+                        let m = tie_break(unit_or(*lin - plan[s], DVec3::X), v.tie_break_rad);
+                        let mid = 0.5 * (*lin + plan[s]);
                         let bound = m.dot(mid) + v.margin_m + 0.5 * v.buffer_m;
                         qp.add_lower_bound(Quantity::Position, s + 1, m, bound, true);
                     }
@@ -365,6 +377,7 @@ mod tests {
             linearization: &lin,
             board: &board,
             neighbours: &[],
+            neighbour_plans: &[],
             obstacles: &obstacles,
             params: &params,
         };
