@@ -45,7 +45,14 @@ fn strip_timing(v: &mut serde_json::Value) {
 
 #[test]
 fn one_and_two_threads_give_identical_summaries() {
-    for scenario in ["paper_constraint.toml", "paper.toml"] {
+    // With faults on too: seeded link losses and turbulence, a lost leader.
+    for scenario in [
+        "paper_constraint.toml",
+        "paper.toml",
+        "windy.toml",
+        "lossy_comm.toml",
+        "leader_loss.toml",
+    ] {
         let a = summary_with_threads(1, scenario);
         let b = summary_with_threads(2, scenario);
         assert_eq!(a, b, "{scenario}");

@@ -85,7 +85,8 @@ fn mcap_file_has_channels_schemas_counts_and_valid_json() {
         assert_eq!(times[&format!("/vehicles/{id}/plan")].len(), 29);
     }
     assert_eq!(times["/tf"].len(), 3 * samples);
-    assert_eq!(times["/scene"].len(), samples);
+    // Bodies are sent once (frame-locked to /tf); plans when they change: one per planner tick.
+    assert_eq!(times["/scene"].len(), 29);
     assert_eq!(times["/scene/obstacles"].len(), 1);
     assert_eq!(times["/summary"].len(), 1);
     assert_eq!(schemas["/tf"], "foxglove.FrameTransform");
@@ -121,13 +122,12 @@ fn expect_rerun_content(rows: &BTreeMap<String, usize>, samples: usize) {
         "/world/vehicles/0",
         "/world/vehicles/0/body",
         "/world/vehicles/0/up",
-        "/world/trails/0",
-        "/world/plans/0",
+        "/world/trails",
+        "/world/plans",
         "/world/reference/0/path",
         "/world/reference/0/now",
         "/world/formations/0/links",
-        "/plots/attitude/0/roll_deg",
-        "/plots/attitude/0/pitch_setpoint_deg",
+        "/plots/attitude/0",
         "/plots/pair_distance_m/0-1",
         "/plots/obstacle_clearance_m/2",
         "/plots/formation_error_m/1",
@@ -138,12 +138,15 @@ fn expect_rerun_content(rows: &BTreeMap<String, usize>, samples: usize) {
     }
     for p in [
         "/world/vehicles/1",
-        "/plots/attitude/1/roll_deg",
-        "/world/trails/2",
         "/plots/pair_distance_m/1-2",
+        "/plots/formation_error_m/2",
     ] {
         assert_eq!(rows[p], samples, "{p}");
     }
+    // One static row (the series names), then a row per sample.
+    assert_eq!(rows["/plots/attitude/1"], samples + 1);
+    // Trails are refreshed every 5th sample.
+    assert_eq!(rows["/world/trails"], samples / 5);
     assert_eq!(rows["/world/obstacles"], 1, "static, logged once");
 }
 

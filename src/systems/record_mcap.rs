@@ -1,6 +1,7 @@
 //! The MCAP sink: per-vehicle JSON channels plus Foxglove transforms and scene updates.
 
 use std::collections::BTreeMap;
+use std::fmt::Write as _;
 use std::fs::File;
 use std::io::BufWriter;
 use std::sync::Mutex;
@@ -40,6 +41,8 @@ struct Writer {
     summary_schema: u16,
     vehicles: Vec<Option<Channels>>,
     last_plan_tick: Vec<Option<u64>>,
+    body_sent: Vec<bool>,
+    buf: String,
     sequence: u32,
     last_flush_wall: Instant,
     last_flush_ns: u64,
@@ -53,6 +56,34 @@ pub struct McapSink {
     path: String,
     inner: Mutex<Option<Writer>>,
     error: Mutex<Option<String>>,
+}
+
+fn num(b: &mut String, v: f64) {
+    if v.is_finite() {
+        b.push_str(ryu::Buffer::new().format_finite(v));
+    } else {
+        b.push_str("null");
+    }
+}
+
+fn arr3(b: &mut String, v: DVec3) {
+    b.push('[');
+    num(b, v.x);
+    b.push(',');
+    num(b, v.y);
+    b.push(',');
+    num(b, v.z);
+    b.push(']');
+}
+
+fn xyz(b: &mut String, v: DVec3) {
+    b.push_str("{\"x\":");
+    num(b, v.x);
+    b.push_str(",\"y\":");
+    num(b, v.y);
+    b.push_str(",\"z\":");
+    num(b, v.z);
+    b.push('}');
 }
 
 fn v3(v: DVec3) -> Value {
@@ -127,6 +158,7 @@ impl McapSink {
         let mut mcap = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(1 << 20))
+            .compression_level(1)
             .profile("")
             .library(concat!("quadswarm ", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
@@ -162,6 +194,8 @@ impl McapSink {
             summary_schema,
             vehicles: Vec::new(),
             last_plan_tick: Vec::new(),
+            body_sent: Vec::new(),
+            buf: String::with_capacity(1024),
             sequence: 0,
             last_flush_wall: Instant::now(),
             last_flush_ns: 0,
@@ -237,11 +271,24 @@ impl Writer {
         self.mcap.write_to_known_channel(&header, &data)
     }
 
+    fn write_buf(&mut self, channel: u16, ns: u64) -> mcap::McapResult<()> {
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.sequence,
+            log_time: ns,
+            publish_time: ns,
+        };
+        self.mcap
+            .write_to_known_channel(&header, self.buf.as_bytes())
+    }
+
     fn channels(&mut self, id: u32) -> mcap::McapResult<&Channels> {
         let k = id as usize;
         if self.vehicles.len() <= k {
             self.vehicles.resize_with(k + 1, || None);
             self.last_plan_tick.resize(k + 1, None);
+            self.body_sent.resize(k + 1, false);
         }
         if self.vehicles[k].is_none() {
             let none = BTreeMap::new();
@@ -300,38 +347,93 @@ pub fn record_mcap(
     rows.sort_unstable_by_key(|r| r.0.0);
     let mut scene_entities = Vec::with_capacity(2 * rows.len());
     let result = (|| -> mcap::McapResult<()> {
+        let mut plans_changed = false;
         for (id, body, rotors, reference, setpoint, command, plan, costs) in &rows {
             let s = &body.0;
             let ch = w.channels(id.0)?;
             let (state_ch, setpoint_ch, plan_ch) = (ch.state, ch.setpoint, ch.plan);
-            let state = json!({
-                "t_s": t, "vehicle": id.0, "position_m": arr(s.position), "velocity_mps": arr(s.velocity),
-                "attitude_rad": arr(s.attitude), "rates_radps": arr(s.rates), "rotor_speeds_radps": rotors.omega_radps,
-            });
-            w.write(state_ch, ns, &state)?;
-            let sp = json!({
-                "t_s": t, "vehicle": id.0,
-                "reference_position_m": arr(reference.0.position), "reference_velocity_mps": arr(reference.0.velocity),
-                "reference_acceleration_mps2": arr(reference.0.acceleration),
-                "thrust_n": setpoint.0.thrust_n, "attitude_setpoint_rad": arr(setpoint.0.attitude_rad),
-                "torques": [command.u2_n, command.u3_n, command.u4_nm],
-            });
-            w.write(setpoint_ch, ns, &sp)?;
+            // The per-sample messages are written by hand into one reused buffer: building
+            // serde_json values for them cost more than the simulation itself.
+            let b = &mut w.buf;
+            b.clear();
+            b.push_str("{\"t_s\":");
+            num(b, t);
+            let _ = write!(b, ",\"vehicle\":{},\"position_m\":", id.0);
+            arr3(b, s.position);
+            b.push_str(",\"velocity_mps\":");
+            arr3(b, s.velocity);
+            b.push_str(",\"attitude_rad\":");
+            arr3(b, s.attitude);
+            b.push_str(",\"rates_radps\":");
+            arr3(b, s.rates);
+            b.push_str(",\"rotor_speeds_radps\":[");
+            for (k, w_) in rotors.omega_radps.iter().enumerate() {
+                if k > 0 {
+                    b.push(',');
+                }
+                num(b, *w_);
+            }
+            b.push_str("]}");
+            w.write_buf(state_ch, ns)?;
+            let b = &mut w.buf;
+            b.clear();
+            b.push_str("{\"t_s\":");
+            num(b, t);
+            let _ = write!(b, ",\"vehicle\":{},\"reference_position_m\":", id.0);
+            arr3(b, reference.0.position);
+            b.push_str(",\"reference_velocity_mps\":");
+            arr3(b, reference.0.velocity);
+            b.push_str(",\"reference_acceleration_mps2\":");
+            arr3(b, reference.0.acceleration);
+            b.push_str(",\"thrust_n\":");
+            num(b, setpoint.0.thrust_n);
+            b.push_str(",\"attitude_setpoint_rad\":");
+            arr3(b, setpoint.0.attitude_rad);
+            b.push_str(",\"torques\":");
+            arr3(b, DVec3::new(command.u2_n, command.u3_n, command.u4_nm));
+            b.push('}');
+            w.write_buf(setpoint_ch, ns)?;
             let q = s.orientation();
-            let tf = json!({"timestamp": stamp(ns), "parent_frame_id": "world", "child_frame_id": format!("vehicle/{}", id.0),
-                "translation": v3(s.position), "rotation": quat(q)});
-            w.write(w.tf, ns, &tf)?;
-            let mut body_e = entity(
-                ns,
-                format!("vehicle/{}", id.0),
-                &format!("vehicle/{}", id.0),
-                0,
+            let b = &mut w.buf;
+            b.clear();
+            let _ = write!(
+                b,
+                "{{\"timestamp\":{{\"sec\":{},\"nsec\":{}}},\"parent_frame_id\":\"world\",\"child_frame_id\":\"vehicle/{}\",\"translation\":",
+                ns / 1_000_000_000,
+                ns % 1_000_000_000,
+                id.0
             );
-            body_e.insert("cubes".into(), json!([{"pose": identity_pose(DVec3::ZERO), "size": v3(DVec3::new(0.42, 0.42, 0.06)), "color": color(0.2, 0.5, 0.9, 1.0)}]));
-            let up = DQuat::from_rotation_arc(DVec3::X, DVec3::Z);
-            body_e.insert("arrows".into(), json!([{"pose": {"position": v3(DVec3::ZERO), "orientation": quat(up)}, "shaft_length": 0.3, "shaft_diameter": 0.02, "head_length": 0.08, "head_diameter": 0.05, "color": color(0.1, 0.9, 0.3, 1.0)}]));
-            scene_entities.push(Value::Object(body_e));
-            if let Some(plan) = plan.filter(|p| p.tick.is_some()) {
+            xyz(b, s.position);
+            b.push_str(",\"rotation\":{\"x\":");
+            num(b, q.x);
+            b.push_str(",\"y\":");
+            num(b, q.y);
+            b.push_str(",\"z\":");
+            num(b, q.z);
+            b.push_str(",\"w\":");
+            num(b, q.w);
+            b.push_str("}}");
+            let tf = w.tf;
+            w.write_buf(tf, ns)?;
+            let k = id.0 as usize;
+            if !w.body_sent[k] {
+                // Frame-locked to the vehicle's frame, lifetime forever: sent once, it follows /tf.
+                w.body_sent[k] = true;
+                let mut body_e = entity(
+                    ns,
+                    format!("vehicle/{}", id.0),
+                    &format!("vehicle/{}", id.0),
+                    0,
+                );
+                body_e.insert("frame_locked".into(), json!(true));
+                body_e.insert("cubes".into(), json!([{"pose": identity_pose(DVec3::ZERO), "size": v3(DVec3::new(0.42, 0.42, 0.06)), "color": color(0.2, 0.5, 0.9, 1.0)}]));
+                let up = DQuat::from_rotation_arc(DVec3::X, DVec3::Z);
+                body_e.insert("arrows".into(), json!([{"pose": {"position": v3(DVec3::ZERO), "orientation": quat(up)}, "shaft_length": 0.3, "shaft_diameter": 0.02, "head_length": 0.08, "head_diameter": 0.05, "color": color(0.1, 0.9, 0.3, 1.0)}]));
+                scene_entities.push(Value::Object(body_e));
+            }
+            if let Some(plan) = plan.filter(|p| p.tick.is_some() && w.last_plan_tick[k] != p.tick) {
+                w.last_plan_tick[k] = plan.tick;
+                plans_changed = true;
                 let mut line = entity(ns, format!("plan/{}", id.0), "world", 0);
                 let pts: Vec<Value> = std::iter::once(plan.start_position)
                     .chain(plan.positions.iter().copied())
@@ -340,21 +442,21 @@ pub fn record_mcap(
                 line.insert("lines".into(), json!([{"type": 0, "pose": identity_pose(DVec3::ZERO), "thickness": 0.03, "scale_invariant": false,
                     "points": pts, "color": color(1.0, 0.8, 0.1, 1.0), "colors": [], "indices": []}]));
                 scene_entities.push(Value::Object(line));
-                let k = id.0 as usize;
-                if w.last_plan_tick[k] != plan.tick {
-                    w.last_plan_tick[k] = plan.tick;
-                    let made = plan.tick.unwrap_or(0) as f64 * clock.dt_s;
-                    let msg = json!({"t_s": made, "vehicle": id.0, "outcome": outcome_name(plan.outcome),
-                        "start_position_m": arr(plan.start_position),
-                        "positions_m": plan.positions.iter().map(|p| arr(*p)).collect::<Vec<_>>(),
-                        "accelerations_mps2": plan.accelerations.iter().map(|a| arr(*a)).collect::<Vec<_>>(),
-                        "term_costs": names.iter().zip(costs.map(|c| c.last.as_slice()).unwrap_or(&[])).map(|(n, v)| (n.clone(), json!(v))).collect::<serde_json::Map<_, _>>()});
-                    w.write(plan_ch, ns, &msg)?;
-                }
+                let made = plan.tick.unwrap_or(0) as f64 * clock.dt_s;
+                let msg = json!({"t_s": made, "vehicle": id.0, "outcome": outcome_name(plan.outcome),
+                    "start_position_m": arr(plan.start_position),
+                    "positions_m": plan.positions.iter().map(|p| arr(*p)).collect::<Vec<_>>(),
+                    "accelerations_mps2": plan.accelerations.iter().map(|a| arr(*a)).collect::<Vec<_>>(),
+                    "term_costs": names.iter().zip(costs.map(|c| c.last.as_slice()).unwrap_or(&[])).map(|(n, v)| (n.clone(), json!(v))).collect::<serde_json::Map<_, _>>()});
+                w.write(plan_ch, ns, &msg)?;
             }
         }
-        let scene = json!({"deletions": [], "entities": scene_entities});
-        w.write(w.scene, ns, &scene)?;
+        // Scene updates only when something changed: new plans (every planner tick) or the
+        // first sample's vehicle bodies.
+        if !scene_entities.is_empty() || plans_changed {
+            let scene = json!({"deletions": [], "entities": scene_entities});
+            w.write(w.scene, ns, &scene)?;
+        }
         w.last_ns = ns;
         let sim_since = (ns - w.last_flush_ns.min(ns)) as f64 * 1e-9;
         if w.last_flush_wall.elapsed().as_secs_f64() >= FLUSH_WALL_S || sim_since >= FLUSH_SIM_S {

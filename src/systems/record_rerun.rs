@@ -14,20 +14,18 @@ use crate::components::{
 use crate::recording::sample_time_ns;
 use crate::resources::{ObstacleList, PlannerTerms, RunMetrics, SimClock};
 
-/// Points kept in each vehicle's trail.
-const TRAIL_POINTS: usize = 150;
-/// Vehicle counts up to which every pair's distance gets its own series.
-const ALL_PAIRS_UP_TO: usize = 8;
+/// Trail points kept per vehicle, and the samples between two trail points.
+const TRAIL_POINTS: usize = 60;
+const TRAIL_EVERY: u64 = 5;
+/// Up to this many vehicles every vehicle gets its own series (and every pair its distance);
+/// beyond it the plots show swarm aggregates (and leaders' attitude), which stay readable and
+/// keep recording cheap.
+const PER_VEHICLE_UP_TO: usize = 8;
 
 /// Entity paths of one vehicle, formatted once.
 struct VehiclePaths {
     pose: String,
-    trail: String,
-    plan: String,
-    roll: String,
-    pitch: String,
-    roll_sp: String,
-    pitch_sp: String,
+    attitude: String,
     nearest: String,
     clearance: String,
     formation_error: String,
@@ -37,12 +35,7 @@ impl VehiclePaths {
     fn new(id: u32) -> Self {
         Self {
             pose: format!("world/vehicles/{id}"),
-            trail: format!("world/trails/{id}"),
-            plan: format!("world/plans/{id}"),
-            roll: format!("plots/attitude/{id}/roll_deg"),
-            pitch: format!("plots/attitude/{id}/pitch_deg"),
-            roll_sp: format!("plots/attitude/{id}/roll_setpoint_deg"),
-            pitch_sp: format!("plots/attitude/{id}/pitch_setpoint_deg"),
+            attitude: format!("plots/attitude/{id}"),
             nearest: format!("plots/nearest_vehicle_m/{id}"),
             clearance: format!("plots/obstacle_clearance_m/{id}"),
             formation_error: format!("plots/formation_error_m/{id}"),
@@ -63,6 +56,7 @@ pub struct RerunSink {
     contacts_seen: (u64, u64),
     planner_seen: (u64, f64, u64),
     term_paths: Vec<String>,
+    samples: u64,
 }
 
 impl RerunSink {
@@ -78,6 +72,7 @@ impl RerunSink {
             contacts_seen: (0, 0),
             planner_seen: (0, 0.0, 0),
             term_paths: Vec::new(),
+            samples: 0,
         }
     }
 
@@ -210,73 +205,82 @@ pub fn record_rerun(
     rec.set_duration_secs("sim_time", t);
     let mut rows: Vec<Row> = vehicles.iter().collect();
     rows.sort_unstable_by_key(|r| r.0.0);
+    let per_vehicle = rows.len() <= PER_VEHICLE_UP_TO;
+    let trail_now = sink.samples.is_multiple_of(TRAIL_EVERY);
+    sink.samples += 1;
     let (mut solves, mut total_s, mut fallbacks) = (0u64, 0.0f64, 0u64);
+    let (mut plans_changed, mut min_near, mut min_clear, mut max_form) =
+        (false, f64::INFINITY, f64::INFINITY, 0.0f64);
     for (id, body, setpoint, _reference, member, plan, stats) in &rows {
         sink.ensure(id.0);
         let k = id.0 as usize;
         let s = &body.0;
         let p = sink.paths[k].as_ref().expect("ensured");
-        let q = s.orientation().as_quat();
-        let _ = rec.log(
-            p.pose.as_str(),
-            &rerun::Transform3D::from_translation_rotation(f3(s.position), q),
-        );
-        if !sink.logged_bodies[k] {
-            let arms = rerun::Boxes3D::from_centers_and_half_sizes(
-                [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
-                [[0.21, 0.02, 0.015], [0.02, 0.21, 0.015]],
-            )
-            .with_colors([if member.slot == 0 {
-                rerun::Color::from_rgb(230, 60, 60)
-            } else {
-                rerun::Color::from_rgb(50, 120, 230)
-            }]);
-            let _ = rec.log_static(format!("{}/body", p.pose), &arms);
-            let _ = rec.log_static(
-                format!("{}/up", p.pose),
-                &rerun::Arrows3D::from_vectors([[0.0, 0.0, 0.35]])
-                    .with_colors([rerun::Color::from_rgb(40, 200, 80)]),
+        if per_vehicle {
+            let q = s.orientation().as_quat();
+            let _ = rec.log(
+                p.pose.as_str(),
+                &rerun::Transform3D::from_translation_rotation(f3(s.position), q),
             );
+            if !sink.logged_bodies[k] {
+                let color = if member.slot == 0 {
+                    rerun::Color::from_rgb(230, 60, 60)
+                } else {
+                    rerun::Color::from_rgb(50, 120, 230)
+                };
+                let arms = rerun::Boxes3D::from_centers_and_half_sizes(
+                    [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+                    [[0.21, 0.02, 0.015], [0.02, 0.21, 0.015]],
+                )
+                .with_colors([color]);
+                let _ = rec.log_static(format!("{}/body", p.pose), &arms);
+                let _ = rec.log_static(
+                    format!("{}/up", p.pose),
+                    &rerun::Arrows3D::from_vectors([[0.0, 0.0, 0.35]])
+                        .with_colors([rerun::Color::from_rgb(40, 200, 80)]),
+                );
+            }
+        }
+        if !sink.logged_bodies[k] {
+            if per_vehicle || member.slot == 0 {
+                let _ = rec.log_static(
+                    p.attitude.as_str(),
+                    &rerun::SeriesLines::new().with_names([
+                        "roll",
+                        "pitch",
+                        "roll set-point",
+                        "pitch set-point",
+                    ]),
+                );
+            }
             sink.logged_bodies[k] = true;
         }
-        let trail = &mut sink.trails[k];
-        if trail.len() == TRAIL_POINTS {
-            trail.pop_front();
+        if trail_now {
+            let trail = &mut sink.trails[k];
+            if trail.len() == TRAIL_POINTS {
+                trail.pop_front();
+            }
+            trail.push_back(f3(s.position));
         }
-        trail.push_back(f3(s.position));
-        let pts: Vec<[f32; 3]> = trail.iter().copied().collect();
-        let _ = rec.log(p.trail.as_str(), &rerun::LineStrips3D::new([pts]));
-        if let Some(plan) = plan.filter(|pl| pl.tick.is_some() && pl.tick != sink.last_plan[k]) {
-            sink.last_plan[k] = plan.tick;
-            let pts: Vec<[f32; 3]> = std::iter::once(plan.start_position)
-                .chain(plan.positions.iter().copied())
-                .map(f3)
-                .collect();
-            let _ = rec.log(
-                p.plan.as_str(),
-                &rerun::LineStrips3D::new([pts])
-                    .with_colors([rerun::Color::from_rgb(250, 200, 30)]),
-            );
+        if plan.is_some_and(|pl| pl.tick.is_some() && pl.tick != sink.last_plan[k]) {
+            sink.last_plan[k] = plan.and_then(|pl| pl.tick);
+            plans_changed = true;
         }
-        let deg = |r: f64| r.to_degrees();
-        let _ = rec.log(p.roll.as_str(), &rerun::Scalars::single(deg(s.attitude.x)));
-        let _ = rec.log(p.pitch.as_str(), &rerun::Scalars::single(deg(s.attitude.y)));
-        let _ = rec.log(
-            p.roll_sp.as_str(),
-            &rerun::Scalars::single(deg(setpoint.0.attitude_rad.x)),
-        );
-        let _ = rec.log(
-            p.pitch_sp.as_str(),
-            &rerun::Scalars::single(deg(setpoint.0.attitude_rad.y)),
-        );
+        if per_vehicle || member.slot == 0 {
+            let a = [
+                s.attitude.x,
+                s.attitude.y,
+                setpoint.0.attitude_rad.x,
+                setpoint.0.attitude_rad.y,
+            ]
+            .map(f64::to_degrees);
+            let _ = rec.log(p.attitude.as_str(), &rerun::Scalars::new(a));
+        }
         let clearance = obstacles
             .0
             .iter()
             .map(|o| (s.position - o.center).length() - o.radius)
             .fold(f64::INFINITY, f64::min);
-        if clearance.is_finite() {
-            let _ = rec.log(p.clearance.as_str(), &rerun::Scalars::single(clearance));
-        }
         let slot = metrics
             .index_of
             .get(id.0 as usize)
@@ -287,27 +291,91 @@ pub fn record_rerun(
             .get(slot)
             .copied()
             .unwrap_or(f64::INFINITY);
-        if nearest.is_finite() {
-            let _ = rec.log(p.nearest.as_str(), &rerun::Scalars::single(nearest));
-        }
-        if member.slot != 0 {
-            if let Some((_, f)) = formations.iter().find(|(e, _)| *e == member.formation) {
-                if let Some(leader) = rows
+        let formation_error = (member.slot != 0)
+            .then(|| {
+                let (_, f) = formations.iter().find(|(e, _)| *e == member.formation)?;
+                let leader = rows
                     .iter()
-                    .find(|r| r.4.formation == member.formation && r.4.slot == 0)
-                {
-                    let e = (s.position - (leader.1.0.position + f.offsets[member.slot])).length();
-                    let _ = rec.log(p.formation_error.as_str(), &rerun::Scalars::single(e));
-                }
+                    .find(|r| r.4.formation == member.formation && r.4.slot == 0)?;
+                Some((s.position - (leader.1.0.position + f.offsets[member.slot])).length())
+            })
+            .flatten();
+        if per_vehicle {
+            if clearance.is_finite() {
+                let _ = rec.log(p.clearance.as_str(), &rerun::Scalars::single(clearance));
+            }
+            if nearest.is_finite() {
+                let _ = rec.log(p.nearest.as_str(), &rerun::Scalars::single(nearest));
+            }
+            if let Some(e) = formation_error {
+                let _ = rec.log(p.formation_error.as_str(), &rerun::Scalars::single(e));
             }
         }
+        min_clear = min_clear.min(clearance);
+        min_near = min_near.min(nearest);
+        max_form = max_form.max(formation_error.unwrap_or(0.0));
         if let Some(st) = stats {
             solves += st.0.solves;
             total_s += st.0.total_s;
             fallbacks += st.0.fallbacks;
         }
     }
-    if rows.len() <= ALL_PAIRS_UP_TO {
+    if !per_vehicle {
+        // A swarm: every body in one batch (box per vehicle, rotated; up-axis arrows).
+        let centers: Vec<[f32; 3]> = rows.iter().map(|r| f3(r.1.0.position)).collect();
+        let quats: Vec<rerun::Quaternion> = rows
+            .iter()
+            .map(|r| rerun::Quaternion::from(r.1.0.orientation().as_quat()))
+            .collect();
+        let ups: Vec<[f32; 3]> = rows
+            .iter()
+            .map(|r| f3(r.1.0.orientation() * DVec3::new(0.0, 0.0, 0.35)))
+            .collect();
+        let colors: Vec<rerun::Color> = rows
+            .iter()
+            .map(|r| {
+                if r.4.slot == 0 {
+                    rerun::Color::from_rgb(230, 60, 60)
+                } else {
+                    rerun::Color::from_rgb(50, 120, 230)
+                }
+            })
+            .collect();
+        let _ = rec.log(
+            "world/swarm/bodies",
+            &rerun::Boxes3D::from_centers_and_half_sizes(centers.clone(), [[0.21, 0.21, 0.03]])
+                .with_quaternions(quats)
+                .with_colors(colors),
+        );
+        let _ = rec.log(
+            "world/swarm/up",
+            &rerun::Arrows3D::from_vectors(ups).with_origins(centers),
+        );
+    }
+    if trail_now {
+        let strips: Vec<Vec<[f32; 3]>> = rows
+            .iter()
+            .map(|r| sink.trails[r.0.0 as usize].iter().copied().collect())
+            .collect();
+        let _ = rec.log("world/trails", &rerun::LineStrips3D::new(strips));
+    }
+    if plans_changed {
+        let strips: Vec<Vec<[f32; 3]>> = rows
+            .iter()
+            .filter_map(|r| r.5.filter(|pl| pl.tick.is_some()))
+            .map(|pl| {
+                std::iter::once(pl.start_position)
+                    .chain(pl.positions.iter().copied())
+                    .map(f3)
+                    .collect()
+            })
+            .collect();
+        let _ = rec.log(
+            "world/plans",
+            &rerun::LineStrips3D::new(strips).with_colors([rerun::Color::from_rgb(250, 200, 30)]),
+        );
+    }
+    if per_vehicle {
         for i in 0..rows.len() {
             for j in i + 1..rows.len() {
                 let d = (rows[i].1.0.position - rows[j].1.0.position).length();
@@ -315,6 +383,23 @@ pub fn record_rerun(
                 let _ = rec.log(path, &rerun::Scalars::single(d));
             }
         }
+    } else {
+        if min_clear.is_finite() {
+            let _ = rec.log(
+                "plots/obstacle_clearance_m/swarm_min",
+                &rerun::Scalars::single(min_clear),
+            );
+        }
+        if min_near.is_finite() {
+            let _ = rec.log(
+                "plots/nearest_vehicle_m/swarm_min",
+                &rerun::Scalars::single(min_near),
+            );
+        }
+        let _ = rec.log(
+            "plots/formation_error_m/swarm_max",
+            &rerun::Scalars::single(max_form),
+        );
     }
     for (fe, f) in formations.iter() {
         let members: Vec<&Row> = rows.iter().filter(|r| r.4.formation == fe).collect();
@@ -330,10 +415,9 @@ pub fn record_rerun(
                 &rerun::LineStrips3D::new(strips)
                     .with_colors([rerun::Color::from_unmultiplied_rgba(200, 200, 200, 120)]),
             );
-            let r = leader.3.0.position;
             let _ = rec.log(
                 format!("world/reference/{}/now", f.index),
-                &rerun::Points3D::new([f3(r)]).with_radii([0.08]),
+                &rerun::Points3D::new([f3(leader.3.0.position)]).with_radii([0.08]),
             );
         }
     }
@@ -350,7 +434,7 @@ pub fn record_rerun(
         &rerun::Scalars::single(fallbacks as f64),
     );
     sink.planner_seen = (solves, total_s, fallbacks);
-    if let Some(terms) = terms {
+    if let Some(terms) = terms.filter(|_| plans_changed) {
         if sink.term_paths.len() != terms.0.len() {
             sink.term_paths = terms
                 .0
