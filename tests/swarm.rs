@@ -51,49 +51,12 @@ fn the_1000_vehicle_file_is_the_benchmark_generator_output() {
     assert_eq!(file, quadswarm::bench::swarm_scenario_toml(1000, 60.0));
 }
 
-fn summary(threads: usize) -> serde_json::Value {
-    let path = format!("{}/scenarios/swarm1000.toml", env!("CARGO_MANIFEST_DIR"));
-    let out = common::bin()
-        .args([
-            "run",
-            &path,
-            "--quiet",
-            "--summary",
-            "-",
-            "--duration-s",
-            "4",
-            "--threads",
-            &threads.to_string(),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let mut v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    strip(&mut v);
-    v
-}
-
-fn strip(v: &mut serde_json::Value) {
-    if let Some(map) = v.as_object_mut() {
-        map.retain(|k, _| {
-            !(k.starts_with("wall_time")
-                || k == "real_time_factor"
-                || k.ends_with("time_us")
-                || k == "total_time_s")
-        });
-        for (_, c) in map.iter_mut() {
-            strip(c);
-        }
-    }
-}
-
 #[test]
 fn a_thousand_vehicles_give_identical_summaries_on_one_and_two_threads() {
-    let (a, b) = (summary(1), summary(2));
+    let (a, b) = (
+        common::summary_without_timing("swarm1000.toml", 1, 4.0),
+        common::summary_without_timing("swarm1000.toml", 2, 4.0),
+    );
     assert_eq!(a["vehicles"], 1000);
     assert_eq!(a, b);
 }

@@ -32,6 +32,52 @@ pub fn bin() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_quadswarm"))
 }
 
+/// Runs `quadswarm run scenarios/<scenario>` with a thread count and a duration and returns
+/// its JSON summary without the wall-clock fields (which legitimately differ between runs).
+pub fn summary_without_timing(
+    scenario: &str,
+    threads: usize,
+    duration_s: f64,
+) -> serde_json::Value {
+    let path = format!("{}/scenarios/{scenario}", env!("CARGO_MANIFEST_DIR"));
+    let out = bin()
+        .args([
+            "run",
+            &path,
+            "--quiet",
+            "--summary",
+            "-",
+            "--threads",
+            &threads.to_string(),
+            "--duration-s",
+            &duration_s.to_string(),
+        ])
+        .output()
+        .expect("binary runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("summary is JSON");
+    strip_timing(&mut v);
+    v
+}
+
+fn strip_timing(v: &mut serde_json::Value) {
+    if let Some(map) = v.as_object_mut() {
+        map.retain(|k, _| {
+            !(k.starts_with("wall_time")
+                || k == "real_time_factor"
+                || k.ends_with("time_us")
+                || k == "total_time_s")
+        });
+        for (_, child) in map.iter_mut() {
+            strip_timing(child);
+        }
+    }
+}
+
 /// A small JSON-schema check covering what our schemas use: type, properties, required,
 /// items, enum, minItems, maxItems, minimum, maximum. Returns the first violation.
 pub fn validate_json(
