@@ -13,6 +13,7 @@ pub mod sim;
 pub mod spatial;
 pub mod stats;
 pub mod summary;
+pub mod sweep;
 pub mod systems;
 
 /// The types most users need.

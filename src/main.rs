@@ -39,6 +39,32 @@ enum Command {
         #[command(flatten)]
         record: RecordArgs,
     },
+    /// Run a scenario over seeds and parameter values in parallel; one CSV row per run.
+    Sweep {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// Seeds, A..B inclusive (each also perturbs starts by `sim.perturbation_m`).
+        #[arg(long, default_value = "0")]
+        seeds: String,
+        /// A swept key and its values, e.g. planner.max_speed_mps=1,2,3 (repeatable).
+        #[arg(long = "set", value_name = "KEY=V1,V2,..")]
+        sets: Vec<String>,
+        /// The CSV file ("-" for standard output).
+        #[arg(long, default_value = "-")]
+        out: String,
+        /// Parallel runs (default: all cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Run only the K-th of N disjoint slices (1-based), for a cluster.
+        #[arg(long, default_value = "1/1")]
+        shard: String,
+        /// Leave out the header line (for shards after the first).
+        #[arg(long)]
+        no_header: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Check a scenario file and report the first problem.
     Validate {
         /// Scenario file (TOML).
@@ -326,6 +352,76 @@ fn run_scaling(
     ExitCode::SUCCESS
 }
 
+#[expect(clippy::too_many_arguments, reason = "one per command-line option")]
+fn sweep(
+    scenario: PathBuf,
+    seeds: String,
+    sets: Vec<String>,
+    out: String,
+    jobs: Option<usize>,
+    shard: String,
+    no_header: bool,
+    quiet: bool,
+) -> ExitCode {
+    use quadswarm::sweep::*;
+    let spec = match (
+        parse_seeds(&seeds),
+        sets.iter()
+            .map(|s| parse_set(s))
+            .collect::<Result<Vec<_>, _>>(),
+        parse_shard(&shard),
+    ) {
+        (Ok(seeds), Ok(sets), Ok(shard)) => SweepSpec { seeds, sets, shard },
+        (Err(e), _, _) | (_, Err(e), _) | (_, _, Err(e)) => return bad_input(e),
+    };
+    if let Some(j) = jobs.filter(|j| *j == 0 || *j > 1024) {
+        return bad_input(format!("--jobs must be between 1 and 1024, got {j}"));
+    }
+    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let total = spec.runs().len();
+    let bar = indicatif::ProgressBar::new(total as u64);
+    if quiet || !std::io::stderr().is_terminal() {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    } else {
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:40}] {pos}/{len} runs, eta {eta}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+    }
+    let rows = match run_sweep(&scenario, &spec, jobs, &|done, _| {
+        bar.set_position(done as u64)
+    }) {
+        Ok(r) => r,
+        Err(e) => return bad_input(e),
+    };
+    bar.finish_and_clear();
+    let mut text = String::new();
+    if !no_header {
+        text += &header(&spec);
+        text.push('\n');
+    }
+    for (run, result) in &rows {
+        text += &row(run, result);
+        text.push('\n');
+    }
+    let failed = rows.iter().filter(|r| r.1.is_err()).count();
+    if !quiet {
+        eprintln!("{} runs, {} failed", rows.len(), failed);
+    }
+    let written = if out == "-" {
+        std::io::stdout().lock().write_all(text.as_bytes())
+    } else {
+        std::fs::write(&out, text)
+    };
+    if let Err(e) = written {
+        eprintln!("error: cannot write {out}: {e}");
+        return ExitCode::from(1);
+    }
+    ExitCode::SUCCESS
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -337,6 +433,16 @@ fn main() -> ExitCode {
             threads,
             record,
         } => run(scenario, duration_s, summary, quiet, threads, record),
+        Command::Sweep {
+            scenario,
+            seeds,
+            sets,
+            out,
+            jobs,
+            shard,
+            no_header,
+            quiet,
+        } => sweep(scenario, seeds, sets, out, jobs, shard, no_header, quiet),
         Command::Validate { scenario } => match load(&scenario)
             .and_then(|v| Simulation::new(&v, &SimOptions::default()).map(|_| v))
         {

@@ -53,7 +53,14 @@ impl Plugin for ScenarioPlugin {
             let leader_id = next_id;
             let mut leader = formation;
             for (slot, offset) in f.offsets.iter().enumerate() {
-                let state = QuadState::at_rest(start + *offset);
+                let jitter = glam::DVec3::new(
+                    crate::faults::uniform(v.scenario.sim.seed, next_id as u64, 0, 0xF00D),
+                    crate::faults::uniform(v.scenario.sim.seed, next_id as u64, 1, 0xF00D),
+                    crate::faults::uniform(v.scenario.sim.seed, next_id as u64, 2, 0xF00D),
+                ) * 2.0
+                    - glam::DVec3::ONE;
+                let state =
+                    QuadState::at_rest(start + *offset + jitter * v.scenario.sim.perturbation_m);
                 let mut e = world.spawn((
                     Quadrotor,
                     VehicleId(next_id),

@@ -139,6 +139,9 @@ pub struct SimSection {
     pub duration_s: f64,
     /// Seed for every random choice. Default 0.
     pub seed: u64,
+    /// Each vehicle starts displaced by a seeded uniform offset in ±this on every axis [m].
+    /// Default 0.
+    pub perturbation_m: f64,
 }
 
 impl Default for SimSection {
@@ -147,6 +150,7 @@ impl Default for SimSection {
             dt_s: 0.002,
             duration_s: 80.0,
             seed: 0,
+            perturbation_m: 0.0,
         }
     }
 }

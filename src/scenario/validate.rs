@@ -219,6 +219,8 @@ impl Scenario {
         let dt = at("sim.dt_s").positive(s.dt_s)?;
         at("sim.dt_s").at_most(dt, 0.1)?;
         let duration = at("sim.duration_s").positive(s.duration_s)?;
+        let perturbation = at("sim.perturbation_m").non_negative(s.perturbation_m)?;
+        at("sim.perturbation_m").at_most(perturbation, 1.0)?;
         at("sim.duration_s").at_most(duration, MAX_DURATION_S)?;
 
         let q = &self.quadrotor;
