@@ -210,11 +210,9 @@ fn sigint_stops_the_run_and_leaves_both_files_readable() {
         .spawn()
         .expect("binary starts");
     std::thread::sleep(std::time::Duration::from_millis(2500));
-    let status = std::process::Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .expect("kill runs");
-    assert!(status.success());
+    // SAFETY: sends SIGINT to our own child process; no memory is touched.
+    let rc = unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+    assert_eq!(rc, 0);
     let out = child.wait_with_output().expect("binary ends");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(130), "{stderr}");
