@@ -174,6 +174,11 @@ fn bad_command_line_values_exit_2() {
         ),
         (vec!["run", good.as_str(), "--spawn"], "--spawn"),
     ] {
+        // --spawn reuses a viewer that already listens on rerun's port; only without one
+        // must it fail.
+        if args.contains(&"--spawn") && std::net::TcpListener::bind("127.0.0.1:9876").is_err() {
+            continue;
+        }
         // An empty PATH: --spawn finds no viewer, deterministically.
         let out = common::bin()
             .args(&args)
