@@ -40,12 +40,7 @@ pub fn detect_collisions(
             touching.push((ids[i].min(ids[j]), ids[i].max(ids[j])));
         }
     });
-    touching.sort_unstable();
-    m.vehicle_contacts += touching
-        .iter()
-        .filter(|p| m.touching_pairs.binary_search(p).is_err())
-        .count() as u64;
-    std::mem::swap(&mut m.touching_pairs, &mut *touching);
+    m.vehicle_contacts += count_new_contacts(&mut touching, &mut m.touching_pairs);
     let ids = &m.ids;
 
     touching.clear();
@@ -72,12 +67,19 @@ pub fn detect_collisions(
             }
         }
     }
-    touching.sort_unstable();
-    m.obstacle_contacts += touching
+    m.obstacle_contacts += count_new_contacts(&mut touching, &mut m.touching_obstacles);
+}
+
+/// Sorts this tick's contacts, counts the ones that were not in contact on the last check
+/// (contacts count on entry), and makes them the new "last check".
+fn count_new_contacts(now: &mut Vec<(u32, u32)>, before: &mut Vec<(u32, u32)>) -> u64 {
+    now.sort_unstable();
+    let new = now
         .iter()
-        .filter(|p| m.touching_obstacles.binary_search(p).is_err())
+        .filter(|p| before.binary_search(p).is_err())
         .count() as u64;
-    std::mem::swap(&mut m.touching_obstacles, &mut *touching);
+    std::mem::swap(before, now);
+    new
 }
 
 /// Pair distances up to the monitor range (6 m): the run's minimum and each vehicle's nearest

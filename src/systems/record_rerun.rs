@@ -211,6 +211,15 @@ pub fn record_rerun(
     let (mut solves, mut total_s, mut fallbacks) = (0u64, 0.0f64, 0u64);
     let (mut plans_changed, mut min_near, mut min_clear, mut max_form) =
         (false, f64::INFINITY, f64::INFINITY, 0.0f64);
+    // Each formation's leader position, found once per sample (not once per vehicle).
+    let leaders: Vec<(Entity, &Formation, DVec3)> = formations
+        .iter()
+        .filter_map(|(fe, f)| {
+            rows.iter()
+                .find(|r| r.4.formation == fe && r.4.slot == 0)
+                .map(|l| (fe, f, l.1.0.position))
+        })
+        .collect();
     for (id, body, setpoint, _reference, member, plan, stats) in &rows {
         sink.ensure(id.0);
         let k = id.0 as usize;
@@ -293,11 +302,8 @@ pub fn record_rerun(
             .unwrap_or(f64::INFINITY);
         let formation_error = (member.slot != 0)
             .then(|| {
-                let (_, f) = formations.iter().find(|(e, _)| *e == member.formation)?;
-                let leader = rows
-                    .iter()
-                    .find(|r| r.4.formation == member.formation && r.4.slot == 0)?;
-                Some((s.position - (leader.1.0.position + f.offsets[member.slot])).length())
+                let (_, f, leader) = leaders.iter().find(|l| l.0 == member.formation)?;
+                Some((s.position - (*leader + f.offsets[member.slot])).length())
             })
             .flatten();
         if per_vehicle {
