@@ -4,6 +4,8 @@
 pub mod bench;
 pub mod components;
 pub mod faults;
+#[cfg(feature = "figures")]
+pub mod figures;
 pub mod mpc;
 pub mod plugins;
 pub mod recording;

@@ -65,6 +65,20 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Draw the figures (PNG and SVG) from an MCAP recording made with `run --mcap`.
+    Plot {
+        /// The recording (.mcap).
+        recording: PathBuf,
+        /// Folder for the figures (created if missing).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Figure size in pixels.
+        #[arg(long, value_name = "WxH", default_value = "1280x800")]
+        figure_size: String,
+        /// PNG only.
+        #[arg(long)]
+        no_svg: bool,
+    },
     /// Check a scenario file and report the first problem.
     Validate {
         /// Scenario file (TOML).
@@ -126,19 +140,76 @@ struct RecordArgs {
     /// Leave the obstacles' danger shells out of the recordings.
     #[arg(long)]
     no_danger_shells: bool,
+    /// Write the figures (Figs. 3-5, formation error, solve times; PNG and SVG) into DIR when
+    /// the run ends.
+    #[arg(long, value_name = "DIR")]
+    figures: Option<PathBuf>,
+    /// Figure size in pixels.
+    #[arg(long, value_name = "WxH", default_value = "1280x800")]
+    figure_size: String,
 }
 
 impl RecordArgs {
-    fn options(&self) -> quadswarm::recording::RecordOptions {
-        quadswarm::recording::RecordOptions {
+    fn options(&self) -> Result<quadswarm::recording::RecordOptions, String> {
+        Ok(quadswarm::recording::RecordOptions {
             rrd: self.rrd.clone(),
             spawn: self.spawn,
             connect: self.connect.clone(),
             mcap: self.mcap.clone(),
             hz: self.record_hz,
             danger_shells: !self.no_danger_shells,
+            figures: self.figures.clone(),
+            figure_size: figure_size(&self.figure_size)?,
+        })
+    }
+}
+
+#[cfg(feature = "figures")]
+fn figure_size(s: &str) -> Result<(u32, u32), String> {
+    quadswarm::figures::parse_size(s)
+}
+
+#[cfg(not(feature = "figures"))]
+fn figure_size(_: &str) -> Result<(u32, u32), String> {
+    Ok((1280, 800))
+}
+
+/// `quadswarm plot`: the figures from an MCAP recording.
+#[cfg(all(feature = "figures", feature = "mcap"))]
+fn plot(recording: PathBuf, out: PathBuf, size: String, no_svg: bool) -> ExitCode {
+    use quadswarm::figures;
+    let size = match figures::parse_size(&size) {
+        Ok(s) => s,
+        Err(e) => return bad_input(e),
+    };
+    let read = match figures::read_mcap(&recording) {
+        Ok(r) => r,
+        Err(e) => return bad_input(e),
+    };
+    if let Some(why) = &read.truncated {
+        eprintln!(
+            "warning: {}: {why}; plotting what was read",
+            recording.display()
+        );
+    }
+    let opts = figures::FigureOptions { size, svg: !no_svg };
+    match figures::render(&read.data, &out, &opts) {
+        Ok(files) => {
+            for f in files {
+                println!("{}", f.display());
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
         }
     }
+}
+
+#[cfg(not(all(feature = "figures", feature = "mcap")))]
+fn plot(_: PathBuf, _: PathBuf, _: String, _: bool) -> ExitCode {
+    bad_input("this build has no `plot` (built without the `figures` and `mcap` features)")
 }
 
 /// Bad input: the message names the field and the value.
@@ -211,7 +282,11 @@ fn run(
         Ok(sim) => sim,
         Err(e) => return bad_input(e),
     };
-    if let Err(e) = sim.record(&record.options()) {
+    let options = match record.options() {
+        Ok(o) => o,
+        Err(e) => return bad_input(e),
+    };
+    if let Err(e) = sim.record(&options) {
         return match e {
             quadswarm::recording::RecordError::Option(_) => bad_input(e),
             other => {
@@ -443,6 +518,12 @@ fn main() -> ExitCode {
             no_header,
             quiet,
         } => sweep(scenario, seeds, sets, out, jobs, shard, no_header, quiet),
+        Command::Plot {
+            recording,
+            out,
+            figure_size,
+            no_svg,
+        } => plot(recording, out, figure_size, no_svg),
         Command::Validate { scenario } => match load(&scenario)
             .and_then(|v| Simulation::new(&v, &SimOptions::default()).map(|_| v))
         {

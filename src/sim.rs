@@ -224,11 +224,38 @@ impl Simulation {
             };
             let sink = crate::systems::record_mcap::McapSink::create(
                 path,
-                &self.scenario.obstacles,
+                &crate::recording::RunContext::from_scenario(&self.scenario),
                 danger,
             )?;
             self.app
                 .add_plugins(crate::plugins::McapPlugin::new(sink, rate));
+        }
+        #[cfg(feature = "figures")]
+        if let Some(dir) = &opts.figures {
+            // Fail now, not after the run, when the folder cannot be made.
+            std::fs::create_dir_all(dir).map_err(|e| {
+                crate::recording::RecordError::Option(format!(
+                    "--figures {}: cannot create the folder: {e}",
+                    dir.display()
+                ))
+            })?;
+            let data = crate::figures::FigureData::new(
+                crate::recording::RunContext::from_scenario(&self.scenario),
+            );
+            let options = crate::figures::FigureOptions {
+                size: opts.figure_size,
+                svg: true,
+            };
+            let recorder =
+                crate::systems::record_figures::FigureRecorder::new(data, dir.clone(), options);
+            self.app
+                .add_plugins(crate::plugins::FiguresPlugin::new(recorder, rate));
+        }
+        #[cfg(not(feature = "figures"))]
+        if opts.figures.is_some() {
+            return Err(crate::recording::RecordError::Option(
+                "this build has no figure support (built without the `figures` feature)".into(),
+            ));
         }
         #[cfg(not(feature = "mcap"))]
         if opts.mcap.is_some() {
@@ -298,7 +325,30 @@ impl Simulation {
                 errors.push(crate::recording::RecordError::Rerun(e.to_string()));
             }
         }
+        #[cfg(feature = "figures")]
+        if let Some(mut rec) = self
+            .app
+            .world_mut()
+            .remove_resource::<crate::systems::record_figures::FigureRecorder>()
+        {
+            rec.data.finish();
+            if let Err(e) = crate::figures::render(&rec.data, &rec.dir, &rec.options) {
+                errors.push(crate::recording::RecordError::Figures {
+                    dir: rec.dir.display().to_string(),
+                    message: e.to_string(),
+                });
+            }
+        }
         (summary, errors)
+    }
+
+    /// The figure series collected so far (with `--figures`), before [`Simulation::finish`].
+    #[cfg(feature = "figures")]
+    pub fn figure_data(&self) -> Option<&crate::figures::FigureData> {
+        self.app
+            .world()
+            .get_resource::<crate::systems::record_figures::FigureRecorder>()
+            .map(|r| &r.data)
     }
 
     /// The run's summary so far.

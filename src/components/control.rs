@@ -75,6 +75,8 @@ pub struct LayerStats {
     pub time_us: TimingHistogram,
     /// Total wall time of all evaluations [s].
     pub total_s: f64,
+    /// Wall time of the last evaluation [µs].
+    pub last_us: f64,
     /// Wall time of the evaluations that called clarabel [µs].
     pub constrained_time_us: TimingHistogram,
 }
@@ -83,6 +85,7 @@ impl LayerStats {
     /// Records one evaluation's wall time [µs].
     pub fn record_time(&mut self, us: f64) {
         self.solves += 1;
+        self.last_us = us;
         self.time_us.record(us);
         self.total_s += us * 1e-6;
     }

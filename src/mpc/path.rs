@@ -58,6 +58,11 @@ impl ReferencePath {
         *self.cumulative.last().expect("non-empty")
     }
 
+    /// The start and the waypoints, in order [m].
+    pub fn points(&self) -> &[DVec3] {
+        &self.points
+    }
+
     /// Final point.
     pub fn goal(&self) -> DVec3 {
         *self.points.last().expect("non-empty")

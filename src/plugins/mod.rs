@@ -16,6 +16,8 @@ pub use faults::FaultsPlugin;
 pub use lower_layer::LowerLayerPlugin;
 pub use monitor::CollisionMonitorPlugin;
 pub use planner::{DirectTrackingPlugin, PlannerPlugin, builtin_terms};
+#[cfg(feature = "figures")]
+pub use recording::FiguresPlugin;
 #[cfg(feature = "mcap")]
 pub use recording::McapPlugin;
 #[cfg(feature = "rerun")]

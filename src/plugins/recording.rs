@@ -80,3 +80,43 @@ impl Plugin for RerunPlugin {
         );
     }
 }
+
+/// Collects the figure series at the record rate; the figures are drawn when the run ends
+/// (`Simulation::finish`).
+#[cfg(feature = "figures")]
+pub struct FiguresPlugin {
+    recorder: Mutex<Option<crate::systems::record_figures::FigureRecorder>>,
+    rate: RecordRate,
+}
+
+#[cfg(feature = "figures")]
+impl FiguresPlugin {
+    /// A plugin that will own `recorder` and sample every `rate.every` ticks.
+    pub fn new(recorder: crate::systems::record_figures::FigureRecorder, rate: RecordRate) -> Self {
+        Self {
+            recorder: Mutex::new(Some(recorder)),
+            rate,
+        }
+    }
+}
+
+#[cfg(feature = "figures")]
+impl Plugin for FiguresPlugin {
+    fn build(&self, app: &mut App) {
+        use crate::systems::record_figures::{FigureRecorder, record_figures};
+        if let Some(r) = self
+            .recorder
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .take()
+        {
+            app.insert_resource(r);
+        }
+        app.insert_resource(self.rate).add_systems(
+            SimStep,
+            record_figures
+                .run_if(resource_exists::<FigureRecorder>.and_then(on_record_tick))
+                .in_set(SimSystems::Record),
+        );
+    }
+}

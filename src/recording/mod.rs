@@ -1,7 +1,10 @@
 //! Recording options shared by the rerun and MCAP sinks.
 
+mod context;
 #[cfg(feature = "mcap")]
 pub mod schemas;
+
+pub use context::{FormationInfo, ObstacleInfo, RunContext};
 
 use std::path::PathBuf;
 
@@ -25,6 +28,10 @@ pub struct RecordOptions {
     pub hz: f64,
     /// Draw the obstacles' danger shells (l_D) in rerun. Default true.
     pub danger_shells: bool,
+    /// Write the figures (PNG and SVG) into this folder when the run ends.
+    pub figures: Option<PathBuf>,
+    /// Figure size in pixels (width, height). Default 1280 x 800.
+    pub figure_size: (u32, u32),
 }
 
 impl Default for RecordOptions {
@@ -36,6 +43,8 @@ impl Default for RecordOptions {
             mcap: None,
             hz: 50.0,
             danger_shells: true,
+            figures: None,
+            figure_size: (1280, 800),
         }
     }
 }
@@ -43,7 +52,11 @@ impl Default for RecordOptions {
 impl RecordOptions {
     /// Whether anything is to be recorded.
     pub fn any(&self) -> bool {
-        self.rrd.is_some() || self.spawn || self.connect.is_some() || self.mcap.is_some()
+        self.rrd.is_some()
+            || self.spawn
+            || self.connect.is_some()
+            || self.mcap.is_some()
+            || self.figures.is_some()
     }
 
     /// Base ticks between samples: `1 / (hz · dt)`, which must be a whole number.
@@ -75,6 +88,14 @@ pub enum RecordError {
     /// The rerun viewer could not be started or reached.
     #[error("rerun: {0}")]
     Rerun(String),
+    /// The figures could not be drawn or written.
+    #[error("figures {dir}: {message}")]
+    Figures {
+        /// The folder.
+        dir: String,
+        /// What failed.
+        message: String,
+    },
     /// The MCAP file could not be written.
     #[error("mcap {path}: {message}")]
     Mcap {

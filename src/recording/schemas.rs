@@ -13,9 +13,11 @@ pub const VEHICLE_STATE: &str = r#"{
     "velocity_mps": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
     "attitude_rad": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3, "description": "roll, pitch, yaw (ZYX)"},
     "rates_radps": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
-    "rotor_speeds_radps": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4}
+    "rotor_speeds_radps": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4},
+    "formation": {"type": "integer", "description": "index into /scenario formations"},
+    "slot": {"type": "integer", "description": "slot in the formation, 0 = leader"}
   },
-  "required": ["t_s", "vehicle", "position_m", "velocity_mps", "attitude_rad", "rates_radps", "rotor_speeds_radps"]
+  "required": ["t_s", "vehicle", "position_m", "velocity_mps", "attitude_rad", "rates_radps", "rotor_speeds_radps", "formation", "slot"]
 }"#;
 
 /// `quadswarm.Setpoint`.
@@ -46,9 +48,31 @@ pub const PLAN: &str = r#"{
     "start_position_m": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
     "positions_m": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}},
     "accelerations_mps2": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}},
-    "term_costs": {"type": "object", "description": "each planner term's cost at this plan, by name"}
+    "term_costs": {"type": "object", "description": "each planner term's cost at this plan, by name"},
+    "solve_time_us": {"type": ["number", "null"], "description": "wall time of the solve that made this plan [µs]"}
   },
   "required": ["t_s", "vehicle", "outcome", "start_position_m", "positions_m", "accelerations_mps2"]
+}"#;
+
+/// `quadswarm.Scenario`: what the samples need to be read on their own (written once, t = 0).
+pub const SCENARIO: &str = r#"{
+  "title": "quadswarm.Scenario",
+  "type": "object",
+  "properties": {
+    "name": {"type": "string"},
+    "obstacles": {"type": "array", "items": {"type": "object", "properties": {
+      "center_m": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
+      "radius_m": {"type": "number"}}, "required": ["center_m", "radius_m"]}},
+    "obstacle_min_m": {"type": "number", "description": "l_M"},
+    "obstacle_danger_m": {"type": "number", "description": "l_D"},
+    "vehicle_min_m": {"type": "number", "description": "d_M (pairs keep 2 d_M)"},
+    "vehicle_danger_m": {"type": "number", "description": "d_D (pair penalty below 2 d_D)"},
+    "formations": {"type": "array", "items": {"type": "object", "properties": {
+      "offsets_m": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}},
+      "path_m": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}}},
+      "required": ["offsets_m", "path_m"]}}
+  },
+  "required": ["name", "obstacles", "obstacle_min_m", "obstacle_danger_m", "vehicle_min_m", "vehicle_danger_m", "formations"]
 }"#;
 
 /// `quadswarm.Summary`: the run summary (see docs/scenario.md).

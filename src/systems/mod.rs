@@ -27,6 +27,8 @@ pub mod faults;
 pub mod lower_layer;
 pub mod monitor;
 pub mod planner;
+#[cfg(feature = "figures")]
+pub mod record_figures;
 #[cfg(feature = "mcap")]
 pub mod record_mcap;
 #[cfg(feature = "rerun")]

@@ -12,11 +12,11 @@ use glam::{DQuat, DVec3};
 use serde_json::{Value, json};
 
 use crate::components::{
-    AttitudeSetpoint, Plan, PlannerTermCosts, RigidBody, RotorCommand, RotorSpeeds,
-    TrackingReference, VehicleId,
+    AttitudeSetpoint, Formation, MemberOf, Plan, PlannerStats, PlannerTermCosts, RigidBody,
+    RotorCommand, RotorSpeeds, TrackingReference, VehicleId,
 };
-use crate::mpc::planner::{PlanOutcome, SphereObstacle};
-use crate::recording::{RecordError, sample_time_ns, schemas};
+use crate::mpc::planner::PlanOutcome;
+use crate::recording::{RecordError, RunContext, sample_time_ns, schemas};
 use crate::resources::{PlannerTerms, SimClock};
 use crate::summary::Summary;
 
@@ -143,12 +143,14 @@ fn outcome_name(o: Option<PlanOutcome>) -> &'static str {
 }
 
 impl McapSink {
-    /// Creates the file, its schemas and shared channels, and writes the static obstacles.
+    /// Creates the file, its schemas and shared channels, and writes the run context
+    /// (`/scenario`) and the static obstacles (with danger shells of `danger_m`, if positive).
     pub fn create(
         path: &std::path::Path,
-        obstacles: &[SphereObstacle],
+        context: &RunContext,
         danger_m: f64,
     ) -> Result<Self, RecordError> {
+        let obstacles = context.spheres();
         let p = path.display().to_string();
         let err = |e: &dyn std::fmt::Display| RecordError::Mcap {
             path: p.clone(),
@@ -171,6 +173,7 @@ impl McapSink {
         let schema_setpoint = add("quadswarm.Setpoint", schemas::SETPOINT).map_err(|e| err(&e))?;
         let schema_plan = add("quadswarm.Plan", schemas::PLAN).map_err(|e| err(&e))?;
         let summary_schema = add("quadswarm.Summary", schemas::SUMMARY).map_err(|e| err(&e))?;
+        let context_schema = add("quadswarm.Scenario", schemas::SCENARIO).map_err(|e| err(&e))?;
         let tf_schema =
             add("foxglove.FrameTransform", &schemas::frame_transform()).map_err(|e| err(&e))?;
         let scene_schema =
@@ -183,6 +186,9 @@ impl McapSink {
             .map_err(|e| err(&e))?;
         let statics = mcap
             .add_channel(scene_schema, "/scene/obstacles", "json", &none)
+            .map_err(|e| err(&e))?;
+        let context_ch = mcap
+            .add_channel(context_schema, "/scenario", "json", &none)
             .map_err(|e| err(&e))?;
         let mut w = Writer {
             mcap,
@@ -201,6 +207,8 @@ impl McapSink {
             last_flush_ns: 0,
             last_ns: 0,
         };
+        let ctx = serde_json::to_value(context).map_err(|e| err(&e))?;
+        w.write(context_ch, 0, &ctx).map_err(|e| err(&e))?;
         let mut entities = Vec::new();
         for (k, o) in obstacles.iter().enumerate() {
             let mut e = entity(0, format!("obstacle/{k}"), "world", 0);
@@ -329,6 +337,8 @@ type VehicleRow<'a> = (
     &'a RotorCommand,
     Option<&'a Plan>,
     Option<&'a PlannerTermCosts>,
+    &'a MemberOf,
+    Option<&'a PlannerStats>,
 );
 
 /// Writes one sample of every vehicle: state, set-points, new plans, transforms and the scene.
@@ -337,6 +347,7 @@ pub fn record_mcap(
     sink: Res<McapSink>,
     terms: Option<Res<PlannerTerms>>,
     vehicles: Query<VehicleRow>,
+    formations: Query<&Formation>,
 ) {
     let names = terms.map(|t| t.names()).unwrap_or_default();
     let mut guard = sink.inner.lock().unwrap_or_else(|p| p.into_inner());
@@ -348,7 +359,10 @@ pub fn record_mcap(
     let mut scene_entities = Vec::with_capacity(2 * rows.len());
     let result = (|| -> mcap::McapResult<()> {
         let mut plans_changed = false;
-        for (id, body, rotors, reference, setpoint, command, plan, costs) in &rows {
+        for (id, body, rotors, reference, setpoint, command, plan, costs, member, stats) in &rows {
+            let formation = formations
+                .get(member.formation)
+                .map_or(u32::MAX as usize, |f| f.index);
             let s = &body.0;
             let ch = w.channels(id.0)?;
             let (state_ch, setpoint_ch, plan_ch) = (ch.state, ch.setpoint, ch.plan);
@@ -373,7 +387,7 @@ pub fn record_mcap(
                 }
                 num(b, *w_);
             }
-            b.push_str("]}");
+            let _ = write!(b, "],\"formation\":{formation},\"slot\":{}}}", member.slot);
             w.write_buf(state_ch, ns)?;
             let b = &mut w.buf;
             b.clear();
@@ -443,7 +457,9 @@ pub fn record_mcap(
                     "points": pts, "color": color(1.0, 0.8, 0.1, 1.0), "colors": [], "indices": []}]));
                 scene_entities.push(Value::Object(line));
                 let made = plan.tick.unwrap_or(0) as f64 * clock.dt_s;
+                let solve_us = stats.map_or(f64::NAN, |s| s.0.last_us);
                 let msg = json!({"t_s": made, "vehicle": id.0, "outcome": outcome_name(plan.outcome),
+                    "solve_time_us": solve_us.is_finite().then_some(solve_us),
                     "start_position_m": arr(plan.start_position),
                     "positions_m": plan.positions.iter().map(|p| arr(*p)).collect::<Vec<_>>(),
                     "accelerations_mps2": plan.accelerations.iter().map(|a| arr(*a)).collect::<Vec<_>>(),

@@ -1,0 +1,189 @@
+//! What the figures plot: the run context and the sampled series, filled either live (the
+//! figures plugin) or from an MCAP recording, through the same calls.
+
+use glam::DVec3;
+
+use crate::mpc::planner::PlanOutcome;
+use crate::recording::RunContext;
+
+/// `slot` value of a sample where the vehicle was not seen.
+pub const NO_SLOT: u32 = u32::MAX;
+
+const NAN3: DVec3 = DVec3::splat(f64::NAN);
+
+/// One vehicle's series; every vector has one entry per sample (NaN where unknown).
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleTrack {
+    /// Vehicle id.
+    pub id: u32,
+    /// Formation index per sample ([`NO_SLOT`] where unseen).
+    pub formation: Vec<u32>,
+    /// Slot per sample (0 = leader; [`NO_SLOT`] where unseen).
+    pub slot: Vec<u32>,
+    /// Position [m].
+    pub position: Vec<DVec3>,
+    /// Roll, pitch, yaw [rad].
+    pub attitude: Vec<DVec3>,
+    /// Attitude set-point [rad].
+    pub attitude_setpoint: Vec<DVec3>,
+    /// Tracking reference position [m].
+    pub reference: Vec<DVec3>,
+}
+
+impl VehicleTrack {
+    fn new(id: u32) -> Self {
+        Self {
+            id,
+            formation: Vec::new(),
+            slot: Vec::new(),
+            position: Vec::new(),
+            attitude: Vec::new(),
+            attitude_setpoint: Vec::new(),
+            reference: Vec::new(),
+        }
+    }
+
+    fn pad_to(&mut self, n: usize) {
+        self.formation.resize(n, NO_SLOT);
+        self.slot.resize(n, NO_SLOT);
+        self.position.resize(n, NAN3);
+        self.attitude.resize(n, NAN3);
+        self.attitude_setpoint.resize(n, NAN3);
+        self.reference.resize(n, NAN3);
+    }
+}
+
+/// One vehicle at one sample.
+#[derive(Debug, Clone, Copy)]
+pub struct VehicleSample {
+    /// Vehicle id.
+    pub id: u32,
+    /// Formation index.
+    pub formation: u32,
+    /// Slot (0 = leader).
+    pub slot: u32,
+    /// Position [m].
+    pub position: DVec3,
+    /// Roll, pitch, yaw [rad].
+    pub attitude: DVec3,
+}
+
+/// One planner solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolveSample {
+    /// When the plan was made [s].
+    pub t_s: f64,
+    /// Vehicle id.
+    pub vehicle: u32,
+    /// Wall time of the solve [µs].
+    pub time_us: f64,
+    /// How the plan was obtained.
+    pub outcome: PlanOutcome,
+}
+
+/// Everything the figures are drawn from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FigureData {
+    /// The run context (obstacles, distances, formations).
+    pub context: RunContext,
+    /// Sample times [s].
+    pub times: Vec<f64>,
+    /// One track per vehicle, sorted by id once [`FigureData::finish`] ran.
+    pub vehicles: Vec<VehicleTrack>,
+    /// Planner solves in the order they were seen.
+    pub solves: Vec<SolveSample>,
+    by_id: Vec<u32>,
+}
+
+impl FigureData {
+    /// Empty series over `context`.
+    pub fn new(context: RunContext) -> Self {
+        Self {
+            context,
+            times: Vec::new(),
+            vehicles: Vec::new(),
+            solves: Vec::new(),
+            by_id: Vec::new(),
+        }
+    }
+
+    /// Starts a sample at `t_s`; vehicles not pushed before the next one stay NaN.
+    pub fn begin_sample(&mut self, t_s: f64) {
+        self.end_sample();
+        self.times.push(t_s);
+    }
+
+    /// Pads every track to the sample count.
+    pub fn end_sample(&mut self) {
+        let n = self.times.len();
+        for v in &mut self.vehicles {
+            if v.position.len() < n {
+                v.pad_to(n);
+            }
+        }
+    }
+
+    fn track(&mut self, id: u32) -> &mut VehicleTrack {
+        let k = id as usize;
+        if self.by_id.len() <= k {
+            self.by_id.resize(k + 1, u32::MAX);
+        }
+        if self.by_id[k] == u32::MAX {
+            self.by_id[k] = self.vehicles.len() as u32;
+            self.vehicles.push(VehicleTrack::new(id));
+        }
+        &mut self.vehicles[self.by_id[k] as usize]
+    }
+
+    /// Adds one vehicle's state to the current sample.
+    pub fn push_vehicle(&mut self, s: VehicleSample) {
+        let n = self.times.len();
+        if n == 0 {
+            return;
+        }
+        let t = self.track(s.id);
+        t.pad_to(n - 1);
+        t.formation.push(s.formation);
+        t.slot.push(s.slot);
+        t.position.push(s.position);
+        t.attitude.push(s.attitude);
+        t.attitude_setpoint.push(NAN3);
+        t.reference.push(NAN3);
+    }
+
+    /// Sets a vehicle's set-points in the current sample (after its state).
+    pub fn set_setpoint(&mut self, id: u32, attitude_setpoint: DVec3, reference: DVec3) {
+        let n = self.times.len();
+        let t = self.track(id);
+        if n > 0 && t.position.len() == n {
+            t.attitude_setpoint[n - 1] = attitude_setpoint;
+            t.reference[n - 1] = reference;
+        }
+    }
+
+    /// Records one planner solve.
+    pub fn push_solve(&mut self, s: SolveSample) {
+        self.solves.push(s);
+    }
+
+    /// Pads the last sample and sorts the tracks by vehicle id.
+    pub fn finish(&mut self) {
+        self.end_sample();
+        self.vehicles.sort_by_key(|v| v.id);
+        for (k, v) in self.vehicles.iter().enumerate() {
+            self.by_id[v.id as usize] = k as u32;
+        }
+    }
+
+    /// The track holding `slot` of `formation` at sample `k`.
+    pub fn holder(&self, formation: u32, slot: u32, k: usize) -> Option<&VehicleTrack> {
+        self.vehicles
+            .iter()
+            .find(|v| v.formation[k] == formation && v.slot[k] == slot)
+    }
+
+    /// Number of formations seen in the context.
+    pub fn formation_count(&self) -> usize {
+        self.context.formations.len()
+    }
+}

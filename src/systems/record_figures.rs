@@ -1,0 +1,93 @@
+//! The figures sink: collects the series the figures are drawn from, at the record rate.
+
+use std::path::PathBuf;
+
+use bevy_ecs::prelude::*;
+
+use crate::components::{
+    AttitudeSetpoint, Formation, MemberOf, Plan, PlannerStats, RigidBody, TrackingReference,
+    VehicleId,
+};
+use crate::figures::{FigureData, FigureOptions, SolveSample, VehicleSample};
+use crate::mpc::planner::PlanOutcome;
+use crate::recording::sample_time_ns;
+use crate::resources::SimClock;
+
+/// The series collected so far and where the figures go when the run ends.
+#[derive(Resource)]
+pub struct FigureRecorder {
+    /// The series.
+    pub data: FigureData,
+    /// Output folder.
+    pub dir: PathBuf,
+    /// Size and formats.
+    pub options: FigureOptions,
+    last_plan: Vec<Option<u64>>,
+}
+
+impl FigureRecorder {
+    /// An empty recorder writing into `dir`.
+    pub fn new(data: FigureData, dir: PathBuf, options: FigureOptions) -> Self {
+        Self {
+            data,
+            dir,
+            options,
+            last_plan: Vec::new(),
+        }
+    }
+}
+
+type Row<'a> = (
+    &'a VehicleId,
+    &'a RigidBody,
+    &'a AttitudeSetpoint,
+    &'a TrackingReference,
+    &'a MemberOf,
+    Option<&'a Plan>,
+    Option<&'a PlannerStats>,
+);
+
+/// Appends one sample of every vehicle, and the solve of every plan made since the last one.
+pub fn record_figures(
+    clock: Res<SimClock>,
+    mut rec: ResMut<FigureRecorder>,
+    vehicles: Query<Row>,
+    formations: Query<&Formation>,
+) {
+    let rec = &mut *rec;
+    let t = sample_time_ns(&clock) as f64 * 1e-9;
+    let mut rows: Vec<Row> = vehicles.iter().collect();
+    rows.sort_unstable_by_key(|r| r.0.0);
+    rec.data.begin_sample(t);
+    for (id, body, setpoint, reference, member, plan, stats) in rows {
+        let s = &body.0;
+        let formation = formations
+            .get(member.formation)
+            .map_or(u32::MAX, |f| f.index as u32);
+        rec.data.push_vehicle(VehicleSample {
+            id: id.0,
+            formation,
+            slot: member.slot as u32,
+            position: s.position,
+            attitude: s.attitude,
+        });
+        rec.data
+            .set_setpoint(id.0, setpoint.0.attitude_rad, reference.0.position);
+        let k = id.0 as usize;
+        if rec.last_plan.len() <= k {
+            rec.last_plan.resize(k + 1, None);
+        }
+        if let Some(plan) = plan.filter(|p| p.tick.is_some() && p.tick != rec.last_plan[k]) {
+            rec.last_plan[k] = plan.tick;
+            let us = stats.map_or(f64::NAN, |s| s.0.last_us);
+            if us.is_finite() {
+                rec.data.push_solve(SolveSample {
+                    t_s: plan.tick.unwrap_or(0) as f64 * clock.dt_s,
+                    vehicle: id.0,
+                    time_us: us,
+                    outcome: plan.outcome.unwrap_or(PlanOutcome::ClosedForm),
+                });
+            }
+        }
+    }
+}
