@@ -342,13 +342,18 @@ impl Simulation {
         (summary, errors)
     }
 
-    /// The figure series collected so far (with `--figures`), before [`Simulation::finish`].
+    /// A copy of the figure series collected so far (with `figures` recording on), complete
+    /// up to the last sample; call before [`Simulation::finish`].
     #[cfg(feature = "figures")]
-    pub fn figure_data(&self) -> Option<&crate::figures::FigureData> {
+    pub fn figure_data(&self) -> Option<crate::figures::FigureData> {
         self.app
             .world()
             .get_resource::<crate::systems::record_figures::FigureRecorder>()
-            .map(|r| &r.data)
+            .map(|r| {
+                let mut d = r.data.clone();
+                d.finish();
+                d
+            })
     }
 
     /// The run's summary so far.

@@ -88,6 +88,8 @@ fn mcap_file_has_channels_schemas_counts_and_valid_json() {
     // Bodies are sent once (frame-locked to /tf); plans when they change: one per planner tick.
     assert_eq!(times["/scene"].len(), 29);
     assert_eq!(times["/scene/obstacles"].len(), 1);
+    assert_eq!(times["/scenario"].len(), 1);
+    assert_eq!(schemas["/scenario"], "quadswarm.Scenario");
     assert_eq!(times["/summary"].len(), 1);
     assert_eq!(schemas["/tf"], "foxglove.FrameTransform");
     assert_eq!(schemas["/scene"], "foxglove.SceneUpdate");
@@ -192,10 +194,10 @@ fn rrd_file_decodes_with_rerun() {
 }
 
 #[test]
-fn sigint_stops_the_run_and_leaves_both_files_readable() {
+fn sigint_stops_the_run_and_leaves_every_recording_readable() {
     let dir = std::env::temp_dir().join(format!("quadswarm-int-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let (rrd, mcap_path) = (dir.join("int.rrd"), dir.join("int.mcap"));
+    let (rrd, mcap_path, figures) = (dir.join("int.rrd"), dir.join("int.mcap"), dir.join("figs"));
     let scenario = format!(
         "{}/scenarios/paper_constraint.toml",
         env!("CARGO_MANIFEST_DIR")
@@ -206,6 +208,8 @@ fn sigint_stops_the_run_and_leaves_both_files_readable() {
         .arg(&rrd)
         .arg("--mcap")
         .arg(&mcap_path)
+        .arg("--figures")
+        .arg(&figures)
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("binary starts");
@@ -230,4 +234,12 @@ fn sigint_stops_the_run_and_leaves_both_files_readable() {
     assert!(times["/vehicles/0/state"].len() > 50);
     let rows = decode_rrd(&rrd);
     assert!(rows["/world/vehicles/0"] > 50);
+    for stem in [
+        "fig3_trajectories_top",
+        "fig4_leader_attitude",
+        "fig5_distances",
+    ] {
+        let png = std::fs::read(figures.join(format!("{stem}.png"))).expect("figure written");
+        assert!(png.starts_with(b"\x89PNG"), "{stem}.png is a PNG");
+    }
 }

@@ -20,6 +20,8 @@ pub struct VehicleTrack {
     pub formation: Vec<u32>,
     /// Slot per sample (0 = leader; [`NO_SLOT`] where unseen).
     pub slot: Vec<u32>,
+    /// The slot's offset from the leader per sample [m] (offsets move when a leader is lost).
+    pub slot_offset: Vec<DVec3>,
     /// Position [m].
     pub position: Vec<DVec3>,
     /// Roll, pitch, yaw [rad].
@@ -36,6 +38,7 @@ impl VehicleTrack {
             id,
             formation: Vec::new(),
             slot: Vec::new(),
+            slot_offset: Vec::new(),
             position: Vec::new(),
             attitude: Vec::new(),
             attitude_setpoint: Vec::new(),
@@ -46,6 +49,7 @@ impl VehicleTrack {
     fn pad_to(&mut self, n: usize) {
         self.formation.resize(n, NO_SLOT);
         self.slot.resize(n, NO_SLOT);
+        self.slot_offset.resize(n, NAN3);
         self.position.resize(n, NAN3);
         self.attitude.resize(n, NAN3);
         self.attitude_setpoint.resize(n, NAN3);
@@ -62,6 +66,8 @@ pub struct VehicleSample {
     pub formation: u32,
     /// Slot (0 = leader).
     pub slot: u32,
+    /// The slot's current offset from the leader [m].
+    pub slot_offset: DVec3,
     /// Position [m].
     pub position: DVec3,
     /// Roll, pitch, yaw [rad].
@@ -123,6 +129,24 @@ impl FigureData {
         }
     }
 
+    /// Whether every series of every track has one entry per sample.
+    pub fn is_complete(&self) -> bool {
+        let n = self.times.len();
+        self.vehicles.iter().all(|v| {
+            [
+                v.formation.len(),
+                v.slot.len(),
+                v.slot_offset.len(),
+                v.position.len(),
+                v.attitude.len(),
+                v.attitude_setpoint.len(),
+                v.reference.len(),
+            ]
+            .iter()
+            .all(|&l| l == n)
+        })
+    }
+
     fn track(&mut self, id: u32) -> &mut VehicleTrack {
         let k = id as usize;
         if self.by_id.len() <= k {
@@ -145,6 +169,7 @@ impl FigureData {
         t.pad_to(n - 1);
         t.formation.push(s.formation);
         t.slot.push(s.slot);
+        t.slot_offset.push(s.slot_offset);
         t.position.push(s.position);
         t.attitude.push(s.attitude);
         t.attitude_setpoint.push(NAN3);
@@ -166,12 +191,21 @@ impl FigureData {
         self.solves.push(s);
     }
 
-    /// Pads the last sample and sorts the tracks by vehicle id.
+    /// Brings every series to one entry per sample (NaN padding) and sorts the tracks by
+    /// vehicle id.
     pub fn finish(&mut self) {
-        self.end_sample();
+        let n = self.times.len();
+        for v in &mut self.vehicles {
+            v.pad_to(n);
+        }
         self.vehicles.sort_by_key(|v| v.id);
+        self.by_id.clear();
         for (k, v) in self.vehicles.iter().enumerate() {
-            self.by_id[v.id as usize] = k as u32;
+            let id = v.id as usize;
+            if self.by_id.len() <= id {
+                self.by_id.resize(id + 1, u32::MAX);
+            }
+            self.by_id[id] = k as u32;
         }
     }
 

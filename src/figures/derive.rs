@@ -19,7 +19,7 @@ pub fn leaders(d: &FigureData) -> Vec<Vec<u32>> {
     out
 }
 
-/// ‖p − (p_leader + offset_slot)‖ per follower and sample (NaN while leading or unseen), for
+/// ‖p − (p_leader + slot offset)‖ per follower and sample (NaN while leading or unseen), for
 /// every vehicle that was a follower at some sample.
 pub fn formation_errors(d: &FigureData, leaders: &[Vec<u32>]) -> Vec<(u32, Vec<f64>)> {
     let mut out = Vec::new();
@@ -31,18 +31,14 @@ pub fn formation_errors(d: &FigureData, leaders: &[Vec<u32>]) -> Vec<(u32, Vec<f
                 if s == 0 || s == NO_SLOT {
                     return f64::NAN;
                 }
-                let Some(info) = d.context.formations.get(f as usize) else {
+                let Some(&l) = leaders.get(f as usize).map(|l| &l[k]) else {
                     return f64::NAN;
                 };
-                let l = leaders[f as usize][k];
-                if l == u32::MAX {
+                if l == u32::MAX || !v.slot_offset[k].is_finite() {
                     return f64::NAN;
                 }
-                let Some(offset) = info.offsets_m.get(s as usize) else {
-                    return f64::NAN;
-                };
                 any = true;
-                (v.position[k] - (d.vehicles[l as usize].position[k] + *offset)).length()
+                (v.position[k] - (d.vehicles[l as usize].position[k] + v.slot_offset[k])).length()
             })
             .collect();
         if any {
@@ -170,6 +166,7 @@ mod tests {
                     id: i as u32,
                     formation: 0,
                     slot: i as u32,
+                    slot_offset: [DVec3::ZERO, DVec3::new(-1.0, 0.0, 0.0), DVec3::Y][i],
                     position: *p,
                     attitude: DVec3::ZERO,
                 });

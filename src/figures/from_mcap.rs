@@ -41,6 +41,7 @@ struct State {
     attitude_rad: DVec3,
     formation: Option<u32>,
     slot: Option<u32>,
+    slot_offset_m: Option<DVec3>,
 }
 
 #[derive(Deserialize)]
@@ -136,10 +137,19 @@ pub fn read_mcap(path: &Path) -> Result<McapRead, McapReadError> {
                     current_ns = Some(m.log_time);
                     d.begin_sample(s.t_s);
                 }
+                let (formation, slot) = (s.formation.unwrap_or(NO_SLOT), s.slot.unwrap_or(NO_SLOT));
+                let slot_offset = s.slot_offset_m.unwrap_or_else(|| {
+                    d.context
+                        .formations
+                        .get(formation as usize)
+                        .and_then(|f| f.offsets_m.get(slot as usize).copied())
+                        .unwrap_or(DVec3::NAN)
+                });
                 d.push_vehicle(VehicleSample {
                     id: s.vehicle,
-                    formation: s.formation.unwrap_or(NO_SLOT),
-                    slot: s.slot.unwrap_or(NO_SLOT),
+                    formation,
+                    slot,
+                    slot_offset,
                     position: s.position_m,
                     attitude: s.attitude_rad,
                 });

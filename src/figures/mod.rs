@@ -77,6 +77,13 @@ impl Figure {
         area: &DrawingArea<DB, Shift>,
         d: &FigureData,
     ) -> canvas::DrawResult {
+        if d.times.is_empty() {
+            return canvas::empty_panel(
+                area,
+                self.stem(),
+                "no samples were recorded (the run ended before the first)",
+            );
+        }
         match self {
             Figure::TopView => trajectories::top_view(area, d),
             Figure::View3d => trajectories::view_3d(area, d),
@@ -143,6 +150,11 @@ pub fn render(
     dir: &Path,
     opts: &FigureOptions,
 ) -> Result<Vec<PathBuf>, FigureError> {
+    if !d.is_complete() {
+        let mut complete = d.clone();
+        complete.finish();
+        return render(&complete, dir, opts);
+    }
     canvas::register_fonts();
     std::fs::create_dir_all(dir).map_err(|e| FigureError {
         file: dir.display().to_string(),

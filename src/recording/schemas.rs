@@ -15,7 +15,8 @@ pub const VEHICLE_STATE: &str = r#"{
     "rates_radps": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
     "rotor_speeds_radps": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4},
     "formation": {"type": "integer", "description": "index into /scenario formations"},
-    "slot": {"type": "integer", "description": "slot in the formation, 0 = leader"}
+    "slot": {"type": "integer", "description": "slot in the formation, 0 = leader"},
+    "slot_offset_m": {"type": "array", "items": {"type": ["number", "null"]}, "minItems": 3, "maxItems": 3, "description": "the slot's current offset from the leader"}
   },
   "required": ["t_s", "vehicle", "position_m", "velocity_mps", "attitude_rad", "rates_radps", "rotor_speeds_radps", "formation", "slot"]
 }"#;

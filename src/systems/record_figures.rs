@@ -61,13 +61,18 @@ pub fn record_figures(
     rec.data.begin_sample(t);
     for (id, body, setpoint, reference, member, plan, stats) in rows {
         let s = &body.0;
-        let formation = formations
-            .get(member.formation)
-            .map_or(u32::MAX, |f| f.index as u32);
+        let (formation, slot_offset) =
+            formations
+                .get(member.formation)
+                .map_or((u32::MAX, glam::DVec3::NAN), |f| {
+                    let o = f.offsets.get(member.slot).copied();
+                    (f.index as u32, o.unwrap_or(glam::DVec3::NAN))
+                });
         rec.data.push_vehicle(VehicleSample {
             id: id.0,
             formation,
             slot: member.slot as u32,
+            slot_offset,
             position: s.position,
             attitude: s.attitude,
         });

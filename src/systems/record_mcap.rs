@@ -360,9 +360,13 @@ pub fn record_mcap(
     let result = (|| -> mcap::McapResult<()> {
         let mut plans_changed = false;
         for (id, body, rotors, reference, setpoint, command, plan, costs, member, stats) in &rows {
-            let formation = formations
-                .get(member.formation)
-                .map_or(u32::MAX as usize, |f| f.index);
+            let (formation, slot_offset) =
+                formations
+                    .get(member.formation)
+                    .map_or((u32::MAX as usize, DVec3::NAN), |f| {
+                        let o = f.offsets.get(member.slot).copied();
+                        (f.index, o.unwrap_or(DVec3::NAN))
+                    });
             let s = &body.0;
             let ch = w.channels(id.0)?;
             let (state_ch, setpoint_ch, plan_ch) = (ch.state, ch.setpoint, ch.plan);
@@ -387,7 +391,13 @@ pub fn record_mcap(
                 }
                 num(b, *w_);
             }
-            let _ = write!(b, "],\"formation\":{formation},\"slot\":{}}}", member.slot);
+            let _ = write!(
+                b,
+                "],\"formation\":{formation},\"slot\":{},\"slot_offset_m\":",
+                member.slot
+            );
+            arr3(b, slot_offset);
+            b.push('}');
             w.write_buf(state_ch, ns)?;
             let b = &mut w.buf;
             b.clear();

@@ -86,18 +86,24 @@ pub fn validate_json(
     at: &str,
 ) -> Result<(), String> {
     use serde_json::Value;
-    if let Some(t) = schema.get("type").and_then(Value::as_str) {
-        let ok = match t {
+    let types: Vec<&str> = match schema.get("type") {
+        Some(Value::String(t)) => vec![t.as_str()],
+        Some(Value::Array(ts)) => ts.iter().filter_map(Value::as_str).collect(),
+        _ => vec![],
+    };
+    if !types.is_empty() {
+        let ok = types.iter().any(|t| match *t {
             "object" => value.is_object(),
             "array" => value.is_array(),
             "string" => value.is_string(),
             "number" => value.is_number(),
             "integer" => value.is_i64() || value.is_u64(),
             "boolean" => value.is_boolean(),
+            "null" => value.is_null(),
             _ => true,
-        };
+        });
         if !ok {
-            return Err(format!("{at}: expected {t}, got {value}"));
+            return Err(format!("{at}: expected {types:?}, got {value}"));
         }
     }
     if let Some(options) = schema.get("enum").and_then(Value::as_array) {
