@@ -10,6 +10,7 @@ use super::FigureData;
 use super::canvas::{
     DANGER_LINE, DrawResult, Level, Line, MIN_LINE, color, empty_panel, lighten, time_panel,
 };
+use super::data::VehicleTrack;
 use super::derive;
 use super::trajectories::NAMED_UP_TO;
 
@@ -22,7 +23,7 @@ const LEADERS_SHOWN: usize = 4;
 fn leader_values(
     d: &FigureData,
     leaders: &[u32],
-    pick: impl Fn(&super::data::VehicleTrack, usize) -> f64,
+    pick: &dyn Fn(&VehicleTrack, usize) -> f64,
 ) -> Vec<f64> {
     leaders
         .iter()
@@ -49,48 +50,76 @@ fn axis(v: DVec3, a: usize) -> f64 {
     [v.x, v.y, v.z][a]
 }
 
+/// What one stacked leader panel draws: its axis name and unit, and the measured and target
+/// values of a track at a sample.
+struct LeaderPanel<'a> {
+    name: &'a str,
+    unit: &'a str,
+    target: &'a str,
+    measured: &'a dyn Fn(&VehicleTrack, usize) -> f64,
+    wanted: &'a dyn Fn(&VehicleTrack, usize) -> f64,
+}
+
+/// Stacked panels, one per [`LeaderPanel`]: each shown formation's leader, solid, against
+/// its target, dashed.
+fn leader_panels<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    d: &FigureData,
+    title: String,
+    panels: &[LeaderPanel],
+) -> DrawResult {
+    let leaders = derive::leaders(d);
+    let areas = area.split_evenly((panels.len(), 1));
+    for (p, (panel, area)) in panels.iter().zip(&areas).enumerate() {
+        let mut lines = Vec::new();
+        for (f, l) in leaders.iter().enumerate().take(LEADERS_SHOWN) {
+            let fl = formation_label(d, f);
+            lines.push(Line::solid(
+                format!("{fl}leader {}", panel.name),
+                leader_values(d, l, panel.measured),
+                color(f),
+            ));
+            lines.push(Line::dashed(
+                format!("{fl}{} {}", panel.target, panel.name),
+                leader_values(d, l, panel.wanted),
+                if f == 0 { SETPOINT } else { lighten(color(f)) },
+            ));
+        }
+        let title = if p == 0 { title.as_str() } else { "" };
+        let y = format!("{} [{}]", panel.name, panel.unit);
+        time_panel(area, title, &y, &d.times, &lines, &[], None)?;
+    }
+    Ok(())
+}
+
 /// Leader x, y, z and the reference it tracks.
 pub fn leader_position<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     d: &FigureData,
 ) -> DrawResult {
-    let leaders = derive::leaders(d);
-    let panels = area.split_evenly((3, 1));
-    for (a, panel) in panels.iter().enumerate() {
-        let name = ["x", "y", "z"][a];
-        let mut lines = Vec::new();
-        for (f, l) in leaders.iter().enumerate().take(LEADERS_SHOWN) {
-            let fl = formation_label(d, f);
-            lines.push(Line::solid(
-                format!("{fl}leader {name}"),
-                leader_values(d, l, |v, k| axis(v.position[k], a)),
-                color(f),
-            ));
-            lines.push(Line::dashed(
-                format!("{fl}reference {name}"),
-                leader_values(d, l, |v, k| axis(v.reference[k], a)),
-                if f == 0 { SETPOINT } else { lighten(color(f)) },
-            ));
-        }
-        let title = if a == 0 {
-            format!(
-                "Fig. 3 — leader position and its reference ({})",
-                d.context.name
-            )
-        } else {
-            String::new()
-        };
-        time_panel(
-            panel,
-            &title,
-            &format!("{name} [m]"),
-            &d.times,
-            &lines,
-            &[],
-            None,
-        )?;
-    }
-    Ok(())
+    let m = |a: usize| move |v: &VehicleTrack, k: usize| axis(v.position[k], a);
+    let r = |a: usize| move |v: &VehicleTrack, k: usize| axis(v.reference[k], a);
+    let (m0, m1, m2, r0, r1, r2) = (m(0), m(1), m(2), r(0), r(1), r(2));
+    let panel = |name, measured, wanted| LeaderPanel {
+        name,
+        unit: "m",
+        target: "reference",
+        measured,
+        wanted,
+    };
+    leader_panels(
+        area,
+        d,
+        format!(
+            "Fig. 3 — leader position and its reference ({})",
+            d.context.name
+        ),
+        &[
+            panel("x", &m0, &r0),
+            panel("y", &m1, &r1),
+            panel("z", &m2, &r2),
+        ],
+    )
 }
 
 /// Leader roll and pitch against their set-points [deg].
@@ -98,43 +127,26 @@ pub fn leader_attitude<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     d: &FigureData,
 ) -> DrawResult {
-    let leaders = derive::leaders(d);
-    let panels = area.split_evenly((2, 1));
-    for (a, panel) in panels.iter().enumerate() {
-        let name = ["roll φ", "pitch θ"][a];
-        let mut lines = Vec::new();
-        for (f, l) in leaders.iter().enumerate().take(LEADERS_SHOWN) {
-            let fl = formation_label(d, f);
-            lines.push(Line::solid(
-                format!("{fl}leader {name}"),
-                leader_values(d, l, |v, k| axis(v.attitude[k], a).to_degrees()),
-                color(f),
-            ));
-            lines.push(Line::dashed(
-                format!("{fl}set-point {name}"),
-                leader_values(d, l, |v, k| axis(v.attitude_setpoint[k], a).to_degrees()),
-                if f == 0 { SETPOINT } else { lighten(color(f)) },
-            ));
-        }
-        let title = if a == 0 {
-            format!(
-                "Fig. 4 — leader roll and pitch against the set-points ({})",
-                d.context.name
-            )
-        } else {
-            String::new()
-        };
-        time_panel(
-            panel,
-            &title,
-            &format!("{name} [deg]"),
-            &d.times,
-            &lines,
-            &[],
-            None,
-        )?;
-    }
-    Ok(())
+    let m = |a: usize| move |v: &VehicleTrack, k: usize| axis(v.attitude[k], a).to_degrees();
+    let s =
+        |a: usize| move |v: &VehicleTrack, k: usize| axis(v.attitude_setpoint[k], a).to_degrees();
+    let (m0, m1, s0, s1) = (m(0), m(1), s(0), s(1));
+    let panel = |name, measured, wanted| LeaderPanel {
+        name,
+        unit: "deg",
+        target: "set-point",
+        measured,
+        wanted,
+    };
+    leader_panels(
+        area,
+        d,
+        format!(
+            "Fig. 4 — leader roll and pitch against the set-points ({})",
+            d.context.name
+        ),
+        &[panel("roll φ", &m0, &s0), panel("pitch θ", &m1, &s1)],
+    )
 }
 
 /// Inter-vehicle distances with 2 d_M and 2 d_D (top) and obstacle clearances with l_M and

@@ -5,7 +5,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::FigureData;
-use super::canvas::{DrawResult, FONT, color, empty_panel, fail};
+use super::canvas::{DrawResult, FONT, color, draw_legend, empty_panel, fail};
 use crate::mpc::planner::PlanOutcome;
 
 const BINS: usize = 40;
@@ -129,14 +129,7 @@ pub fn histogram<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureDa
             .label(format!("{name} {v:.1} µs"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, 14))
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .draw()
-        .map_err(fail)
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight)
 }
 
 #[cfg(test)]

@@ -6,7 +6,9 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::FigureData;
-use super::canvas::{DANGER_LINE, DrawResult, FONT, MIN_LINE, color, fail, range, segments};
+use super::canvas::{
+    DANGER_LINE, DrawResult, FONT, MIN_LINE, color, draw_legend, fail, range, segments,
+};
 
 /// Up to this many vehicles each gets its own colour and legend entry.
 pub const NAMED_UP_TO: usize = 8;
@@ -45,36 +47,23 @@ fn vehicle_style(d: &FigureData, i: usize) -> (RGBColor, String) {
 pub fn top_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureData) -> DrawResult {
     let ctx = &d.context;
     let shell = ctx.obstacle_danger_m.max(ctx.obstacle_min_m);
-    let xs = d
-        .vehicles
-        .iter()
-        .flat_map(|v| v.position.iter().map(|p| p.x))
-        .chain(ctx.obstacles.iter().flat_map(|o| {
-            [
-                o.center_m.x - o.radius_m - shell,
-                o.center_m.x + o.radius_m + shell,
-            ]
-        }))
-        .chain(
-            ctx.formations
-                .iter()
-                .flat_map(|f| f.path_m.iter().map(|p| p.x)),
-        );
-    let ys = d
-        .vehicles
-        .iter()
-        .flat_map(|v| v.position.iter().map(|p| p.y))
-        .chain(ctx.obstacles.iter().flat_map(|o| {
-            [
-                o.center_m.y - o.radius_m - shell,
-                o.center_m.y + o.radius_m + shell,
-            ]
-        }))
-        .chain(
-            ctx.formations
-                .iter()
-                .flat_map(|f| f.path_m.iter().map(|p| p.y)),
-        );
+    // Everything drawn, along one horizontal axis (0 = x, 1 = y).
+    let extent = |a: usize| {
+        let c = move |p: DVec3| [p.x, p.y][a];
+        d.vehicles
+            .iter()
+            .flat_map(move |v| v.position.iter().map(move |p| c(*p)))
+            .chain(ctx.obstacles.iter().flat_map(move |o| {
+                let r = o.radius_m + shell;
+                [c(o.center_m) - r, c(o.center_m) + r]
+            }))
+            .chain(
+                ctx.formations
+                    .iter()
+                    .flat_map(move |f| f.path_m.iter().map(move |p| c(*p))),
+            )
+    };
+    let (xs, ys) = (extent(0), extent(1));
     let (mut x0, mut x1) = range(xs, 0.04);
     let (mut y0, mut y1) = range(ys, 0.04);
     // Equal metres per pixel on both axes: widen the tighter range.
@@ -206,14 +195,7 @@ pub fn top_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureDat
                 .map_err(fail)?;
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .label_font((FONT, 14))
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .draw()
-        .map_err(fail)?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     // Marker key, below the legend's reach.
     area.draw(&Text::new(
         "○ start   ● end",
@@ -361,14 +343,7 @@ pub fn view_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureData
             seen_labels.push(label);
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, 14))
-        .background_style(WHITE.mix(0.85))
-        .border_style(RGBColor(160, 160, 160))
-        .draw()
-        .map_err(fail)?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     if !note.is_empty() {
         area.draw(&Text::new(note, (16, h as i32 - 24), (FONT, 14)))
             .map_err(fail)?;
