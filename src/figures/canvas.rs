@@ -218,10 +218,8 @@ pub fn time_panel<DB: DrawingBackend>(
         .flat_map(|l| l.values.iter().copied())
         .filter(|v| v.is_finite())
         .fold(f64::INFINITY, f64::min);
-    if let Some(f) = y_floor {
-        if data_min >= f {
-            lo = f;
-        }
+    if let Some(f) = y_floor.filter(|f| data_min >= *f) {
+        lo = f;
     }
     let mut chart = ChartBuilder::on(area)
         .caption(title, (FONT, 20))
@@ -254,24 +252,23 @@ pub fn time_panel<DB: DrawingBackend>(
                     .draw_series(LineSeries::new(seg, style))
                     .map_err(fail)?
             };
-            if first {
-                if let Some(label) = &l.label {
-                    let c = l.color;
-                    let dashed = l.dashed;
-                    anno.label(label.as_str()).legend(move |(x, y)| {
-                        let s = c.stroke_width(3);
-                        if dashed {
-                            EmptyElement::at((x, y))
-                                + PathElement::new(vec![(0, 0), (7, 0)], s)
-                                + PathElement::new(vec![(12, 0), (20, 0)], s)
-                        } else {
-                            EmptyElement::at((x, y))
-                                + PathElement::new(vec![(0, 0), (20, 0)], s)
-                                + PathElement::new(vec![(0, 0), (0, 0)], s)
-                        }
-                    });
-                    labelled = true;
-                }
+            if let Some(label) = l.label.as_ref().filter(|_| first) {
+                let c = l.color;
+                let dashed = l.dashed;
+                anno.label(label.as_str()).legend(move |(x, y)| {
+                    let s = c.stroke_width(3);
+                    if dashed {
+                        EmptyElement::at((x, y))
+                            + PathElement::new(vec![(0, 0), (7, 0)], s)
+                            + PathElement::new(vec![(12, 0), (20, 0)], s)
+                    } else {
+                        // Same element type as the dashed key: a solid stroke in two parts.
+                        EmptyElement::at((x, y))
+                            + PathElement::new(vec![(0, 0), (10, 0)], s)
+                            + PathElement::new(vec![(10, 0), (20, 0)], s)
+                    }
+                });
+                labelled = true;
             }
             first = false;
         }

@@ -9,10 +9,11 @@ pub fn leaders(d: &FigureData) -> Vec<Vec<u32>> {
     let mut out = vec![vec![u32::MAX; n]; d.formation_count()];
     for (ti, v) in d.vehicles.iter().enumerate() {
         for k in 0..n {
-            if v.slot[k] == 0 {
-                if let Some(row) = out.get_mut(v.formation[k] as usize) {
-                    row[k] = ti as u32;
-                }
+            if let Some(row) = out
+                .get_mut(v.formation[k] as usize)
+                .filter(|_| v.slot[k] == 0)
+            {
+                row[k] = ti as u32;
             }
         }
     }
