@@ -2,6 +2,8 @@
 
 mod context;
 #[cfg(feature = "mcap")]
+pub mod mcap_writer;
+#[cfg(feature = "mcap")]
 pub mod schemas;
 
 pub use context::{FormationInfo, ObstacleInfo, RunContext};
