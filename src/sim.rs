@@ -207,7 +207,7 @@ impl Simulation {
                 opts,
                 self.scenario.scenario.name.as_deref().unwrap_or("unnamed"),
             )?;
-            self.add_rerun(stream, opts.danger_shells, rate);
+            self.add_rerun(stream, opts.danger_shells, rate)?;
         }
         #[cfg(not(feature = "rerun"))]
         if opts.rrd.is_some() || opts.spawn || opts.connect.is_some() {
@@ -274,7 +274,7 @@ impl Simulation {
         stream: rerun::RecordingStream,
         danger_shells: bool,
         rate: crate::recording::RecordRate,
-    ) {
+    ) -> Result<(), crate::recording::RecordError> {
         use crate::systems::record_rerun::{RerunSink, log_static_scene, send_blueprint};
         send_blueprint(&stream);
         let obstacles = crate::resources::ObstacleList(self.scenario.obstacles.clone());
@@ -292,10 +292,10 @@ impl Simulation {
             .collect();
         let danger = danger_shells.then_some(self.scenario.planner.obstacle.danger_m);
         log_static_scene(&stream, &obstacles, danger, &paths);
-        self.app.add_plugins(crate::plugins::RerunPlugin::new(
-            RerunSink::new(stream),
-            rate,
-        ));
+        let sink = RerunSink::new(stream, &obstacles)?;
+        self.app
+            .add_plugins(crate::plugins::RerunPlugin::new(sink, rate));
+        Ok(())
     }
 
     /// Ends the run: collects the summary, writes it to the MCAP file and finishes that file
@@ -321,8 +321,8 @@ impl Simulation {
             .world_mut()
             .remove_resource::<crate::systems::record_rerun::RerunSink>()
         {
-            if let Err(e) = sink.stream.flush_blocking() {
-                errors.push(crate::recording::RecordError::Rerun(e.to_string()));
+            if let Err(e) = sink.finish() {
+                errors.push(e);
             }
         }
         #[cfg(feature = "figures")]

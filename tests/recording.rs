@@ -159,12 +159,50 @@ fn rerun_memory_sink_holds_every_entity_path_and_row() {
     let (rec, storage) = rerun::RecordingStreamBuilder::new("quadswarm-test")
         .memory()
         .expect("memory sink");
-    sim.add_rerun(rec, true, RecordRate { every: 10 });
+    sim.add_rerun(rec, true, RecordRate { every: 10 })
+        .expect("rerun sink starts");
     sim.run(None, |_, _| {});
     let (_, errors) = sim.finish();
     assert!(errors.is_empty(), "{errors:?}");
     let rows = chunks_of(storage.take());
     expect_rerun_content(&rows, 200);
+}
+
+/// Beyond 8 vehicles the rerun sink logs the swarm as batches and aggregate series.
+#[test]
+fn rerun_swarm_is_batched_and_aggregated() {
+    let mut v = common::scenario_file("swarm50.toml");
+    v.rates.total_ticks = (2.0 / v.scenario.sim.dt_s).round() as u64;
+    let mut sim = Simulation::new(&v, &SimOptions::default()).expect("simulation builds");
+    let (rec, storage) = rerun::RecordingStreamBuilder::new("quadswarm-swarm")
+        .memory()
+        .expect("memory sink");
+    sim.add_rerun(rec, true, RecordRate { every: 10 })
+        .expect("rerun sink starts");
+    sim.run(None, |_, _| {});
+    let (_, errors) = sim.finish();
+    assert!(errors.is_empty(), "{errors:?}");
+    let rows = chunks_of(storage.take());
+    let samples = 100;
+    for p in [
+        "/world/swarm/bodies",
+        "/world/swarm/up",
+        "/plots/formation_error_m/swarm_max",
+        "/plots/obstacle_clearance_m/swarm_min",
+    ] {
+        assert_eq!(rows.get(p), Some(&samples), "{p}");
+    }
+    assert_eq!(rows["/world/trails"], samples / 5);
+    assert!(
+        !rows.contains_key("/world/vehicles/1"),
+        "no per-vehicle poses"
+    );
+    assert!(
+        !rows.contains_key("/plots/pair_distance_m/0-1"),
+        "no pair series"
+    );
+    // The leader's attitude is still plotted: names once, then a row per sample.
+    assert_eq!(rows["/plots/attitude/0"], samples + 1);
 }
 
 fn decode_rrd(path: &std::path::Path) -> BTreeMap<String, usize> {

@@ -3,6 +3,8 @@
 mod context;
 #[cfg(feature = "mcap")]
 pub mod mcap_writer;
+#[cfg(feature = "rerun")]
+pub mod rerun_logger;
 #[cfg(feature = "mcap")]
 pub mod schemas;
 

@@ -1,0 +1,485 @@
+//! The rerun logger: turns snapshots of the swarm into rerun entities on its own thread, so
+//! the simulation pays only for the copy. Poses, bodies, trails, plans, references, formation
+//! links, contacts and the scalar series the paper plots, on one `sim_time` timeline.
+
+use std::collections::VecDeque;
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, SyncSender};
+use std::thread::JoinHandle;
+
+use glam::DVec3;
+use rerun::RecordingStream;
+
+use crate::mpc::planner::SphereObstacle;
+use crate::mpc::quadrotor::QuadState;
+
+/// Trail points kept per vehicle, and the samples between two trail points.
+const TRAIL_POINTS: usize = 60;
+const TRAIL_EVERY: u64 = 5;
+/// Up to this many vehicles every vehicle gets its own series (and every pair its distance);
+/// beyond it the plots show swarm aggregates (and leaders' attitude), which stay readable and
+/// keep recording cheap.
+pub const PER_VEHICLE_UP_TO: usize = 8;
+/// Samples that may wait for the logger before the simulation waits for it.
+const QUEUE: usize = 32;
+
+/// One vehicle at one sample.
+#[derive(Debug, Clone)]
+pub struct RerunVehicle {
+    /// Vehicle id.
+    pub id: u32,
+    /// Rigid-body state.
+    pub state: QuadState,
+    /// Attitude set-point [rad].
+    pub attitude_setpoint: DVec3,
+    /// Tracking reference position [m].
+    pub reference: DVec3,
+    /// Formation index.
+    pub formation: usize,
+    /// Slot (0 = leader).
+    pub slot: usize,
+    /// The slot's current offset from the leader [m].
+    pub slot_offset: DVec3,
+    /// Distance to the nearest vehicle within the monitor range [m] (infinite: none).
+    pub nearest_m: f64,
+    /// The current plan's start and predicted positions, when any plan changed this sample.
+    pub plan: Option<Vec<DVec3>>,
+}
+
+/// Everything one sample logs.
+#[derive(Debug, Clone)]
+pub struct RerunSample {
+    /// Sample time [s].
+    pub t_s: f64,
+    /// Vehicles, sorted by id.
+    pub vehicles: Vec<RerunVehicle>,
+    /// Number of formations.
+    pub formations: usize,
+    /// Whether some vehicle made a new plan since the last sample.
+    pub plans_changed: bool,
+    /// Planner solves, their total wall time [s] and fallbacks, summed over the swarm.
+    pub planner: (u64, f64, u64),
+    /// Each planner term's name and its cost summed over vehicles (when plans changed).
+    pub term_costs: Option<(Arc<[String]>, Vec<f64>)>,
+    /// Vehicle-vehicle and vehicle-obstacle contacts so far.
+    pub contacts: (u64, u64),
+}
+
+/// Entity paths of one vehicle, formatted once.
+struct VehiclePaths {
+    pose: String,
+    attitude: String,
+    nearest: String,
+    clearance: String,
+    formation_error: String,
+}
+
+impl VehiclePaths {
+    fn new(id: u32) -> Self {
+        Self {
+            pose: format!("world/vehicles/{id}"),
+            attitude: format!("plots/attitude/{id}"),
+            nearest: format!("plots/nearest_vehicle_m/{id}"),
+            clearance: format!("plots/obstacle_clearance_m/{id}"),
+            formation_error: format!("plots/formation_error_m/{id}"),
+        }
+    }
+}
+
+/// What the logger remembers between samples.
+struct Logger {
+    rec: RecordingStream,
+    obstacles: Vec<SphereObstacle>,
+    paths: Vec<Option<VehiclePaths>>,
+    trails: Vec<VecDeque<[f32; 3]>>,
+    logged_bodies: Vec<bool>,
+    pair_paths: Vec<((u32, u32), String)>,
+    contacts_seen: (u64, u64),
+    planner_seen: (u64, f64, u64),
+    term_paths: Vec<String>,
+    samples: u64,
+}
+
+enum Job {
+    Sample(Box<RerunSample>),
+    Finish,
+}
+
+/// The logger thread and the queue feeding it.
+pub struct RerunThread {
+    /// The stream (file, viewer, or memory), for flushing.
+    pub stream: RecordingStream,
+    tx: Option<SyncSender<Job>>,
+    worker: Option<JoinHandle<()>>,
+}
+
+impl RerunThread {
+    /// Starts the logger thread over `rec`; `obstacles` give the clearances.
+    pub fn start(rec: RecordingStream, obstacles: Vec<SphereObstacle>) -> std::io::Result<Self> {
+        let logger = Logger {
+            rec: rec.clone(),
+            obstacles,
+            paths: Vec::new(),
+            trails: Vec::new(),
+            logged_bodies: Vec::new(),
+            pair_paths: Vec::new(),
+            contacts_seen: (0, 0),
+            planner_seen: (0, 0.0, 0),
+            term_paths: Vec::new(),
+            samples: 0,
+        };
+        let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE);
+        let worker = std::thread::Builder::new()
+            .name("quadswarm-rerun".into())
+            .spawn(move || logger.serve(rx))?;
+        Ok(Self {
+            stream: rec,
+            tx: Some(tx),
+            worker: Some(worker),
+        })
+    }
+
+    /// Queues a sample; waits while the queue is full. An error means the logger stopped.
+    pub fn send(&self, sample: RerunSample) -> Result<(), ()> {
+        match &self.tx {
+            Some(tx) => tx.send(Job::Sample(Box::new(sample))).map_err(|_| ()),
+            None => Err(()),
+        }
+    }
+
+    /// Logs what is queued, ends the thread and flushes the stream.
+    pub fn finish(&mut self) -> Result<(), String> {
+        if let Some(tx) = self.tx.take() {
+            let _ = tx.send(Job::Finish);
+        }
+        let joined = self.worker.take().map(JoinHandle::join);
+        self.stream.flush_blocking().map_err(|e| e.to_string())?;
+        match joined {
+            Some(Err(_)) => Err("the rerun logger thread panicked".into()),
+            _ => Ok(()),
+        }
+    }
+}
+
+impl Drop for RerunThread {
+    fn drop(&mut self) {
+        self.tx.take();
+        if let Some(w) = self.worker.take() {
+            let _ = w.join();
+        }
+    }
+}
+
+fn f3(v: DVec3) -> [f32; 3] {
+    v.as_vec3().to_array()
+}
+
+fn role_color(slot: usize) -> rerun::Color {
+    if slot == 0 {
+        rerun::Color::from_rgb(230, 60, 60)
+    } else {
+        rerun::Color::from_rgb(50, 120, 230)
+    }
+}
+
+impl Logger {
+    fn serve(mut self, rx: Receiver<Job>) {
+        for job in rx {
+            match job {
+                Job::Sample(s) => self.log(&s),
+                Job::Finish => break,
+            }
+        }
+    }
+
+    fn ensure(&mut self, id: u32) {
+        let k = id as usize;
+        if self.paths.len() <= k {
+            self.paths.resize_with(k + 1, || None);
+            self.trails.resize_with(k + 1, VecDeque::new);
+            self.logged_bodies.resize(k + 1, false);
+        }
+        if self.paths[k].is_none() {
+            self.paths[k] = Some(VehiclePaths::new(id));
+        }
+    }
+
+    fn pair_path(&mut self, a: u32, b: u32) -> &str {
+        let k = match self.pair_paths.binary_search_by_key(&(a, b), |p| p.0) {
+            Ok(k) => k,
+            Err(k) => {
+                self.pair_paths
+                    .insert(k, ((a, b), format!("plots/pair_distance_m/{a}-{b}")));
+                k
+            }
+        };
+        &self.pair_paths[k].1
+    }
+
+    /// Logs one sample of every vehicle and the run-wide series.
+    fn log(&mut self, s: &RerunSample) {
+        let rec = self.rec.clone();
+        rec.set_duration_secs("sim_time", s.t_s);
+        let rows = &s.vehicles;
+        let per_vehicle = rows.len() <= PER_VEHICLE_UP_TO;
+        let trail_now = self.samples.is_multiple_of(TRAIL_EVERY);
+        self.samples += 1;
+        let (mut min_near, mut min_clear, mut max_form) = (f64::INFINITY, f64::INFINITY, 0.0f64);
+        // Each formation's leader position, found once per sample.
+        let mut leaders: Vec<Option<DVec3>> = vec![None; s.formations];
+        for r in rows.iter().filter(|r| r.slot == 0) {
+            if let Some(l) = leaders.get_mut(r.formation) {
+                *l = Some(r.state.position);
+            }
+        }
+        for r in rows {
+            self.vehicle(&rec, r, per_vehicle);
+            let p = &r.state.position;
+            if trail_now {
+                let trail = &mut self.trails[r.id as usize];
+                if trail.len() == TRAIL_POINTS {
+                    trail.pop_front();
+                }
+                trail.push_back(f3(*p));
+            }
+            let clearance = self
+                .obstacles
+                .iter()
+                .map(|o| (*p - o.center).length() - o.radius)
+                .fold(f64::INFINITY, f64::min);
+            let formation_error = (r.slot != 0)
+                .then(|| leaders.get(r.formation).copied().flatten())
+                .flatten()
+                .map(|l| (*p - (l + r.slot_offset)).length());
+            if per_vehicle {
+                let paths = self.paths[r.id as usize].as_ref().expect("ensured");
+                if clearance.is_finite() {
+                    let _ = rec.log(paths.clearance.as_str(), &rerun::Scalars::single(clearance));
+                }
+                if r.nearest_m.is_finite() {
+                    let _ = rec.log(paths.nearest.as_str(), &rerun::Scalars::single(r.nearest_m));
+                }
+                if let Some(e) = formation_error {
+                    let _ = rec.log(paths.formation_error.as_str(), &rerun::Scalars::single(e));
+                }
+            }
+            min_clear = min_clear.min(clearance);
+            min_near = min_near.min(r.nearest_m);
+            max_form = max_form.max(formation_error.unwrap_or(0.0));
+        }
+        if !per_vehicle {
+            swarm_bodies(&rec, rows);
+        }
+        if trail_now {
+            let strips: Vec<Vec<[f32; 3]>> = rows
+                .iter()
+                .map(|r| self.trails[r.id as usize].iter().copied().collect())
+                .collect();
+            let _ = rec.log("world/trails", &rerun::LineStrips3D::new(strips));
+        }
+        if s.plans_changed {
+            let strips: Vec<Vec<[f32; 3]>> = rows
+                .iter()
+                .filter_map(|r| r.plan.as_ref())
+                .map(|pl| pl.iter().map(|p| f3(*p)).collect())
+                .collect();
+            let _ = rec.log(
+                "world/plans",
+                &rerun::LineStrips3D::new(strips)
+                    .with_colors([rerun::Color::from_rgb(250, 200, 30)]),
+            );
+        }
+        self.distances(&rec, s, per_vehicle, (min_clear, min_near, max_form));
+        formation_links(&rec, s);
+        self.planner_series(&rec, s);
+        self.contacts(&rec, s);
+    }
+
+    /// A vehicle's pose and body (few vehicles) and its attitude series (few, or a leader).
+    fn vehicle(&mut self, rec: &RecordingStream, r: &RerunVehicle, per_vehicle: bool) {
+        self.ensure(r.id);
+        let k = r.id as usize;
+        let paths = self.paths[k].as_ref().expect("ensured");
+        let s = &r.state;
+        if per_vehicle {
+            let q = s.orientation().as_quat();
+            let _ = rec.log(
+                paths.pose.as_str(),
+                &rerun::Transform3D::from_translation_rotation(f3(s.position), q),
+            );
+            if !self.logged_bodies[k] {
+                let arms = rerun::Boxes3D::from_centers_and_half_sizes(
+                    [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+                    [[0.21, 0.02, 0.015], [0.02, 0.21, 0.015]],
+                )
+                .with_colors([role_color(r.slot)]);
+                let _ = rec.log_static(format!("{}/body", paths.pose), &arms);
+                let _ = rec.log_static(
+                    format!("{}/up", paths.pose),
+                    &rerun::Arrows3D::from_vectors([[0.0, 0.0, 0.35]])
+                        .with_colors([rerun::Color::from_rgb(40, 200, 80)]),
+                );
+            }
+        }
+        if !self.logged_bodies[k] {
+            if per_vehicle || r.slot == 0 {
+                let _ = rec.log_static(
+                    paths.attitude.as_str(),
+                    &rerun::SeriesLines::new().with_names([
+                        "roll",
+                        "pitch",
+                        "roll set-point",
+                        "pitch set-point",
+                    ]),
+                );
+            }
+            self.logged_bodies[k] = true;
+        }
+        if per_vehicle || r.slot == 0 {
+            let a = [
+                s.attitude.x,
+                s.attitude.y,
+                r.attitude_setpoint.x,
+                r.attitude_setpoint.y,
+            ]
+            .map(f64::to_degrees);
+            let _ = rec.log(paths.attitude.as_str(), &rerun::Scalars::new(a));
+        }
+    }
+
+    /// Pair distances (few vehicles) or the swarm's minima and maximum formation error.
+    fn distances(
+        &mut self,
+        rec: &RecordingStream,
+        s: &RerunSample,
+        per_vehicle: bool,
+        (min_clear, min_near, max_form): (f64, f64, f64),
+    ) {
+        let rows = &s.vehicles;
+        if per_vehicle {
+            for i in 0..rows.len() {
+                for j in i + 1..rows.len() {
+                    let d = (rows[i].state.position - rows[j].state.position).length();
+                    let path = self.pair_path(rows[i].id, rows[j].id).to_string();
+                    let _ = rec.log(path, &rerun::Scalars::single(d));
+                }
+            }
+            return;
+        }
+        if min_clear.is_finite() {
+            let _ = rec.log(
+                "plots/obstacle_clearance_m/swarm_min",
+                &rerun::Scalars::single(min_clear),
+            );
+        }
+        if min_near.is_finite() {
+            let _ = rec.log(
+                "plots/nearest_vehicle_m/swarm_min",
+                &rerun::Scalars::single(min_near),
+            );
+        }
+        let _ = rec.log(
+            "plots/formation_error_m/swarm_max",
+            &rerun::Scalars::single(max_form),
+        );
+    }
+
+    /// Mean solve time since the last sample, fallbacks, and the terms' costs.
+    fn planner_series(&mut self, rec: &RecordingStream, s: &RerunSample) {
+        let (solves, total_s, fallbacks) = s.planner;
+        let (s0, t0, _) = self.planner_seen;
+        if solves > s0 {
+            let mean_us = (total_s - t0) * 1e6 / (solves - s0) as f64;
+            let _ = rec.log(
+                "plots/planner/mean_solve_time_us",
+                &rerun::Scalars::single(mean_us),
+            );
+        }
+        let _ = rec.log(
+            "plots/planner/fallbacks",
+            &rerun::Scalars::single(fallbacks as f64),
+        );
+        self.planner_seen = s.planner;
+        if let Some((names, sums)) = &s.term_costs {
+            if self.term_paths.len() != names.len() {
+                self.term_paths = names
+                    .iter()
+                    .map(|n| format!("plots/planner/term_cost/{n}"))
+                    .collect();
+            }
+            for (path, v) in self.term_paths.iter().zip(sums) {
+                let _ = rec.log(path.as_str(), &rerun::Scalars::single(*v));
+            }
+        }
+    }
+
+    /// A warning line whenever the contact counts grew.
+    fn contacts(&mut self, rec: &RecordingStream, s: &RerunSample) {
+        let c = s.contacts;
+        if c == self.contacts_seen {
+            return;
+        }
+        let text = format!(
+            "contact at t = {:.3} s: vehicle-vehicle {} (+{}), vehicle-obstacle {} (+{})",
+            s.t_s,
+            c.0,
+            c.0 - self.contacts_seen.0,
+            c.1,
+            c.1 - self.contacts_seen.1
+        );
+        let _ = rec.log(
+            "events/contacts",
+            &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::WARN),
+        );
+        self.contacts_seen = c;
+    }
+}
+
+/// A swarm: every body in one batch (box per vehicle, rotated; up-axis arrows).
+fn swarm_bodies(rec: &RecordingStream, rows: &[RerunVehicle]) {
+    let centers: Vec<[f32; 3]> = rows.iter().map(|r| f3(r.state.position)).collect();
+    let quats: Vec<rerun::Quaternion> = rows
+        .iter()
+        .map(|r| rerun::Quaternion::from(r.state.orientation().as_quat()))
+        .collect();
+    let ups: Vec<[f32; 3]> = rows
+        .iter()
+        .map(|r| f3(r.state.orientation() * DVec3::new(0.0, 0.0, 0.35)))
+        .collect();
+    let colors: Vec<rerun::Color> = rows.iter().map(|r| role_color(r.slot)).collect();
+    let _ = rec.log(
+        "world/swarm/bodies",
+        &rerun::Boxes3D::from_centers_and_half_sizes(centers.clone(), [[0.21, 0.21, 0.03]])
+            .with_quaternions(quats)
+            .with_colors(colors),
+    );
+    let _ = rec.log(
+        "world/swarm/up",
+        &rerun::Arrows3D::from_vectors(ups).with_origins(centers),
+    );
+}
+
+/// Each formation's leader-to-follower links and its current reference point.
+fn formation_links(rec: &RecordingStream, s: &RerunSample) {
+    for f in 0..s.formations {
+        let members: Vec<&RerunVehicle> = s.vehicles.iter().filter(|r| r.formation == f).collect();
+        let Some(leader) = members.iter().find(|r| r.slot == 0) else {
+            continue;
+        };
+        let lp = f3(leader.state.position);
+        let strips: Vec<Vec<[f32; 3]>> = members
+            .iter()
+            .filter(|r| r.slot != 0)
+            .map(|r| vec![lp, f3(r.state.position)])
+            .collect();
+        let _ = rec.log(
+            format!("world/formations/{f}/links"),
+            &rerun::LineStrips3D::new(strips)
+                .with_colors([rerun::Color::from_unmultiplied_rgba(200, 200, 200, 120)]),
+        );
+        let _ = rec.log(
+            format!("world/reference/{f}/now"),
+            &rerun::Points3D::new([f3(leader.reference)]).with_radii([0.08]),
+        );
+    }
+}
