@@ -65,9 +65,10 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
-    /// Draw the figures (PNG and SVG) from an MCAP recording made with `run --mcap`.
+    /// Draw the figures (PNG and SVG) from an MCAP recording made with `run --mcap`, or the
+    /// sweep summary from a CSV written by `sweep`.
     Plot {
-        /// The recording (.mcap).
+        /// The recording (.mcap) or sweep table (.csv).
         recording: PathBuf,
         /// Folder for the figures (created if missing).
         #[arg(long, value_name = "DIR")]
@@ -182,6 +183,18 @@ fn plot(recording: PathBuf, out: PathBuf, size: String, no_svg: bool) -> ExitCod
         Ok(s) => s,
         Err(e) => return bad_input(e),
     };
+    let mut head = [0u8; 16];
+    let n = match std::fs::File::open(&recording).and_then(|mut f| {
+        use std::io::Read;
+        f.read(&mut head)
+    }) {
+        Ok(n) => n,
+        Err(e) => return bad_input(format!("{}: cannot read: {e}", recording.display())),
+    };
+    let opts = figures::FigureOptions { size, svg: !no_svg };
+    if figures::looks_like_sweep(&head[..n]) {
+        return plot_sweep(&recording, &out, &opts);
+    }
     let read = match figures::read_mcap(&recording) {
         Ok(r) => r,
         Err(e) => return bad_input(e),
@@ -192,8 +205,41 @@ fn plot(recording: PathBuf, out: PathBuf, size: String, no_svg: bool) -> ExitCod
             recording.display()
         );
     }
-    let opts = figures::FigureOptions { size, svg: !no_svg };
-    match figures::render(&read.data, &out, &opts) {
+    written(figures::render(&read.data, &out, &opts))
+}
+
+/// `quadswarm plot results.csv`: the sweep summary.
+#[cfg(all(feature = "figures", feature = "mcap"))]
+fn plot_sweep(
+    csv: &std::path::Path,
+    out: &std::path::Path,
+    opts: &quadswarm::figures::FigureOptions,
+) -> ExitCode {
+    use quadswarm::figures;
+    let text = match std::fs::read_to_string(csv) {
+        Ok(t) => t,
+        Err(e) => return bad_input(format!("{}: cannot read: {e}", csv.display())),
+    };
+    let table = match figures::parse_sweep(&text) {
+        Ok(t) => t,
+        Err(e) => return bad_input(format!("{}: {e}", csv.display())),
+    };
+    if table.cut_last_row {
+        eprintln!(
+            "warning: {}: the last line is cut short (a sweep still running?); left out",
+            csv.display()
+        );
+    }
+    let name = csv
+        .file_stem()
+        .map_or("sweep".into(), |s| s.to_string_lossy().to_string());
+    written(figures::render_sweep(&table, &name, out, opts))
+}
+
+/// Prints the files written, or the error (exit 1).
+#[cfg(all(feature = "figures", feature = "mcap"))]
+fn written(r: Result<Vec<PathBuf>, quadswarm::figures::FigureError>) -> ExitCode {
+    match r {
         Ok(files) => {
             for f in files {
                 println!("{}", f.display());

@@ -143,6 +143,62 @@ fn an_invalid_value_fails_its_rows_and_the_rest_finish() {
             .all(|l| l.contains("planner.max_speed_mps must be > 0, got -1"))
     );
     assert_eq!(lines.iter().filter(|l| l.contains(",ok,")).count(), 4);
+
+    // The table plots: one summary figure, the failed rows counted in its title.
+    let table = d.join("results.csv");
+    std::fs::write(&table, &csv).unwrap();
+    let figs = d.join("figs");
+    let out = common::bin()
+        .arg("plot")
+        .arg(&table)
+        .args(["--figure-size", "900x600", "--out"])
+        .arg(&figs)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let png = std::fs::read(figs.join("sweep_summary.png")).unwrap();
+    assert!(png.starts_with(b"\x89PNG"));
+    // IHDR: width and height, big-endian, at bytes 16..24.
+    assert_eq!(&png[16..24], &[0, 0, 3, 132, 0, 0, 2, 88]);
+    let svg = std::fs::read_to_string(figs.join("sweep_summary.svg")).unwrap();
+    assert!(
+        svg.contains("6 runs (2 failed)"),
+        "title counts the failures"
+    );
+    assert!(svg.contains("planner.max_speed_mps"), "x axis named");
+
+    // A table whose last row is cut (a sweep still running) plots the rows before it; a
+    // short row in the middle is bad input.
+    let cut = d.join("cut.csv");
+    std::fs::write(&cut, &csv[..csv.len() - 40]).unwrap();
+    let plot = |file: &std::path::Path| {
+        common::bin()
+            .arg("plot")
+            .arg(file)
+            .args(["--no-svg", "--out"])
+            .arg(&figs)
+            .output()
+            .unwrap()
+    };
+    let out = plot(&cut);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("cut short"), "{stderr}");
+    let mut rows: Vec<&str> = csv.lines().collect();
+    rows[2] = "1,1,oops";
+    let broken = d.join("broken.csv");
+    std::fs::write(&broken, rows.join("\n")).unwrap();
+    let out = plot(&broken);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("row 3: 3 fields, the header has"),
+        "{stderr}"
+    );
 }
 
 #[test]

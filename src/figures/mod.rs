@@ -9,6 +9,7 @@ pub mod derive;
 mod from_mcap;
 mod series;
 mod solve_time;
+mod sweep;
 mod trajectories;
 
 use std::path::{Path, PathBuf};
@@ -19,6 +20,7 @@ use plotters::prelude::*;
 pub use data::{FigureData, SolveSample, VehicleSample, VehicleTrack};
 #[cfg(feature = "mcap")]
 pub use from_mcap::{McapRead, McapReadError, read_mcap};
+pub use sweep::{SweepTable, looks_like_sweep, parse_sweep, render_sweep};
 
 /// Smallest and largest accepted figure side [px].
 pub const SIZE_LIMITS: (u32, u32) = (200, 8000);
