@@ -88,9 +88,10 @@ pub fn log_static_scene(
 
 /// Sends the default layout: the 3D view beside the paper's plots.
 pub fn send_blueprint(rec: &RecordingStream) {
+    use rerun::blueprint::components::{PanelState, PlayState};
     use rerun::blueprint::{
-        Blueprint, BlueprintActivation, BlueprintOpts, Horizontal, Spatial3DView, TimeSeriesView,
-        Vertical,
+        Blueprint, BlueprintActivation, BlueprintOpts, BlueprintPanel, Horizontal, SelectionPanel,
+        Spatial3DView, TimePanel, TimeSeriesView, Vertical,
     };
     let plots = Vertical::new([
         TimeSeriesView::new("roll / pitch and set-points [deg]")
@@ -114,8 +115,19 @@ pub fn send_blueprint(rec: &RecordingStream) {
         plots.into(),
     ])
     .with_column_shares([0.6, 0.4]);
+    // The views get the room (the side panels start collapsed, one click away); the time
+    // panel shows `sim_time` and follows the newest data, so an opened file shows the whole
+    // run and a live stream its present.
+    let blueprint = Blueprint::new(root)
+        .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
+        .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
+        .with_time_panel(
+            TimePanel::new()
+                .with_timeline("sim_time")
+                .with_play_state(PlayState::Following),
+        );
     let opts = BlueprintOpts {
-        blueprint: Blueprint::new(root),
+        blueprint,
         activation: BlueprintActivation {
             make_active: true,
             make_default: true,
