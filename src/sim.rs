@@ -331,6 +331,13 @@ impl Simulation {
             .world_mut()
             .remove_resource::<crate::systems::record_figures::FigureRecorder>()
         {
+            if let Some(log) = self
+                .app
+                .world()
+                .get_resource::<crate::resources::EventLog>()
+            {
+                rec.sync_events(log);
+            }
             rec.data.finish();
             if let Err(e) = crate::figures::render(&rec.data, &rec.dir, &rec.options) {
                 errors.push(crate::recording::RecordError::Figures {

@@ -340,8 +340,10 @@ fn formation_error_follows_a_leader_hand_over() {
     let v = common::scenario_file("leader_loss.toml");
     let dir = temp("handover");
     let mut sim = quadswarm::prelude::Simulation::new(&v, &Default::default()).unwrap();
+    let mcap = dir.join("run.mcap");
     sim.record(&quadswarm::recording::RecordOptions {
         figures: Some(dir.clone()),
+        mcap: Some(mcap.clone()),
         ..Default::default()
     })
     .unwrap();
@@ -367,5 +369,19 @@ fn formation_error_follows_a_leader_hand_over() {
         "the leader changed during the run"
     );
     assert!(dir.join("formation_error.png").exists());
+    // The hand-over is marked on the time plots, and the MCAP file gives the same data,
+    // events included.
+    let labels: Vec<&str> = d.events.iter().map(|e| e.label.as_str()).collect();
+    assert!(labels.contains(&"leader_failover"), "{labels:?}");
+    let read = figures::read_mcap(&mcap).expect("recording reads");
+    assert!(read.truncated.is_none());
+    // Compared through Debug, which prints NaN (the lost vehicle's padding) equal to itself.
+    assert_eq!(read.data.events, d.events);
+    assert_eq!(read.data.times, d.times);
+    assert_eq!(read.data.solves, d.solves);
+    assert_eq!(read.data.vehicles.len(), d.vehicles.len());
+    for (a, b) in read.data.vehicles.iter().zip(&d.vehicles) {
+        assert_eq!(format!("{a:?}"), format!("{b:?}"), "vehicle {}", a.id);
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

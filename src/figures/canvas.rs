@@ -7,9 +7,14 @@ use std::sync::Once;
 use plotters::coord::{CoordTranslate, Shift};
 use plotters::prelude::*;
 
+use super::FigureData;
+
 /// Font family every figure uses; DejaVu Sans, embedded, so a figure looks the same on every
 /// machine and needs no system fonts.
 pub const FONT: &str = "sans-serif";
+
+/// Up to this many events are named on the time plots; more are drawn as lines only.
+const MAX_NAMED_EVENTS: usize = 12;
 
 /// Result of drawing a figure; the error is a message.
 pub type DrawResult = Result<(), String>;
@@ -193,17 +198,19 @@ pub struct Level {
     pub color: RGBColor,
 }
 
-/// A time-series panel: `lines` against `times`, `levels` as dashed horizontal lines, the
-/// y range covering both (starting at `y_floor` when given and no value is below it).
+/// A time-series panel: `lines` against the sample times of `d`, `levels` as dashed
+/// horizontal lines, the y range covering both (starting at `y_floor` when given and no value
+/// is below it), and the run's events as vertical lines.
 pub fn time_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     title: &str,
     y_desc: &str,
-    times: &[f64],
+    d: &FigureData,
     lines: &[Line],
     levels: &[Level],
     y_floor: Option<f64>,
 ) -> DrawResult {
+    let times = d.times.as_slice();
     let (t0, t1) = range(times.iter().copied(), 0.0);
     let (mut lo, hi) = range(
         lines
@@ -286,6 +293,47 @@ pub fn time_panel<DB: DrawingBackend>(
             .label(lv.label.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
         labelled = true;
+    }
+    // The run's events as grey vertical lines, named on titled panels while few: events at
+    // the same time share a label, labels of close events step down so they do not overlap.
+    let grey = RGBColor(120, 120, 120);
+    let named = !title.is_empty() && d.events.len() <= MAX_NAMED_EVENTS;
+    let mut groups: Vec<(f64, String)> = Vec::new();
+    for e in d.events.iter().filter(|e| e.t_s >= t0 && e.t_s <= t1) {
+        match groups.last_mut() {
+            Some((t, label)) if *t == e.t_s => {
+                label.push_str(", ");
+                label.push_str(&e.label);
+            }
+            _ => groups.push((e.t_s, e.label.clone())),
+        }
+    }
+    let (mut row, mut last_t) = (0u32, f64::NEG_INFINITY);
+    for (t, label) in &groups {
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(*t, lo), (*t, hi)],
+                4,
+                4,
+                grey.stroke_width(1),
+            ))
+            .map_err(fail)?;
+        if named {
+            row = if *t - last_t < 0.15 * (t1 - t0) {
+                row + 1
+            } else {
+                0
+            };
+            last_t = *t;
+            let y = hi - (hi - lo) * 0.07 * row as f64;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!(" {label}"),
+                    (*t, y),
+                    (FONT, 12).into_font().color(&grey),
+                )))
+                .map_err(fail)?;
+        }
     }
     if labelled {
         draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;

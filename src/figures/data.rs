@@ -87,6 +87,15 @@ pub struct SolveSample {
     pub outcome: PlanOutcome,
 }
 
+/// Something that happened, drawn as a vertical line on the time plots.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Marker {
+    /// When [s].
+    pub t_s: f64,
+    /// What (e.g. `leader_failover`).
+    pub label: String,
+}
+
 /// Everything the figures are drawn from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FigureData {
@@ -98,6 +107,8 @@ pub struct FigureData {
     pub vehicles: Vec<VehicleTrack>,
     /// Planner solves in the order they were seen.
     pub solves: Vec<SolveSample>,
+    /// The run's events (faults, hand-overs), in time order.
+    pub events: Vec<Marker>,
     by_id: Vec<u32>,
 }
 
@@ -109,6 +120,7 @@ impl FigureData {
             times: Vec::new(),
             vehicles: Vec::new(),
             solves: Vec::new(),
+            events: Vec::new(),
             by_id: Vec::new(),
         }
     }

@@ -69,6 +69,18 @@ fn outcome(s: &str) -> Option<PlanOutcome> {
     })
 }
 
+#[derive(Deserialize)]
+struct EventMsg {
+    time_s: f64,
+    what: String,
+}
+
+#[derive(Deserialize)]
+struct SummaryMsg {
+    #[serde(default)]
+    events: Vec<EventMsg>,
+}
+
 enum Topic {
     State,
     Setpoint,
@@ -119,6 +131,21 @@ pub fn read_mcap(path: &Path) -> Result<McapRead, McapReadError> {
         if t == "/scenario" {
             let ctx: RunContext = serde_json::from_slice(&m.data).map_err(|e| input(bad(t, e)))?;
             data.get_or_insert_with(|| FigureData::new(ctx));
+            continue;
+        }
+        if t == "/summary" {
+            // The run's events (faults, hand-overs) come with the summary at the end.
+            if let (Some(d), Ok(s)) = (data.as_mut(), serde_json::from_slice::<SummaryMsg>(&m.data))
+            {
+                d.events = s
+                    .events
+                    .into_iter()
+                    .map(|e| super::data::Marker {
+                        t_s: e.time_s,
+                        label: e.what,
+                    })
+                    .collect();
+            }
             continue;
         }
         let kind = topic(t);

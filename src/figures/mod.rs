@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-pub use data::{FigureData, SolveSample, VehicleSample, VehicleTrack};
+pub use data::{FigureData, Marker, SolveSample, VehicleSample, VehicleTrack};
 #[cfg(feature = "mcap")]
 pub use from_mcap::{McapRead, McapReadError, read_mcap};
 pub use sweep::{SweepTable, looks_like_sweep, parse_sweep, render_sweep};

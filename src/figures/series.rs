@@ -87,7 +87,7 @@ fn leader_panels<DB: DrawingBackend>(
         }
         let title = if p == 0 { title.as_str() } else { "" };
         let y = format!("{} [{}]", panel.name, panel.unit);
-        time_panel(area, title, &y, &d.times, &lines, &[], None)?;
+        time_panel(area, title, &y, d, &lines, &[], None)?;
     }
     Ok(())
 }
@@ -192,7 +192,7 @@ pub fn distances<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureDa
         } else {
             "distance [m]"
         };
-        time_panel(&panels[0], &title, y, &d.times, &lines, &levels, Some(0.0))?;
+        time_panel(&panels[0], &title, y, d, &lines, &levels, Some(0.0))?;
     }
     let title = "obstacle clearance (distance from the nearest surface)";
     if ctx.obstacles.is_empty() {
@@ -229,7 +229,7 @@ pub fn distances<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureDa
         &panels[1],
         title,
         "clearance [m]",
-        &d.times,
+        d,
         &lines,
         &levels,
         Some(0.0),
@@ -281,7 +281,7 @@ pub fn formation_error<DB: DrawingBackend>(
         area,
         &title,
         "formation error [m]",
-        &d.times,
+        d,
         &lines,
         &[],
         Some(0.0),

@@ -8,10 +8,10 @@ use crate::components::{
     AttitudeSetpoint, Formation, MemberOf, Plan, PlannerStats, RigidBody, TrackingReference,
     VehicleId,
 };
-use crate::figures::{FigureData, FigureOptions, SolveSample, VehicleSample};
+use crate::figures::{FigureData, FigureOptions, Marker, SolveSample, VehicleSample};
 use crate::mpc::planner::PlanOutcome;
 use crate::recording::sample_time_ns;
-use crate::resources::SimClock;
+use crate::resources::{EventLog, SimClock};
 
 /// The series collected so far and where the figures go when the run ends.
 #[derive(Resource)]
@@ -26,6 +26,17 @@ pub struct FigureRecorder {
 }
 
 impl FigureRecorder {
+    /// Copies the events not seen yet.
+    pub fn sync_events(&mut self, log: &EventLog) {
+        let have = self.data.events.len();
+        self.data
+            .events
+            .extend(log.0.iter().skip(have).map(|e| Marker {
+                t_s: e.time_s,
+                label: e.what.clone(),
+            }));
+    }
+
     /// An empty recorder writing into `dir`.
     pub fn new(data: FigureData, dir: PathBuf, options: FigureOptions) -> Self {
         Self {
@@ -53,8 +64,12 @@ pub fn record_figures(
     mut rec: ResMut<FigureRecorder>,
     vehicles: Query<Row>,
     formations: Query<&Formation>,
+    events: Option<Res<EventLog>>,
 ) {
     let rec = &mut *rec;
+    if let Some(log) = events {
+        rec.sync_events(&log);
+    }
     let t = sample_time_ns(&clock) as f64 * 1e-9;
     let mut rows: Vec<Row> = vehicles.iter().collect();
     rows.sort_unstable_by_key(|r| r.0.0);
