@@ -19,21 +19,15 @@ fn cell_of(p: DVec3, cell: f64) -> [i64; 3] {
     [c.x.floor() as i64, c.y.floor() as i64, c.z.floor() as i64]
 }
 
-/// Half of the 26 neighbour offsets: each unordered pair of adjacent cells appears once.
-const FORWARD: [(i64, i64, i64); 13] = [
-    (1, 0, 0),
-    (1, 1, 0),
-    (1, -1, 0),
-    (0, 1, 0),
-    (1, 0, 1),
-    (1, 1, 1),
-    (1, -1, 1),
-    (0, 1, 1),
-    (0, 0, 1),
-    (-1, 1, 1),
-    (-1, 0, 1),
-    (-1, -1, 1),
-    (0, -1, 1),
+/// Half of the 26 neighbour cells (each unordered pair of adjacent cells appears once), as 5
+/// runs along z: (dx, dy, first dz, last dz). z is the key's lowest field, so each run is one
+/// contiguous key range: one binary search instead of three.
+const FORWARD_RUNS: [(i64, i64, i64, i64); 5] = [
+    (1, -1, -1, 1),
+    (1, 0, -1, 1),
+    (1, 1, -1, 1),
+    (0, 1, -1, 1),
+    (0, 0, 1, 1),
 ];
 
 fn key(c: [i64; 3]) -> u64 {
@@ -65,7 +59,8 @@ impl SpatialGrid {
     }
 
     /// Calls `f(i, j, distance)` once for every pair i < j closer than `radius` (≤ the cell
-    /// size), visiting each occupied cell with its 13 forward neighbours: no per-point search.
+    /// size), visiting each occupied cell with its 13 forward neighbours (5 key ranges): no
+    /// per-point search.
     /// The visiting order depends only on the points, so accumulations are deterministic.
     pub fn for_each_pair(&self, radius: f64, mut f: impl FnMut(usize, usize, f64)) {
         let r2 = radius * radius;
@@ -83,12 +78,26 @@ impl SpatialGrid {
             }
             // Pairs with the 13 neighbour cells that come "after" this one.
             let c = cell_of(self.points[here[0].1 as usize], self.cell_m);
-            for (dx, dy, dz) in FORWARD {
-                let nk = key([c[0] + dx, c[1] + dy, c[2] + dz]);
-                let from = keyed.partition_point(|e| e.0 < nk);
-                for eb in keyed[from..].iter().take_while(|e| e.0 == nk) {
-                    for ea in here {
-                        self.check(ea.1, eb.1, r2, &mut f);
+            for (dx, dy, z0, z1) in FORWARD_RUNS {
+                let lo = key([c[0] + dx, c[1] + dy, c[2] + z0]);
+                let hi = key([c[0] + dx, c[1] + dy, c[2] + z1]);
+                if lo <= hi {
+                    let from = keyed.partition_point(|e| e.0 < lo);
+                    for eb in keyed[from..].iter().take_while(|e| e.0 <= hi) {
+                        for ea in here {
+                            self.check(ea.1, eb.1, r2, &mut f);
+                        }
+                    }
+                } else {
+                    // The run wraps the 21-bit z field: look its cells up one by one.
+                    for dz in z0..=z1 {
+                        let nk = key([c[0] + dx, c[1] + dy, c[2] + dz]);
+                        let from = keyed.partition_point(|e| e.0 < nk);
+                        for eb in keyed[from..].iter().take_while(|e| e.0 == nk) {
+                            for ea in here {
+                                self.check(ea.1, eb.1, r2, &mut f);
+                            }
+                        }
                     }
                 }
             }
@@ -248,6 +257,37 @@ mod tests {
             assert_eq!((a.0, a.1), (b.0, b.1));
             assert!((a.2 - b.2).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn pairs_match_brute_force_across_the_key_wrap() {
+        // The z-cell runs wrap where the 21-bit field does: around z cell 0 (z ≈ 0, common)
+        // and far away; both take the cell-by-cell path.
+        let mut pts = Vec::new();
+        for base in [0.0, 524_287.5 * 0.5, -524_288.0 * 0.5] {
+            for i in 0..60 {
+                let f = i as f64;
+                pts.push(DVec3::new(
+                    (f * 1.1).sin(),
+                    (f * 0.7).cos(),
+                    base + (f * 0.3).sin(),
+                ));
+            }
+        }
+        let mut g = SpatialGrid::default();
+        g.rebuild(pts.iter().copied(), 0.5);
+        let mut got = Vec::new();
+        g.for_each_pair(0.5, |i, j, _| got.push((i, j)));
+        got.sort_unstable();
+        let mut want = Vec::new();
+        for i in 0..pts.len() {
+            for j in i + 1..pts.len() {
+                if (pts[i] - pts[j]).length() <= 0.5 {
+                    want.push((i, j));
+                }
+            }
+        }
+        assert_eq!(got, want);
     }
 
     #[test]
