@@ -191,6 +191,12 @@ fn plot(recording: PathBuf, out: PathBuf, size: String, no_svg: bool) -> ExitCod
         Ok(n) => n,
         Err(e) => return bad_input(format!("{}: cannot read: {e}", recording.display())),
     };
+    if let Err(e) = std::fs::create_dir_all(&out) {
+        return bad_input(format!(
+            "--out {}: cannot create the folder: {e}",
+            out.display()
+        ));
+    }
     let opts = figures::FigureOptions { size, svg: !no_svg };
     if figures::looks_like_sweep(&head[..n]) {
         return plot_sweep(&recording, &out, &opts);
