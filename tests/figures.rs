@@ -221,6 +221,15 @@ fn bad_plot_and_figure_options_exit_2_naming_the_value() {
             ],
             "--figures",
         ),
+        (
+            vec![
+                "plot".into(),
+                not_mcap.display().to_string(),
+                "--out".into(),
+                a_file.join("sub").display().to_string(),
+            ],
+            "--out",
+        ),
     ];
     for (args, needle) in cases {
         let out = common::bin().args(&args).output().unwrap();
