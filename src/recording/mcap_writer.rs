@@ -222,6 +222,7 @@ impl WriterThread {
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(1 << 20))
             .compression_level(1)
+            .compression_threads(0)
             .profile("")
             .library(concat!("quadswarm ", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
