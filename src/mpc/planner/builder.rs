@@ -40,6 +40,9 @@ pub struct QpBuilder {
     pub soft: Vec<Row>,
     hard_len: usize,
     soft_len: usize,
+    /// One row's coefficients while a term is added (3N; reused, so nothing is zeroed per row
+    /// beyond the 3N entries `affine` clears).
+    scratch: Vec<f64>,
 }
 
 impl QpBuilder {
@@ -57,6 +60,7 @@ impl QpBuilder {
             soft: Vec::new(),
             hard_len: 0,
             soft_len: 0,
+            scratch: vec![0.0; n],
         }
     }
 
@@ -147,7 +151,7 @@ impl QpBuilder {
         target: f64,
     ) {
         let n = self.pred.horizon;
-        let mut g = [0.0; 96];
+        let mut g = std::mem::take(&mut self.scratch);
         let c = self.affine(quantity, s, dir, &mut g[..3 * n]) - target;
         // weight (c + gᵀx)² = weight xᵀggᵀx + 2 weight c gᵀx + weight c²
         self.constant += weight * c * c;
@@ -162,21 +166,23 @@ impl QpBuilder {
                 }
             }
         }
+        self.scratch = g;
     }
 
     /// Adds the linear cost `gradᵀ q` for the quantity at step s.
     pub fn add_linear(&mut self, quantity: Quantity, s: usize, grad: DVec3) {
         let n = self.pred.horizon;
-        let mut g = [0.0; 96];
         let len = grad.length();
         if len == 0.0 {
             return;
         }
+        let mut g = std::mem::take(&mut self.scratch);
         let c = self.affine(quantity, s, grad / len, &mut g[..3 * n]);
         self.constant += len * c;
         for i in 0..3 * n {
             self.linear[i] += len * g[i];
         }
+        self.scratch = g;
     }
 
     /// Adds the row `dirᵀ q ≥ bound` for the quantity at step s, hard, or soft at the
@@ -226,7 +232,7 @@ impl QpBuilder {
         price: Option<f64>,
     ) {
         let n = self.pred.horizon;
-        let mut g = [0.0; 96];
+        let mut g = std::mem::take(&mut self.scratch);
         let c = self.affine(quantity, s, dir, &mut g[..3 * n]);
         // dirᵀq = c + gᵀx ≥ bound  ⇔  −gᵀx ≤ c − bound
         let (rows, len) = if soft {
@@ -248,6 +254,7 @@ impl QpBuilder {
         row.h = c - bound;
         row.price = price;
         *len += 1;
+        self.scratch = g;
     }
 
     /// Drops every row that holds for all accelerations in the box |xᵢ| ≤ `a_max` (its largest
