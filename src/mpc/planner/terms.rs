@@ -189,12 +189,18 @@ pub fn tie_break(n: DVec3, angle: f64) -> DVec3 {
     if angle == 0.0 {
         return n;
     }
+    turn(n, angle.cos(), angle.sin())
+}
+
+/// [`tie_break`] with the angle's cosine and sine computed once by the caller (a term turns
+/// every row by the same angle).
+fn turn(n: DVec3, cos: f64, sin: f64) -> DVec3 {
     let mut t = DVec3::Z.cross(n);
     if t.length_squared() < 1e-12 {
         t = DVec3::X.cross(n);
     }
     let t = t.normalize();
-    n * angle.cos() + t * angle.sin()
+    n * cos + t * sin
 }
 
 /// Obstacle avoidance, in the formulation the scenario selects: the paper's linearised
@@ -287,6 +293,7 @@ impl PlannerTerm for VehicleAvoidance {
         let p = ctx.params;
         let v = &p.vehicle;
         let reach = 2.0 * p.max_speed_mps * qp.horizon() as f64 * p.dt_s;
+        let cos_sin = (v.tie_break_rad.cos(), v.tie_break_rad.sin());
         for (k, &j) in ctx.neighbours.iter().enumerate() {
             let other = &ctx.board.entries[j];
             let plan = ctx.neighbour_plan(k);
@@ -310,7 +317,12 @@ impl PlannerTerm for VehicleAvoidance {
                         continue;
                     }
                     for (s, lin) in ctx.linearization.iter().enumerate() {
-                        let m = tie_break(unit_or(*lin - plan[s], DVec3::X), v.tie_break_rad);
+                        let n = unit_or(*lin - plan[s], DVec3::X);
+                        let m = if v.tie_break_rad == 0.0 {
+                            n
+                        } else {
+                            turn(n, cos_sin.0, cos_sin.1)
+                        };
                         let mid = 0.5 * (*lin + plan[s]);
                         let bound = m.dot(mid) + v.margin_m + 0.5 * v.buffer_m;
                         qp.add_lower_bound(Quantity::Position, s + 1, m, bound, true);
