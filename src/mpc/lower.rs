@@ -5,6 +5,8 @@
 //! limits (then it *is* the constrained optimum) and solves the constrained QP with clarabel
 //! otherwise (§2.7). A failed QP falls back to the closed-form move clipped to the limits.
 
+use std::sync::{Arc, OnceLock};
+
 use glam::DVec3;
 
 use super::axis::{AxisMpc, AxisWeights};
@@ -53,6 +55,43 @@ pub struct AttitudeTarget {
     pub attitude_rad: DVec3,
 }
 
+/// Most β cells a shared xy table holds; an airframe whose U1_max/m needs more falls back to
+/// each vehicle's own last-β cache.
+const MAX_BETA_CELLS: usize = 100_000;
+
+/// The xy loop's condensed problem per β cell (β = k · resolution), built on first use and
+/// shared by every vehicle of the model: a swarm computes each cell once, not once per
+/// vehicle each time its thrust crosses a cell. A cell is a pure function of the weights and
+/// β, so who builds it first does not change the result.
+#[derive(Debug, Default)]
+pub struct XyGainTable {
+    resolution: f64,
+    cells: Vec<OnceLock<Option<AxisMpc>>>,
+}
+
+impl XyGainTable {
+    /// Cells of `resolution` up to `beta_max` (empty when that would exceed the cap).
+    pub fn new(resolution: f64, beta_max: f64) -> Self {
+        let k = (beta_max / resolution).ceil() + 1.0;
+        let n = if k.is_finite() && k >= 0.0 && (k as usize) <= MAX_BETA_CELLS {
+            k as usize + 1
+        } else {
+            0
+        };
+        Self {
+            resolution,
+            cells: (0..n).map(|_| OnceLock::new()).collect(),
+        }
+    }
+
+    /// Cell `k` (β = `beta`), building it on first use; `None` when the table does not cover
+    /// it (then the caller builds its own).
+    fn get(&self, weights: &AxisWeights, k: f64, beta: f64) -> Option<Option<&AxisMpc>> {
+        let cell = self.cells.get(k as usize)?;
+        Some(cell.get_or_init(|| AxisMpc::new(weights, beta)).as_ref())
+    }
+}
+
 /// Precomputed lower-layer gains that do not depend on the vehicle's state.
 #[derive(Debug, Clone)]
 pub struct LowerLayerModel {
@@ -68,6 +107,9 @@ pub struct LowerLayerModel {
     pub tilt_max_rad: f64,
     /// Grid on which the xy gain is cached [m/s²].
     pub beta_resolution: f64,
+    /// The xy gains per β cell, shared by all vehicles (used while its resolution is
+    /// `beta_resolution`).
+    pub xy_table: Arc<XyGainTable>,
     /// Limit handling of the translational loops.
     pub position_limits: LimitHandling,
     /// Limit handling of the rotational loops.
@@ -92,6 +134,7 @@ impl LowerLayerModel {
                 AxisMpc::new(&attitude, frame.arm_m / i.y)?,
                 AxisMpc::new(&attitude, 1.0 / i.z)?,
             ],
+            xy_table: Arc::new(XyGainTable::new(0.01, frame.max_thrust_n() / frame.mass_kg)),
             frame,
             tilt_max_rad,
             beta_resolution: 0.01,
@@ -106,7 +149,8 @@ impl LowerLayerModel {
 pub struct TranslationalState {
     /// Integral of the position error ξ [m·s].
     pub integral: DVec3,
-    /// xy condensed problem for the last quantised β.
+    /// xy condensed problem for the last quantised β, when the model's shared table does not
+    /// cover it.
     pub xy_cache: Option<AxisMpc>,
 }
 
@@ -179,16 +223,27 @@ pub fn translational_step(
     let u1 = ((ff + dz) / tilt_cos).clamp(0.0, u1_max);
 
     // xy loop (§2.3): β = U1/m, gain cached on a β grid.
-    let beta_q = ((u1 / m) / model.beta_resolution).round().max(1.0) * model.beta_resolution;
-    let cached = state.xy_cache.as_ref().is_some_and(|c| c.beta == beta_q);
-    if !cached {
-        state.xy_cache = AxisMpc::new(&model.xy_weights, beta_q);
-    }
+    let k = ((u1 / m) / model.beta_resolution).round().max(1.0);
+    let beta_q = k * model.beta_resolution;
+    let table = &model.xy_table;
+    let shared = (table.resolution == model.beta_resolution)
+        .then(|| table.get(&model.xy_weights, k, beta_q))
+        .flatten();
+    let xy = match shared {
+        Some(xy) => xy,
+        None => {
+            let cached = state.xy_cache.as_ref().is_some_and(|c| c.beta == beta_q);
+            if !cached {
+                state.xy_cache = AxisMpc::new(&model.xy_weights, beta_q);
+            }
+            state.xy_cache.as_ref()
+        }
+    };
     let limit = model.tilt_max_rad.sin();
     let u1_safe = u1.max(1e-3);
     let ffx = (m * r.acceleration.x / u1_safe).clamp(-1.0, 1.0);
     let ffy = (m * r.acceleration.y / u1_safe).clamp(-1.0, 1.0);
-    let (ux, uy, xy_path) = match state.xy_cache.as_ref() {
+    let (ux, uy, xy_path) = match xy {
         Some(xy) => xy_moves(
             xy,
             [err.x, derr.x, state.integral.x],
