@@ -31,6 +31,7 @@ impl Plugin for ScenarioPlugin {
             body_radius_m: v.body_radius_m,
             obstacle_danger_m: v.planner.obstacle.danger_m,
             vehicle_danger_m: 2.0 * v.planner.vehicle.danger_m,
+            exhaustive_contacts: false,
         });
         world.insert_resource(ObstacleList(v.obstacles.clone()));
         world.insert_resource(crate::resources::FaultSchedule {

@@ -41,6 +41,9 @@ pub struct CollisionConfig {
     pub obstacle_danger_m: f64,
     /// Vehicle danger distance 2 d_D [m].
     pub vehicle_danger_m: f64,
+    /// Check every pair on a contact grid every tick instead of the candidate pairs found at
+    /// the attitude rate. Slower; the reference the candidate check is tested against.
+    pub exhaustive_contacts: bool,
 }
 
 /// Obstacles, copied once at spawn for systems that scan them all.

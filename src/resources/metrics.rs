@@ -37,8 +37,18 @@ pub struct RunMetrics {
     pub touching_pairs: Vec<(u32, u32)>,
     /// (vehicle, obstacle) in contact on the last check.
     pub touching_obstacles: Vec<(u32, u32)>,
-    /// Contact grid, rebuilt every tick (points in the order of `ids`).
+    /// Every vehicle's position this tick, in the order of `ids`.
+    pub points: Vec<glam::DVec3>,
+    /// Contact grid over `points` (rebuilt on the ticks the candidate pairs cannot be used).
     pub grid: SpatialGrid,
+    /// Pairs (indices into `points`) that could touch before the next attitude tick: closer
+    /// than the contact distance plus what they can close in that time. Empty and invalid
+    /// until the first attitude tick.
+    pub contact_candidates: Vec<(u32, u32)>,
+    /// The `ids` the candidates were found for (`None`: no valid candidates).
+    pub candidates_for: Option<Vec<u32>>,
+    /// Largest vehicle speed this tick [m/s].
+    pub max_speed_mps: f64,
     /// Sweep and prune for the per-tick contact pass.
     pub sweep: crate::spatial::SweepAndPrune,
     /// Obstacles whose surface was within the monitor range of each point at the last
@@ -79,7 +89,11 @@ impl Default for RunMetrics {
             time_to_goal_s: None,
             touching_pairs: Vec::new(),
             touching_obstacles: Vec::new(),
+            points: Vec::new(),
             grid: SpatialGrid::default(),
+            contact_candidates: Vec::new(),
+            candidates_for: None,
+            max_speed_mps: 0.0,
             range_grid: SpatialGrid::default(),
             sweep: crate::spatial::SweepAndPrune::default(),
             near_obstacles: Vec::new(),

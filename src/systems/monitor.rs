@@ -5,9 +5,17 @@ use bevy_ecs::prelude::*;
 use crate::components::{Formation, MemberOf, Quadrotor, RigidBody, VehicleId};
 use crate::resources::{CollisionConfig, MONITOR_RANGE_M, ObstacleList, RunMetrics, SimClock};
 
+/// Largest acceleration a vehicle is assumed capable of when bounding how far a pair can close
+/// between two attitude ticks [m/s²] (10 g: several times what the rotors and the modelled
+/// disturbances give).
+const MAX_ACCEL_MPS2: f64 = 100.0;
+
 /// Vehicle-vehicle (centre distance < 2 body radii) and vehicle-obstacle (distance to the
-/// surface < body radius) contacts, counted on entry, through a spatial grid whose cells are
-/// one contact distance wide. Runs every base tick so no contact is missed.
+/// surface < body radius) contacts, counted on entry. Runs every base tick so no contact is
+/// missed: vehicle pairs are checked among the candidates `measure_separation` found at the
+/// last attitude tick (every pair that can close to contact before the next one), or, when
+/// there are none valid (first ticks, the swarm changed, extreme speeds, or
+/// `exhaustive_contacts`), on a grid of contact-distance cells over every vehicle.
 pub fn detect_collisions(
     config: Res<CollisionConfig>,
     obstacles: Res<ObstacleList>,
@@ -25,35 +33,53 @@ pub fn detect_collisions(
         m.index_of[*id as usize] = k as u32;
     }
     let contact = 2.0 * config.body_radius_m;
-    m.grid
-        .rebuild(vehicles.iter().map(|(_, b)| b.0.position), contact);
+    m.points.clear();
+    m.points.extend(vehicles.iter().map(|(_, b)| b.0.position));
+    m.max_speed_mps = vehicles
+        .iter()
+        .map(|(_, b)| b.0.velocity.length())
+        .fold(0.0, f64::max);
     touching.clear();
     let RunMetrics {
         grid,
         ids,
+        points,
+        contact_candidates,
+        candidates_for,
         min_vehicle_distance_m,
         ..
     } = m;
-    grid.for_each_pair(contact, |i, j, d| {
-        *min_vehicle_distance_m = min_vehicle_distance_m.min(d);
+    let mut visit = |i: usize, j: usize, d: f64| {
+        if d <= contact {
+            *min_vehicle_distance_m = min_vehicle_distance_m.min(d);
+        }
         if d < contact {
             touching.push((ids[i].min(ids[j]), ids[i].max(ids[j])));
         }
-    });
+    };
+    if !config.exhaustive_contacts && candidates_for.as_ref() == Some(ids) {
+        for &(i, j) in contact_candidates.iter() {
+            let (i, j) = (i as usize, j as usize);
+            visit(i, j, (points[i] - points[j]).length());
+        }
+    } else {
+        grid.rebuild(points.iter().copied(), contact);
+        grid.for_each_pair(contact, visit);
+    }
     m.vehicle_contacts += count_new_contacts(&mut touching, &mut m.touching_pairs);
     let ids = &m.ids;
 
     touching.clear();
     // Obstacles near each vehicle as of the last attitude tick: in 5 ticks a vehicle moves
     // centimetres, far less than the 6 m margin, so no contact can be missed.
-    let n = m.grid.points().len();
+    let n = m.points.len();
     if m.near_offsets.len() != n + 1 {
         // Before the first attitude tick (or after the swarm changed): every obstacle.
         let all = obstacles.0.len() as u32;
         m.near_obstacles = (0..n as u32).flat_map(|_| 0..all).collect();
         m.near_offsets = (0..=n as u32).map(|i| i * all).collect();
     }
-    for (i, p) in m.grid.points().iter().enumerate() {
+    for (i, p) in m.points.iter().enumerate() {
         let candidates =
             &m.near_obstacles[m.near_offsets[i] as usize..m.near_offsets[i + 1] as usize];
         for &k in candidates {
@@ -83,8 +109,12 @@ fn count_new_contacts(now: &mut Vec<(u32, u32)>, before: &mut Vec<(u32, u32)>) -
 }
 
 /// Pair distances up to the monitor range (6 m): the run's minimum and each vehicle's nearest
-/// neighbour, at the attitude rate, on the positions `detect_collisions` indexed this tick.
+/// neighbour, at the attitude rate, on the positions `detect_collisions` indexed this tick;
+/// and the contact candidates for the ticks until the next attitude tick.
 pub fn measure_separation(
+    config: Res<CollisionConfig>,
+    clock: Res<SimClock>,
+    rates: Res<crate::resources::SimRates>,
     obstacles: Res<ObstacleList>,
     mut metrics: ResMut<RunMetrics>,
     mut near: Local<Vec<usize>>,
@@ -100,7 +130,7 @@ pub fn measure_separation(
     m.near_obstacles.clear();
     m.near_offsets.clear();
     m.near_offsets.push(0);
-    for p in m.grid.points() {
+    for p in &m.points {
         og.query(*p, reach, &mut near);
         for &k in near.iter() {
             let o = &obstacles.0[k];
@@ -113,23 +143,37 @@ pub fn measure_separation(
     let points = std::mem::take(&mut m.range_points);
     let mut points = points;
     points.clear();
-    points.extend_from_slice(m.grid.points());
+    points.extend_from_slice(&m.points);
     m.range_grid
         .rebuild(points.iter().copied(), MONITOR_RANGE_M);
     m.range_points = points;
     m.nearest_m.clear();
     m.nearest_m.resize(m.ids.len(), f64::INFINITY);
+    // Until the next attitude tick a pair closes by at most twice (v_max + a_max·T)·T; pairs
+    // farther than contact + that cannot touch before then. (A small extra margin covers
+    // rounding.) When that reach exceeds the monitor range, the contact grid runs every tick.
+    let horizon_s = rates.attitude_every as f64 * clock.dt_s;
+    let contact = 2.0 * config.body_radius_m;
+    let candidate_reach =
+        contact + 2.0 * (m.max_speed_mps + MAX_ACCEL_MPS2 * horizon_s) * horizon_s + 0.05;
+    let collect = candidate_reach <= MONITOR_RANGE_M;
     let RunMetrics {
         range_grid,
         nearest_m,
         min_vehicle_distance_m,
+        contact_candidates,
         ..
     } = m;
+    contact_candidates.clear();
     range_grid.for_each_pair(MONITOR_RANGE_M, |i, j, d| {
         *min_vehicle_distance_m = min_vehicle_distance_m.min(d);
         nearest_m[i] = nearest_m[i].min(d);
         nearest_m[j] = nearest_m[j].min(d);
+        if collect && d < candidate_reach {
+            contact_candidates.push((i as u32, j as u32));
+        }
     });
+    m.candidates_for = collect.then(|| m.ids.clone());
 }
 
 /// Formation error (overall and in free flight), tilt, non-finite states and goal arrival.
