@@ -43,6 +43,11 @@ pub struct QpBuilder {
     /// One row's coefficients while a term is added (3N; reused, so nothing is zeroed per row
     /// beyond the 3N entries `affine` clears).
     scratch: Vec<f64>,
+    /// When set (the box |xᵢ| ≤ a_max will be enforced), rows that clearly hold for every x
+    /// in the box are not stored (see [`QpBuilder::skip_redundant_rows`]).
+    skip_a_max: Option<f64>,
+    /// Σ_m |Γ[s−1, m]| and Σ_m |Λ[s−1, m]| per step: ‖g‖₁ of a row is ‖dir‖₁ times these.
+    row_l1: Vec<[f64; 2]>,
 }
 
 impl QpBuilder {
@@ -61,7 +66,42 @@ impl QpBuilder {
             hard_len: 0,
             soft_len: 0,
             scratch: vec![0.0; n],
+            skip_a_max: None,
+            row_l1: Vec::new(),
         }
+    }
+
+    /// Leaves out, as they are added, the rows [`QpBuilder::prune_redundant`] would drop for
+    /// this `a_max`: most avoidance rows of a dense swarm hold for every acceleration in the
+    /// box, and building them costs more than the test. The test here bounds ‖g‖₁ in O(1)
+    /// and keeps a 1e-10 relative margin, so a row in doubt is still built and judged by
+    /// `prune_redundant`: the QP is exactly the one building and pruning every row gives.
+    pub fn skip_redundant_rows(&mut self, a_max: f64) {
+        let n = self.pred.horizon;
+        let l1 = |m: &Mat, s: usize| (0..n).map(|k| m[(s, k)].abs()).sum();
+        self.row_l1 = (0..n)
+            .map(|s| [l1(&self.pred.gamma, s), l1(&self.pred.lambda, s)])
+            .collect();
+        self.skip_a_max = Some(a_max);
+    }
+
+    /// Whether the row `dirᵀq ≥ bound` surely holds for every x in the box.
+    fn surely_redundant(&self, quantity: Quantity, s: usize, dir: DVec3, bound: f64) -> bool {
+        let Some(a_max) = self.skip_a_max else {
+            return false;
+        };
+        let dir_l1 = dir.x.abs() + dir.y.abs() + dir.z.abs();
+        // c exactly as `affine` computes it, so h is the row's own bound.
+        let (c, g_l1) = match quantity {
+            Quantity::Position => (
+                dir.dot(self.pred.free_position(self.p0, self.v0, s)),
+                self.row_l1[s - 1][0] * dir_l1,
+            ),
+            Quantity::Velocity => (dir.dot(self.v0), self.row_l1[s - 1][1] * dir_l1),
+            Quantity::Acceleration => (0.0, dir_l1),
+        };
+        let h = c - bound;
+        a_max * g_l1 * (1.0 + 1e-10) < h - 1e-9 - 1e-10 * h.abs()
     }
 
     /// Clears the QP and sets the measured initial state.
@@ -231,6 +271,9 @@ impl QpBuilder {
         soft: bool,
         price: Option<f64>,
     ) {
+        if self.surely_redundant(quantity, s, dir, bound) {
+            return;
+        }
         let n = self.pred.horizon;
         let mut g = std::mem::take(&mut self.scratch);
         let c = self.affine(quantity, s, dir, &mut g[..3 * n]);
@@ -346,6 +389,59 @@ pub enum Quantity {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn skipping_redundant_rows_gives_the_pruned_qp() {
+        // Random rows of every kind, most of them far from binding: building them all and
+        // pruning must leave exactly the rows the skipping builder keeps.
+        let pred = Prediction::new(0.35, 5);
+        let a_max = 2.0;
+        let (mut all, mut skip) = (QpBuilder::new(pred.clone()), QpBuilder::new(pred));
+        skip.skip_redundant_rows(a_max);
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for tick in 0..20 {
+            let (p0, v0) = (
+                DVec3::new(rnd(), rnd(), rnd()) * 10.0,
+                DVec3::new(rnd(), rnd(), rnd()) * 2.0,
+            );
+            all.reset(p0, v0);
+            skip.reset(p0, v0);
+            for k in 0..200 {
+                let q = [
+                    Quantity::Position,
+                    Quantity::Velocity,
+                    Quantity::Acceleration,
+                ][k % 3];
+                let s = 1 + k % 5;
+                let dir = DVec3::new(rnd(), rnd(), rnd()).normalize_or(DVec3::X);
+                let bound = rnd() * 30.0 - 5.0 * tick as f64 * rnd().abs();
+                let soft = k % 2 == 0;
+                all.add_lower_bound(q, s, dir, bound, soft);
+                skip.add_lower_bound(q, s, dir, bound, soft);
+            }
+            let stored = skip.hard_rows().len() + skip.soft_rows().len();
+            let dropped = all.prune_redundant(a_max);
+            assert!(
+                dropped > 0 && stored < 200,
+                "tick {tick}: {dropped} dropped, {stored} stored"
+            );
+            skip.prune_redundant(a_max);
+            let rows = |b: &QpBuilder| {
+                let f = |r: &Row| (r.g.clone(), r.h.to_bits(), r.price);
+                let hard: Vec<_> = b.hard_rows().iter().map(f).collect();
+                let soft: Vec<_> = b.soft_rows().iter().map(f).collect();
+                (hard, soft)
+            };
+            assert_eq!(rows(&all), rows(&skip), "tick {tick}");
+            assert!(!all.hard_rows().is_empty() && !all.soft_rows().is_empty());
+        }
+    }
 
     #[test]
     fn tracking_hessian_matches_gamma_form() {

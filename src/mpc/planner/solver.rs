@@ -86,8 +86,10 @@ impl PlannerSolver {
     pub fn new(params: &PlannerParams) -> Self {
         let pred = Prediction::new(params.dt_s, params.horizon);
         let n = pred.vars();
+        let mut builder = QpBuilder::new(pred);
+        builder.skip_redundant_rows(params.max_accel_mps2);
         Self {
-            builder: QpBuilder::new(pred),
+            builder,
             cached: None,
             p_nz: Vec::new(),
             a_nz: Vec::new(),
