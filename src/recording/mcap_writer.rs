@@ -298,13 +298,12 @@ impl WriterThread {
         })
     }
 
-    /// Queues a sample; waits while the queue is full. An error means the writer has stopped
+    /// Queues a sample, waiting while the queue is full; false when the writer has stopped
     /// (its error comes from [`WriterThread::finish`]).
-    pub fn send(&self, sample: Sample) -> Result<(), ()> {
-        match &self.tx {
-            Some(tx) => tx.send(Job::Sample(Box::new(sample))).map_err(|_| ()),
-            None => Err(()),
-        }
+    pub fn send(&self, sample: Sample) -> bool {
+        self.tx
+            .as_ref()
+            .is_some_and(|tx| tx.send(Job::Sample(Box::new(sample))).is_ok())
     }
 
     /// Writes the summary message, closes the file and ends the thread.
@@ -399,10 +398,11 @@ impl Writer {
         for job in rx {
             match job {
                 Job::Sample(s) => {
-                    if error.is_none() {
-                        if let Err(e) = self.write_sample(&s) {
-                            error = Some(e.to_string());
-                        }
+                    // After the first error the rest is not written; the error is reported.
+                    if error.is_none()
+                        && let Err(e) = self.write_sample(&s)
+                    {
+                        error = Some(e.to_string());
                     }
                 }
                 Job::Finish(v) => {

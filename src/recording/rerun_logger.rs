@@ -139,12 +139,11 @@ impl RerunThread {
         })
     }
 
-    /// Queues a sample; waits while the queue is full. An error means the logger stopped.
-    pub fn send(&self, sample: RerunSample) -> Result<(), ()> {
-        match &self.tx {
-            Some(tx) => tx.send(Job::Sample(Box::new(sample))).map_err(|_| ()),
-            None => Err(()),
-        }
+    /// Queues a sample, waiting while the queue is full; false when the logger has stopped.
+    pub fn send(&self, sample: RerunSample) -> bool {
+        self.tx
+            .as_ref()
+            .is_some_and(|tx| tx.send(Job::Sample(Box::new(sample))).is_ok())
     }
 
     /// Logs what is queued, ends the thread and flushes the stream.

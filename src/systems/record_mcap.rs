@@ -159,7 +159,7 @@ pub fn record_mcap(
         .lock()
         .unwrap_or_else(|p| p.into_inner())
         .send(sample);
-    if sent.is_err() {
+    if !sent {
         sink.fail("the MCAP writer stopped early");
     }
 }

@@ -251,7 +251,7 @@ pub fn record_rerun(
         .lock()
         .unwrap_or_else(|p| p.into_inner())
         .send(sample);
-    if sent.is_err() {
+    if !sent {
         let mut e = sink.error.lock().unwrap_or_else(|p| p.into_inner());
         e.get_or_insert_with(|| "the rerun logger stopped early".into());
     }
