@@ -22,6 +22,13 @@ pub struct Formation {
     pub reforming_since: Option<f64>,
 }
 
+impl Formation {
+    /// The current offset of `slot` from the leader (NaN for a slot the formation lacks).
+    pub fn slot_offset(&self, slot: usize) -> DVec3 {
+        self.offsets.get(slot).copied().unwrap_or(DVec3::NAN)
+    }
+}
+
 /// A vehicle's place in a formation.
 #[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
 pub struct MemberOf {

@@ -110,6 +110,26 @@ pub enum RecordError {
     },
 }
 
+/// Which plans a sink has already written: each vehicle's last plan tick seen.
+#[derive(Debug, Clone, Default)]
+pub struct PlanTicks(Vec<Option<u64>>);
+
+impl PlanTicks {
+    /// Whether vehicle `id`'s plan made on `tick` is new to this sink (and remembers it).
+    pub fn is_new(&mut self, id: u32, tick: Option<u64>) -> bool {
+        let k = id as usize;
+        if self.0.len() <= k {
+            self.0.resize(k + 1, None);
+        }
+        if tick.is_some() && self.0[k] != tick {
+            self.0[k] = tick;
+            true
+        } else {
+            false
+        }
+    }
+}
+
 /// Base ticks between recorded samples.
 #[derive(Resource, Debug, Clone, Copy)]
 pub struct RecordRate {

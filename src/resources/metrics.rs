@@ -47,8 +47,6 @@ pub struct RunMetrics {
     pub contact_candidates: Vec<(u32, u32)>,
     /// The `ids` the candidates were found for (`None`: no valid candidates).
     pub candidates_for: Option<Vec<u32>>,
-    /// Largest vehicle speed this tick [m/s].
-    pub max_speed_mps: f64,
     /// Sweep and prune for the per-tick contact pass.
     pub sweep: crate::spatial::SweepAndPrune,
     /// Obstacles whose surface was within the monitor range of each point at the last
@@ -93,7 +91,6 @@ impl Default for RunMetrics {
             grid: SpatialGrid::default(),
             contact_candidates: Vec::new(),
             candidates_for: None,
-            max_speed_mps: 0.0,
             range_grid: SpatialGrid::default(),
             sweep: crate::spatial::SweepAndPrune::default(),
             near_obstacles: Vec::new(),

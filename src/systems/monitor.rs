@@ -35,10 +35,6 @@ pub fn detect_collisions(
     let contact = 2.0 * config.body_radius_m;
     m.points.clear();
     m.points.extend(vehicles.iter().map(|(_, b)| b.0.position));
-    m.max_speed_mps = vehicles
-        .iter()
-        .map(|(_, b)| b.0.velocity.length())
-        .fold(0.0, f64::max);
     touching.clear();
     let RunMetrics {
         grid,
@@ -117,6 +113,7 @@ pub fn measure_separation(
     rates: Res<crate::resources::SimRates>,
     obstacles: Res<ObstacleList>,
     mut metrics: ResMut<RunMetrics>,
+    vehicles: Query<&RigidBody, (With<Quadrotor>, Without<crate::components::Lost>)>,
     mut near: Local<Vec<usize>>,
 ) {
     let m = &mut *metrics;
@@ -153,9 +150,13 @@ pub fn measure_separation(
     // farther than contact + that cannot touch before then. (A small extra margin covers
     // rounding.) When that reach exceeds the monitor range, the contact grid runs every tick.
     let horizon_s = rates.attitude_every as f64 * clock.dt_s;
+    let max_speed = vehicles
+        .iter()
+        .map(|b| b.0.velocity.length())
+        .fold(0.0, f64::max);
     let contact = 2.0 * config.body_radius_m;
     let candidate_reach =
-        contact + 2.0 * (m.max_speed_mps + MAX_ACCEL_MPS2 * horizon_s) * horizon_s + 0.05;
+        contact + 2.0 * (max_speed + MAX_ACCEL_MPS2 * horizon_s) * horizon_s + 0.05;
     let collect = candidate_reach <= MONITOR_RANGE_M;
     let RunMetrics {
         range_grid,

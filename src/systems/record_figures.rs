@@ -10,7 +10,7 @@ use crate::components::{
 };
 use crate::figures::{FigureData, FigureOptions, Marker, SolveSample, VehicleSample};
 use crate::mpc::planner::PlanOutcome;
-use crate::recording::sample_time_ns;
+use crate::recording::{PlanTicks, sample_time_ns};
 use crate::resources::{EventLog, SimClock};
 
 /// The series collected so far and where the figures go when the run ends.
@@ -22,7 +22,7 @@ pub struct FigureRecorder {
     pub dir: PathBuf,
     /// Size and formats.
     pub options: FigureOptions,
-    last_plan: Vec<Option<u64>>,
+    plans: PlanTicks,
 }
 
 impl FigureRecorder {
@@ -43,7 +43,7 @@ impl FigureRecorder {
             data,
             dir,
             options,
-            last_plan: Vec::new(),
+            plans: PlanTicks::default(),
         }
     }
 }
@@ -76,13 +76,11 @@ pub fn record_figures(
     rec.data.begin_sample(t);
     for (id, body, setpoint, reference, member, plan, stats) in rows {
         let s = &body.0;
-        let (formation, slot_offset) =
-            formations
-                .get(member.formation)
-                .map_or((u32::MAX, glam::DVec3::NAN), |f| {
-                    let o = f.offsets.get(member.slot).copied();
-                    (f.index as u32, o.unwrap_or(glam::DVec3::NAN))
-                });
+        let (formation, slot_offset) = formations
+            .get(member.formation)
+            .map_or((u32::MAX, glam::DVec3::NAN), |f| {
+                (f.index as u32, f.slot_offset(member.slot))
+            });
         rec.data.push_vehicle(VehicleSample {
             id: id.0,
             formation,
@@ -93,12 +91,7 @@ pub fn record_figures(
         });
         rec.data
             .set_setpoint(id.0, setpoint.0.attitude_rad, reference.0.position);
-        let k = id.0 as usize;
-        if rec.last_plan.len() <= k {
-            rec.last_plan.resize(k + 1, None);
-        }
-        if let Some(plan) = plan.filter(|p| p.tick.is_some() && p.tick != rec.last_plan[k]) {
-            rec.last_plan[k] = plan.tick;
+        if let Some(plan) = plan.filter(|p| rec.plans.is_new(id.0, p.tick)) {
             let us = stats.map_or(f64::NAN, |s| s.0.last_us);
             if us.is_finite() {
                 rec.data.push_solve(SolveSample {

@@ -11,7 +11,7 @@ use crate::components::{
     RotorCommand, RotorSpeeds, TrackingReference, VehicleId,
 };
 use crate::recording::mcap_writer::{PlanSnapshot, Sample, VehicleSnapshot, WriterThread};
-use crate::recording::{RecordError, RunContext, sample_time_ns};
+use crate::recording::{PlanTicks, RecordError, RunContext, sample_time_ns};
 use crate::resources::{PlannerTerms, SimClock};
 use crate::summary::Summary;
 
@@ -85,7 +85,7 @@ type VehicleRow<'a> = (
 /// What the system remembers between samples.
 #[derive(Default)]
 pub struct McapSeen {
-    last_plan_tick: Vec<Option<u64>>,
+    plans: PlanTicks,
     term_names: Option<Arc<[String]>>,
 }
 
@@ -109,30 +109,21 @@ pub fn record_mcap(
     rows.sort_unstable_by_key(|r| r.0.0);
     let mut snaps = Vec::with_capacity(rows.len());
     for (id, body, rotors, reference, setpoint, command, plan, costs, member, stats) in rows {
-        let (formation, slot_offset) =
-            formations
-                .get(member.formation)
-                .map_or((u32::MAX as usize, DVec3::NAN), |f| {
-                    let o = f.offsets.get(member.slot).copied();
-                    (f.index, o.unwrap_or(DVec3::NAN))
-                });
-        let k = id.0 as usize;
-        if seen.last_plan_tick.len() <= k {
-            seen.last_plan_tick.resize(k + 1, None);
-        }
+        let (formation, slot_offset) = formations
+            .get(member.formation)
+            .map_or((u32::MAX as usize, DVec3::NAN), |f| {
+                (f.index, f.slot_offset(member.slot))
+            });
         let plan = plan
-            .filter(|p| p.tick.is_some() && seen.last_plan_tick[k] != p.tick)
-            .map(|p| {
-                seen.last_plan_tick[k] = p.tick;
-                PlanSnapshot {
-                    made_s: p.tick.unwrap_or(0) as f64 * clock.dt_s,
-                    outcome: p.outcome,
-                    start_position: p.start_position,
-                    positions: p.positions.clone(),
-                    accelerations: p.accelerations.clone(),
-                    term_costs: costs.map(|c| c.last.clone()).unwrap_or_default(),
-                    solve_time_us: stats.map_or(f64::NAN, |s| s.0.last_us),
-                }
+            .filter(|p| seen.plans.is_new(id.0, p.tick))
+            .map(|p| PlanSnapshot {
+                made_s: p.tick.unwrap_or(0) as f64 * clock.dt_s,
+                outcome: p.outcome,
+                start_position: p.start_position,
+                positions: p.positions.clone(),
+                accelerations: p.accelerations.clone(),
+                term_costs: costs.map(|c| c.last.clone()).unwrap_or_default(),
+                solve_time_us: stats.map_or(f64::NAN, |s| s.0.last_us),
             });
         snaps.push(VehicleSnapshot {
             id: id.0,

@@ -149,7 +149,7 @@ type Row<'a> = (
 /// What the system remembers between samples.
 #[derive(Default)]
 pub struct RerunSeen {
-    last_plan: Vec<Option<u64>>,
+    plans: crate::recording::PlanTicks,
     term_names: Option<Arc<[String]>>,
 }
 
@@ -171,14 +171,8 @@ pub fn record_rerun(
     rows.sort_unstable_by_key(|r| r.0.0);
     let mut plans_changed = false;
     for (id, .., plan, _) in &rows {
-        let k = id.0 as usize;
-        if seen.last_plan.len() <= k {
-            seen.last_plan.resize(k + 1, None);
-        }
-        if plan.is_some_and(|pl| pl.tick.is_some() && pl.tick != seen.last_plan[k]) {
-            seen.last_plan[k] = plan.and_then(|pl| pl.tick);
-            plans_changed = true;
-        }
+        // Every vehicle is remembered, not only up to the first new plan.
+        plans_changed |= plan.is_some_and(|pl| seen.plans.is_new(id.0, pl.tick));
     }
     let mut planner = (0u64, 0.0f64, 0u64);
     let snaps = rows
@@ -189,13 +183,11 @@ pub fn record_rerun(
                 planner.1 += st.0.total_s;
                 planner.2 += st.0.fallbacks;
             }
-            let (formation, slot_offset) =
-                formations
-                    .get(member.formation)
-                    .map_or((usize::MAX, DVec3::NAN), |f| {
-                        let o = f.offsets.get(member.slot).copied();
-                        (f.index, o.unwrap_or(DVec3::NAN))
-                    });
+            let (formation, slot_offset) = formations
+                .get(member.formation)
+                .map_or((usize::MAX, DVec3::NAN), |f| {
+                    (f.index, f.slot_offset(member.slot))
+                });
             let slot = metrics
                 .index_of
                 .get(id.0 as usize)
