@@ -221,13 +221,6 @@ impl FigureData {
         }
     }
 
-    /// The track holding `slot` of `formation` at sample `k`.
-    pub fn holder(&self, formation: u32, slot: u32, k: usize) -> Option<&VehicleTrack> {
-        self.vehicles
-            .iter()
-            .find(|v| v.formation[k] == formation && v.slot[k] == slot)
-    }
-
     /// Number of formations seen in the context.
     pub fn formation_count(&self) -> usize {
         self.context.formations.len()

@@ -87,9 +87,4 @@ impl RunContext {
             })
             .collect()
     }
-
-    /// The leader's goal of formation `f`.
-    pub fn goal(&self, f: usize) -> Option<DVec3> {
-        self.formations.get(f)?.path_m.last().copied()
-    }
 }
