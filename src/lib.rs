@@ -11,6 +11,7 @@ pub mod plugins;
 pub mod recording;
 pub mod resources;
 pub mod scenario;
+pub mod signals;
 pub mod sim;
 pub mod spatial;
 pub mod stats;

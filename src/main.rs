@@ -3,10 +3,10 @@
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::{Parser, Subcommand};
+
+mod cli;
 use quadswarm::bench;
 use quadswarm::prelude::*;
 
@@ -40,31 +40,7 @@ enum Command {
         record: RecordArgs,
     },
     /// Run a scenario over seeds and parameter values in parallel; one CSV row per run.
-    Sweep {
-        /// Scenario file (TOML).
-        scenario: PathBuf,
-        /// Seeds, A..B inclusive (each also perturbs starts by `sim.perturbation_m`).
-        #[arg(long, default_value = "0")]
-        seeds: String,
-        /// A swept key and its values, e.g. planner.max_speed_mps=1,2,3 (repeatable).
-        #[arg(long = "set", value_name = "KEY=V1,V2,..")]
-        sets: Vec<String>,
-        /// The CSV file ("-" for standard output).
-        #[arg(long, default_value = "-")]
-        out: String,
-        /// Parallel runs (default: all cores).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Run only the K-th of N disjoint slices (1-based), for a cluster.
-        #[arg(long, default_value = "1/1")]
-        shard: String,
-        /// Leave out the header line (for shards after the first).
-        #[arg(long)]
-        no_header: bool,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-    },
+    Sweep(cli::sweep::SweepArgs),
     /// Draw the figures (PNG and SVG) from an MCAP recording made with `run --mcap`, or the
     /// sweep summary from a CSV written by `sweep`.
     Plot {
@@ -314,16 +290,8 @@ fn run(
         Ok(s) => s,
         Err(e) => return bad_input(e),
     };
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        // A second Ctrl-C while stopping ends the process the usual way.
-        let _ = ctrlc::set_handler(move || {
-            if stop.swap(true, Ordering::SeqCst) {
-                std::process::exit(130);
-            }
-        });
-    }
+    // SIGINT, SIGTERM and SIGHUP stop the run at the next tick (src/signals.rs).
+    let stop = quadswarm::signals::install();
     let mut sim = match Simulation::new(
         &scenario,
         &SimOptions {
@@ -361,7 +329,7 @@ fn run(
     }
     let dt = scenario.scenario.sim.dt_s;
     let started = std::time::Instant::now();
-    let stopped = sim.run(Some(&stop), |done, _| {
+    let stopped = sim.run(Some(stop), |done, _| {
         // Show the bar only for runs that last more than ~2 s of wall time.
         if show_bar && started.elapsed().as_secs_f64() > 2.0 {
             bar.set_position(done);
@@ -370,8 +338,9 @@ fn run(
     });
     bar.finish_and_clear();
     if stopped {
+        let by = quadswarm::signals::received().map_or("signal", quadswarm::signals::name);
         eprintln!(
-            "interrupted at t = {:.3} s; summary of the run so far:",
+            "interrupted ({by}) at t = {:.3} s; finishing the recordings; summary of the run so far:",
             sim.tick() as f64 * dt
         );
     }
@@ -403,14 +372,24 @@ fn run(
         eprintln!("error: the run produced non-finite states");
         return ExitCode::from(1);
     }
+    let nonfinite = s.nonfinite_fields();
+    if !nonfinite.is_empty() {
+        eprintln!("error: non-finite summary values (null in JSON): {}", nonfinite.join(", "));
+        return ExitCode::from(1);
+    }
     if !record_errors.is_empty() {
         return ExitCode::from(1);
     }
     if stopped {
-        ExitCode::from(130)
+        interrupted_code()
     } else {
         ExitCode::SUCCESS
     }
+}
+
+/// 130 / 143 / 129 for a run stopped by SIGINT / SIGTERM / SIGHUP.
+fn interrupted_code() -> ExitCode {
+    ExitCode::from(quadswarm::signals::received().map_or(130, quadswarm::signals::exit_code))
 }
 
 /// Runs each scaling case in a child process (peak RSS per case) and prints the table.
@@ -479,76 +458,6 @@ fn run_scaling(
     ExitCode::SUCCESS
 }
 
-#[expect(clippy::too_many_arguments, reason = "one per command-line option")]
-fn sweep(
-    scenario: PathBuf,
-    seeds: String,
-    sets: Vec<String>,
-    out: String,
-    jobs: Option<usize>,
-    shard: String,
-    no_header: bool,
-    quiet: bool,
-) -> ExitCode {
-    use quadswarm::sweep::*;
-    let spec = match (
-        parse_seeds(&seeds),
-        sets.iter()
-            .map(|s| parse_set(s))
-            .collect::<Result<Vec<_>, _>>(),
-        parse_shard(&shard),
-    ) {
-        (Ok(seeds), Ok(sets), Ok(shard)) => SweepSpec { seeds, sets, shard },
-        (Err(e), _, _) | (_, Err(e), _) | (_, _, Err(e)) => return bad_input(e),
-    };
-    if let Some(j) = jobs.filter(|j| *j == 0 || *j > 1024) {
-        return bad_input(format!("--jobs must be between 1 and 1024, got {j}"));
-    }
-    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let total = spec.runs().len();
-    let bar = indicatif::ProgressBar::new(total as u64);
-    if quiet || !std::io::stderr().is_terminal() {
-        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
-    } else {
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:40}] {pos}/{len} runs, eta {eta}",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-    }
-    let rows = match run_sweep(&scenario, &spec, jobs, &|done, _| {
-        bar.set_position(done as u64)
-    }) {
-        Ok(r) => r,
-        Err(e) => return bad_input(e),
-    };
-    bar.finish_and_clear();
-    let mut text = String::new();
-    if !no_header {
-        text += &header(&spec);
-        text.push('\n');
-    }
-    for (run, result) in &rows {
-        text += &row(run, result);
-        text.push('\n');
-    }
-    let failed = rows.iter().filter(|r| r.1.is_err()).count();
-    if !quiet {
-        eprintln!("{} runs, {} failed", rows.len(), failed);
-    }
-    let written = if out == "-" {
-        std::io::stdout().lock().write_all(text.as_bytes())
-    } else {
-        std::fs::write(&out, text)
-    };
-    if let Err(e) = written {
-        eprintln!("error: cannot write {out}: {e}");
-        return ExitCode::from(1);
-    }
-    ExitCode::SUCCESS
-}
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
@@ -560,16 +469,7 @@ fn main() -> ExitCode {
             threads,
             record,
         } => run(scenario, duration_s, summary, quiet, threads, record),
-        Command::Sweep {
-            scenario,
-            seeds,
-            sets,
-            out,
-            jobs,
-            shard,
-            no_header,
-            quiet,
-        } => sweep(scenario, seeds, sets, out, jobs, shard, no_header, quiet),
+        Command::Sweep(args) => cli::sweep::sweep(args),
         Command::Plot {
             recording,
             out,

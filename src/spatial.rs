@@ -14,9 +14,15 @@ pub struct SpatialGrid {
     points: Vec<DVec3>,
 }
 
+/// Cell coordinates are clamped to ±2⁴⁰ so that a neighbour offset (±1) never overflows,
+/// even for a diverged or non-finite position (NaN lands in cell 0); keys wrap at 21 bits
+/// anyway, so clamping only costs extra distance checks for such points.
+const CELL_LIMIT: f64 = (1u64 << 40) as f64;
+
 fn cell_of(p: DVec3, cell: f64) -> [i64; 3] {
     let c = p / cell;
-    [c.x.floor() as i64, c.y.floor() as i64, c.z.floor() as i64]
+    let clamp = |v: f64| v.floor().clamp(-CELL_LIMIT, CELL_LIMIT) as i64;
+    [clamp(c.x), clamp(c.y), clamp(c.z)]
 }
 
 /// Half of the 26 neighbour cells (each unordered pair of adjacent cells appears once), as 5

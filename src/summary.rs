@@ -35,6 +35,18 @@ pub struct SolveTimes {
     pub max: f64,
 }
 
+/// What the planners heard of their neighbours' plans, summed over vehicles.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct PlanExchangeSummary {
+    /// Neighbour plans used.
+    pub received: u64,
+    /// Neighbours within planning range whose plan did not arrive.
+    pub missed: u64,
+    /// Mean age of the plans used [planner ticks] (1 on a perfect link: last tick's plans;
+    /// null when none was used).
+    pub mean_age_ticks: Option<f64>,
+}
+
 /// One layer's counts and timings, summed over vehicles.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct LayerSummary {
@@ -120,9 +132,11 @@ pub struct Summary {
     pub goal_error_max_m: f64,
     /// Largest leader distance to its last waypoint at the end [m].
     pub leader_goal_error_m: f64,
-    /// goal_error_max_m ≤ 0.5 m.
+    /// goal_error_max_m ≤ 0.5 m, and every formation still has a vehicle (lost vehicles
+    /// are never at their goal; a run where all are lost has not reached it).
     pub goal_reached: bool,
-    /// First time every leader was within 0.1 m of its last waypoint [s].
+    /// First time every formation's leader was within 0.1 m of its last waypoint, stamped
+    /// with the time of the measured state [s].
     pub time_to_goal_s: Option<f64>,
     /// Largest tilt [deg].
     pub max_tilt_deg: f64,
@@ -140,6 +154,9 @@ pub struct Summary {
     pub max_disturbance_mps2: f64,
     /// Vehicles lost during the run.
     pub vehicles_lost: usize,
+    /// Neighbour plans received, missed, and their age.
+    #[serde(default)]
+    pub plan_exchange: PlanExchangeSummary,
     /// Each planner term's cost at the applied plans, summed over vehicles and ticks, in
     /// registration order.
     pub planner_terms: Vec<TermCost>,
@@ -224,15 +241,23 @@ impl Summary {
             let Some((_, f)) = formations.iter().find(|(e, _)| *e == member.formation) else {
                 continue;
             };
-            let err = (*position - (f.path.goal() + f.offsets[member.slot])).length();
-            goal_error = goal_error.max(if err.is_finite() { err } else { f64::INFINITY });
+            let Some(offset) = f.offsets.get(member.slot) else {
+                continue;
+            };
+            let err = (*position - (f.path.goal() + *offset)).length();
+            goal_error = max_or_nan(goal_error, err);
             if member.slot == 0 {
-                leader_error = leader_error.max(err);
+                leader_error = max_or_nan(leader_error, err);
             } else if let Some((_, leader, _)) = bodies.iter().find(|(e, _, _)| *e == f.leader) {
-                let e = (*position - (*leader + f.offsets[member.slot])).length();
-                final_formation = final_formation.max(e);
+                let e = (*position - (*leader + *offset)).length();
+                final_formation = max_or_nan(final_formation, e);
             }
         }
+        // A lost vehicle is never at its goal: every formation needs a surviving member.
+        let every_formation_flies = !bodies.is_empty()
+            && formations
+                .iter()
+                .all(|(fe, _)| bodies.iter().any(|(_, _, m)| m.formation == *fe));
         let sim_time = clock.time_s();
         let wall_s = wall.as_secs_f64();
         let rms = |s: f64, n: u64| if n == 0 { 0.0 } else { (s / n as f64).sqrt() };
@@ -266,7 +291,7 @@ impl Summary {
             formation_error_final_m: final_formation,
             goal_error_max_m: goal_error,
             leader_goal_error_m: leader_error,
-            goal_reached: goal_error <= GOAL_TOLERANCE_M,
+            goal_reached: every_formation_flies && goal_error <= GOAL_TOLERANCE_M,
             time_to_goal_s: m.time_to_goal_s,
             max_tilt_deg: m.max_tilt_rad.to_degrees(),
             nonfinite_states: m.nonfinite_states,
@@ -279,6 +304,20 @@ impl Summary {
             max_disturbance_mps2: world
                 .get_resource::<crate::resources::ActiveFaults>()
                 .map_or(0.0, |a| a.max_disturbance_mps2),
+            plan_exchange: {
+                let mut x = PlanExchangeSummary::default();
+                let mut age = 0u64;
+                for l in world
+                    .query::<&crate::components::PlanLinkStats>()
+                    .iter(world)
+                {
+                    x.received += l.received;
+                    x.missed += l.missed;
+                    age += l.age_ticks_sum;
+                }
+                x.mean_age_ticks = (x.received > 0).then(|| age as f64 / x.received as f64);
+                x
+            },
             vehicles_lost: world
                 .query::<&crate::components::Lost>()
                 .iter(world)
@@ -288,6 +327,23 @@ impl Summary {
             position_mpc: LayerSummary::from_stats(&position),
             attitude_mpc: LayerSummary::from_stats(&attitude),
         }
+    }
+
+    /// Fields that hold a non-finite value (a diverged vehicle): such a run has failed, and
+    /// its JSON shows them as null.
+    pub fn nonfinite_fields(&self) -> Vec<&'static str> {
+        [
+            ("goal_error_max_m", self.goal_error_max_m),
+            ("leader_goal_error_m", self.leader_goal_error_m),
+            ("formation_error_final_m", self.formation_error_final_m),
+            ("formation_error_max_m", self.formation_error_max_m),
+            ("formation_error_rms_m", self.formation_error_rms_m),
+            ("max_tilt_deg", self.max_tilt_deg),
+        ]
+        .into_iter()
+        .filter(|(_, v)| !v.is_finite())
+        .map(|(n, _)| n)
+        .collect()
     }
 
     /// A short human-readable table.
@@ -347,5 +403,14 @@ impl Summary {
         s += &layer("position MPC", &self.position_mpc);
         s += &layer("attitude MPC", &self.attitude_mpc);
         s
+    }
+}
+
+/// The larger of two, NaN if either is NaN (`f64::max` would drop a diverged value).
+fn max_or_nan(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
     }
 }

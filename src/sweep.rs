@@ -3,9 +3,10 @@
 //! (its error, if it failed). `--shard K/N` takes every N-th combination from the K-th, so N
 //! machines share one sweep and their rows together are the single-machine table.
 
+use std::collections::BTreeSet;
 use std::path::Path;
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use crate::scenario::{Scenario, ScenarioError};
 use crate::sim::{SimOptions, Simulation};
@@ -257,14 +258,30 @@ pub fn row(run: &Run, result: &Result<Summary, String>) -> String {
         .join(",")
 }
 
-/// Runs every combination of this shard on `jobs` threads (each simulation single-threaded)
-/// and returns the rows in index order. `progress(done, total)` is called after each run.
+/// How a sweep runs: worker threads, the stop flag it polls, indices already done.
+#[derive(Debug, Default)]
+pub struct SweepOptions<'a> {
+    /// Parallel runs (each simulation single-threaded); 0 counts as 1.
+    pub jobs: usize,
+    /// Set by a stop signal: runs in flight stop at their next tick and leave no row, no
+    /// new run starts.
+    pub stop: Option<&'a AtomicBool>,
+    /// Indices to skip (rows already in the output of an earlier, stopped sweep).
+    pub skip: BTreeSet<usize>,
+}
+
+/// A finished run: its place in [`SweepSpec::runs`] (after skipping), the run and its result.
+pub type FinishedRun = (usize, Run, Result<Summary, String>);
+
+/// Runs every combination of this shard that `opts.skip` leaves, on `opts.jobs` threads, and
+/// hands each finished run to `on_row` as soon as it ends (from the worker thread, one at a
+/// time). Returns whether the sweep was stopped before every run finished.
 pub fn run_sweep(
     path: &Path,
     spec: &SweepSpec,
-    jobs: usize,
-    progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<Vec<(Run, Result<Summary, String>)>, ScenarioError> {
+    opts: &SweepOptions<'_>,
+    on_row: &(dyn Fn(FinishedRun, usize) + Sync),
+) -> Result<bool, ScenarioError> {
     let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
         path: path.display().to_string(),
         source,
@@ -272,14 +289,19 @@ pub fn run_sweep(
     // The file itself must be good; a bad swept value only fails its own rows.
     Scenario::from_toml(&text)?.validate()?;
     crate::sim::init_task_pool(Some(1));
-    let runs = spec.runs();
+    let runs: Vec<Run> = spec
+        .runs()
+        .into_iter()
+        .filter(|r| !opts.skip.contains(&r.index))
+        .collect();
+    let stopped = || opts.stop.is_some_and(|s| s.load(Ordering::Relaxed));
     let next = AtomicUsize::new(0);
-    let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<Summary, String>>>> = Mutex::new(vec![None; runs.len()]);
+    let finished = AtomicUsize::new(0);
+    let report = Mutex::new(());
     std::thread::scope(|scope| {
-        for _ in 0..jobs.max(1).min(runs.len().max(1)) {
+        for _ in 0..opts.jobs.max(1).min(runs.len().max(1)) {
             scope.spawn(|| {
-                loop {
+                while !stopped() {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     let Some(run) = runs.get(i) else { break };
                     let result = run_scenario(&text, spec, run).and_then(|v| {
@@ -291,19 +313,103 @@ pub fn run_sweep(
                             },
                         )
                         .map_err(|e| e.to_string())?;
-                        sim.run(None, |_, _| {});
-                        Ok(sim.finish().0)
+                        Ok((!sim.run(opts.stop, |_, _| {})).then(|| sim.finish().0))
                     });
-                    results.lock().unwrap_or_else(|p| p.into_inner())[i] = Some(result);
-                    progress(done.fetch_add(1, Ordering::Relaxed) + 1, runs.len());
+                    // A run the stop cut short is not a row.
+                    let result = match result {
+                        Ok(None) => break,
+                        Ok(Some(s)) => Ok(s),
+                        Err(e) => Err(e),
+                    };
+                    let _guard = report.lock().unwrap_or_else(|p| p.into_inner());
+                    let done = finished.fetch_add(1, Ordering::Relaxed) + 1;
+                    on_row((i, run.clone(), result), done);
                 }
             });
         }
     });
-    let results = results.into_inner().unwrap_or_else(|p| p.into_inner());
-    Ok(runs
-        .into_iter()
-        .zip(results)
-        .map(|(r, s)| (r, s.unwrap_or_else(|| Err("not run".into()))))
-        .collect())
+    Ok(finished.load(Ordering::Relaxed) < runs.len())
+}
+
+/// Writes rows in run order as far as they are contiguous, holding back the few that finish
+/// early; [`OrderedRows::flush_all`] writes those too (a stopped sweep keeps every finished
+/// row). Each row is written whole and flushed, so the file always ends on a complete row.
+#[derive(Debug)]
+pub struct OrderedRows<W: std::io::Write> {
+    out: W,
+    next: usize,
+    pending: std::collections::BTreeMap<usize, String>,
+    /// Rows written.
+    pub written: usize,
+    /// Failed rows written.
+    pub failed: usize,
+}
+
+impl<W: std::io::Write> OrderedRows<W> {
+    /// Rows go to `out`.
+    pub fn new(out: W) -> Self {
+        Self {
+            out,
+            next: 0,
+            pending: Default::default(),
+            written: 0,
+            failed: 0,
+        }
+    }
+
+    /// Queues a finished run's row and writes whatever is now in order.
+    pub fn push(&mut self, (pos, run, result): FinishedRun) -> std::io::Result<()> {
+        self.failed += usize::from(result.is_err());
+        self.pending.insert(pos, row(&run, &result) + "\n");
+        while let Some(line) = self.pending.remove(&self.next) {
+            self.write_line(&line)?;
+            self.written += 1;
+            self.next += 1;
+        }
+        Ok(())
+    }
+
+    /// Writes the held-back rows (a stopped sweep's out-of-order finishes).
+    pub fn flush_all(&mut self) -> std::io::Result<()> {
+        for (_, line) in std::mem::take(&mut self.pending) {
+            self.write_line(&line)?;
+            self.written += 1;
+        }
+        Ok(())
+    }
+
+    /// Writes the header line.
+    pub fn header(&mut self, header: &str) -> std::io::Result<()> {
+        self.write_line(&format!("{header}\n"))
+    }
+
+    /// Writes one line whole and flushes it.
+    fn write_line(&mut self, line: &str) -> std::io::Result<()> {
+        self.out.write_all(line.as_bytes())?;
+        self.out.flush()
+    }
+}
+
+/// For `--resume`: the indices of the complete rows of an earlier sweep's CSV, and the length
+/// of its text up to the last complete line (a cut last line is dropped). The header, if any,
+/// must equal `header`.
+pub fn completed_rows(text: &str, header: &str) -> Result<(BTreeSet<usize>, usize), String> {
+    let complete = text.rfind('\n').map_or(0, |i| i + 1);
+    let mut done = BTreeSet::new();
+    for (n, line) in text[..complete].lines().enumerate() {
+        if n == 0 && line.starts_with("index,") {
+            if line != header {
+                return Err(format!(
+                    "--resume: the file's header differs from this sweep's ({line:?} vs {header:?})"
+                ));
+            }
+            continue;
+        }
+        let first = line.split(',').next().unwrap_or("");
+        let index = first.parse::<usize>().map_err(|_| {
+            format!("--resume: line {} does not start with a row index: {first:?}", n + 1)
+        })?;
+        done.insert(index);
+    }
+    Ok((done, complete))
 }

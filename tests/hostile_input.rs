@@ -63,6 +63,19 @@ fn cases() -> Vec<(String, &'static str)> {
         (format!("x = {}{}\n{f}", "[".repeat(5000), "]".repeat(5000)), "nested deeper"),
         (format!("{f}\n[sim\nduration_s = 3\n"), "line"),
         (format!("{f}wings = 2\n"), "wings"),
+        // What the model derives from the numbers (these passed validation and then panicked).
+        with("[quadrotor]\nmass_kg = 1e-300", "quadrotor.mass_kg"),
+        with("[quadrotor]\ninertia_kgm2 = [1e-200, 1e-200, 1e-200]", "quadrotor.inertia_kgm2[0]"),
+        with("[quadrotor]\nthrust_coeff = 1.0", "quadrotor.thrust_coeff"),
+        with("[quadrotor]\nrotor_speed_min_radps = 300.0", "quadrotor.rotor_speed_min_radps"),
+        (format!("{f}[[faults]]\nkind = \"solver_failure\"\ntime_s = 1.0\nduration_s = 1e17\n"), "faults[0].duration_s"),
+        (format!("{f}[[faults]]\nkind = \"wind\"\nvelocity_mps = [1.0, 0.0, 0.0]\ngust_period_s = 1e300\n"), "faults[0].gust_period_s"),
+        // Silently dropped or contradictory values.
+        (format!("{f}[[obstacles]]\ncenter_m = [5.0, 5.0, 5.0, 7.0]\nradius_m = 1.0\n"), "center_m"),
+        ("[[formations]]\noffsets_m = [[0.0, 0.0, 0.0, 1.0]]\nstart_m = [0.0, 0.0, 1.0]\n".to_string(), "offsets_m"),
+        ("[[formations]]\noffsets_m = [[0.0, 0.0, 0.0]]\nstart_m = [0.0, 0.0, 1.0, 2.0]\n".to_string(), "start_m"),
+        with("[planner.obstacle]\ndanger_m = 1.0", "planner.obstacle.danger_m"),
+        with("[planner.vehicle]\ndanger_m = 0.3", "planner.vehicle.danger_m"),
         ("\u{0}\u{1}\u{2}".to_string(), "invalid scenario"),
     ]
 }

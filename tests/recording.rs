@@ -4,7 +4,6 @@
 mod common;
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::io::BufReader;
 
 use quadswarm::prelude::*;
 use quadswarm::recording::{RecordOptions, RecordRate};
@@ -105,17 +104,6 @@ fn mcap_file_has_channels_schemas_counts_and_valid_json() {
     assert!(summary.sim_time_s > 9.99);
 }
 
-fn chunks_of(msgs: impl IntoIterator<Item = rerun::log::LogMsg>) -> BTreeMap<String, usize> {
-    let mut rows: BTreeMap<String, usize> = BTreeMap::new();
-    for msg in msgs {
-        if let rerun::log::LogMsg::ArrowMsg(_, arrow) = msg {
-            let chunk = rerun::log::Chunk::from_arrow_msg(&arrow).expect("chunk decodes");
-            *rows.entry(chunk.entity_path().to_string()).or_default() += chunk.num_rows();
-        }
-    }
-    rows
-}
-
 fn expect_rerun_content(rows: &BTreeMap<String, usize>, samples: usize) {
     let paths: BTreeSet<&str> = rows.keys().map(|s| s.as_str()).collect();
     for p in [
@@ -164,7 +152,7 @@ fn rerun_memory_sink_holds_every_entity_path_and_row() {
     sim.run(None, |_, _| {});
     let (_, errors) = sim.finish();
     assert!(errors.is_empty(), "{errors:?}");
-    let rows = chunks_of(storage.take());
+    let rows = common::chunks_of(storage.take());
     expect_rerun_content(&rows, 200);
 }
 
@@ -182,7 +170,7 @@ fn rerun_swarm_is_batched_and_aggregated() {
     sim.run(None, |_, _| {});
     let (_, errors) = sim.finish();
     assert!(errors.is_empty(), "{errors:?}");
-    let rows = chunks_of(storage.take());
+    let rows = common::chunks_of(storage.take());
     let samples = 100;
     for p in [
         "/world/swarm/bodies",
@@ -205,13 +193,6 @@ fn rerun_swarm_is_batched_and_aggregated() {
     assert_eq!(rows["/plots/attitude/0"], samples + 1);
 }
 
-fn decode_rrd(path: &std::path::Path) -> BTreeMap<String, usize> {
-    let file = std::fs::File::open(path).expect("rrd exists");
-    let decoder = rerun::external::re_log_encoding::DecoderApp::decode_eager(BufReader::new(file))
-        .expect("rrd decodes");
-    chunks_of(decoder.map(|m| m.expect("message decodes")))
-}
-
 #[test]
 fn rrd_file_decodes_with_rerun() {
     let dir = std::env::temp_dir().join(format!("quadswarm-rrd-{}", std::process::id()));
@@ -228,7 +209,7 @@ fn rrd_file_decodes_with_rerun() {
     sim.run(None, |_, _| {});
     let (_, errors) = sim.finish();
     assert!(errors.is_empty(), "{errors:?}");
-    expect_rerun_content(&decode_rrd(&path), 200);
+    expect_rerun_content(&common::decode_rrd(&path), 200);
 }
 
 #[test]
@@ -258,7 +239,7 @@ fn sigint_stops_the_run_and_leaves_every_recording_readable() {
     let out = child.wait_with_output().expect("binary ends");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(130), "{stderr}");
-    assert!(stderr.contains("interrupted at t ="), "{stderr}");
+    assert!(stderr.contains("interrupted (SIGINT) at t ="), "{stderr}");
     assert!(stderr.contains("contacts"), "summary printed: {stderr}");
     let bytes = std::fs::read(&mcap_path).unwrap();
     assert!(
@@ -270,7 +251,7 @@ fn sigint_stops_the_run_and_leaves_every_recording_readable() {
     let (times, _) = read_mcap(&bytes);
     assert_eq!(times["/summary"].len(), 1);
     assert!(times["/vehicles/0/state"].len() > 50);
-    let rows = decode_rrd(&rrd);
+    let rows = common::decode_rrd(&rrd);
     assert!(rows["/world/vehicles/0"] > 50);
     for stem in [
         "fig3_trajectories_top",

@@ -58,6 +58,19 @@ pub struct AttitudeMpcStats(pub LayerStats);
 #[derive(Component, Debug, Clone, Default)]
 pub struct PlannerStats(pub LayerStats);
 
+/// What one vehicle's planner heard of its neighbours' plans (merged into the summary's
+/// `plan_exchange`): a lossy, delayed or range-limited link shows here.
+#[derive(Component, Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PlanLinkStats {
+    /// Neighbour plans used (a neighbour within planning range whose plan arrived).
+    pub received: u64,
+    /// Neighbours within planning range whose plan did not arrive (lost, out of range, or
+    /// older than the horizon): planned around as unseen.
+    pub missed: u64,
+    /// Sum of the received plans' ages [planner ticks] (1 = last tick's, the Jacobi exchange).
+    pub age_ticks_sum: u64,
+}
+
 /// Counts and timings of one layer.
 #[derive(Debug, Clone, Default)]
 pub struct LayerStats {

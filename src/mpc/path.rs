@@ -142,7 +142,7 @@ mod tests {
         assert_eq!(end.velocity, DVec3::ZERO);
         let mid = p.sample(1.5);
         assert!((mid.velocity.length() - 0.5).abs() < 1e-12);
-        assert!((mid.position - DVec3::new(0.0, 0.0, 1.5)).length() - 0.375 < 1e-12);
+        assert!(((mid.position - DVec3::new(0.0, 0.0, 1.5)).length() - 0.375).abs() < 1e-12);
     }
 
     #[test]

@@ -6,7 +6,6 @@ use crate::components::{
     Formation, MemberOf, Obstacle, Plan, PlannerState, PlannerStats, QuadParams, Quadrotor,
     RigidBody, VehicleId,
 };
-use crate::mpc::lower::LowerLayerModel;
 use crate::mpc::planner::PlannerSolver;
 use crate::mpc::quadrotor::{Actuation, QuadState};
 use crate::resources::{CollisionConfig, LowerLayer, ObstacleList, PlannerConfig};
@@ -19,9 +18,7 @@ pub struct ScenarioPlugin(pub ValidScenario);
 impl Plugin for ScenarioPlugin {
     fn build(&self, app: &mut App) {
         let v = &self.0;
-        let [z, xy, att] = v.lower;
-        let mut model = LowerLayerModel::new(v.airframe, z, xy, att, v.tilt_max_rad)
-            .expect("validated weights give positive-definite Hessians");
+        let mut model = v.lower_model.clone();
         model.position_limits = v.scenario.position_mpc.limits;
         model.attitude_limits = v.scenario.attitude_mpc.limits;
         let world = app.world_mut();
@@ -70,6 +67,7 @@ impl Plugin for ScenarioPlugin {
                     MemberOf { formation, slot },
                     Plan::default(),
                     PlannerStats::default(),
+                    crate::components::PlanLinkStats::default(),
                 ));
                 e.insert(crate::components::RotorCommand {
                     u1_n: hover.u1_n,

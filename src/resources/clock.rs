@@ -16,6 +16,13 @@ impl SimClock {
     pub fn time_s(&self) -> f64 {
         self.tick as f64 * self.dt_s
     }
+
+    /// Time of the state this tick's integration produced [s]: systems after `Integrate`
+    /// (the monitor, the recorders) see the state at (tick + 1)·dt, since the clock
+    /// advances last.
+    pub fn integrated_time_s(&self) -> f64 {
+        self.tick.saturating_add(1) as f64 * self.dt_s
+    }
 }
 
 /// How many base ticks each layer's period spans.

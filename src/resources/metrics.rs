@@ -31,7 +31,8 @@ pub struct RunMetrics {
     pub max_tilt_rad: f64,
     /// Vehicle-ticks with a non-finite state.
     pub nonfinite_states: u64,
-    /// First time every vehicle was within the goal tolerance [s].
+    /// First time every formation's leader was within 0.1 m of its last waypoint [s]
+    /// (a formation lost entirely never arrives).
     pub time_to_goal_s: Option<f64>,
     /// Pairs in contact on the last check (to count contacts on entry).
     pub touching_pairs: Vec<(u32, u32)>,

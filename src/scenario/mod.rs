@@ -3,6 +3,7 @@
 pub mod error;
 pub mod schema;
 pub mod shapes;
+mod triple;
 pub mod validate;
 
 pub use error::ScenarioError;
@@ -52,6 +53,37 @@ fn check_nesting(text: &str) -> Result<(), ScenarioError> {
     Ok(())
 }
 
+/// The first `[[faults]]` value of the wrong type, named by its key (`faults[1].vehicle`).
+fn fault_type_error(text: &str) -> Option<ScenarioError> {
+    let table: toml::Table = text.parse().ok()?;
+    let faults = table.get("faults")?.as_array()?;
+    for (i, f) in faults.iter().enumerate() {
+        let Some(t) = f.as_table() else {
+            return Some(ScenarioError::invalid(format!("faults[{i}]"), "must be a table"));
+        };
+        for (k, v) in t {
+            let key = format!("faults[{i}].{k}");
+            let bad = match k.as_str() {
+                "vehicle" | "rotor" | "delay_ticks" => (!v
+                    .as_integer()
+                    .is_some_and(|n| (0..=i64::from(u32::MAX)).contains(&n)))
+                .then_some("must be an integer in 0..=4294967295"),
+                "velocity_mps" => (!v.as_array().is_some_and(|a| {
+                    a.len() == 3 && a.iter().all(|x| x.is_float() || x.is_integer())
+                }))
+                .then_some("must be 3 numbers [x, y, z]"),
+                "kind" => (!v.is_str()).then_some("must be a string"),
+                "region" => (!v.is_table()).then_some("must be a table { min_m, max_m }"),
+                _ => (!(v.is_float() || v.is_integer())).then_some("must be a number"),
+            };
+            if let Some(what) = bad {
+                return Some(ScenarioError::invalid(key, format!("{what}, got {v}")));
+            }
+        }
+    }
+    None
+}
+
 /// Largest scenario file accepted [bytes].
 pub const MAX_FILE_BYTES: u64 = 16 * 1024 * 1024;
 
@@ -60,7 +92,11 @@ impl Scenario {
     pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
         check_nesting(text)?;
         toml::from_str(text).map_err(|e| {
-            ScenarioError::Parse(format!("invalid scenario: {}", e.to_string().trim_end()))
+            // serde reads `[[faults]]` (tagged by `kind`) through a buffer that loses the key
+            // of a mistyped value; name it ourselves.
+            fault_type_error(text).unwrap_or_else(|| {
+                ScenarioError::Parse(format!("invalid scenario: {}", e.to_string().trim_end()))
+            })
         })
     }
 

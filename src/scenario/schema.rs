@@ -44,8 +44,10 @@ pub struct Scenario {
 #[serde(deny_unknown_fields)]
 pub struct RegionSection {
     /// Lower corner [m].
+    #[serde(deserialize_with = "super::triple::exact")]
     pub min_m: [f64; 3],
     /// Upper corner [m].
+    #[serde(deserialize_with = "super::triple::exact")]
     pub max_m: [f64; 3],
 }
 
@@ -92,6 +94,7 @@ pub enum FaultSection {
         #[serde(default)]
         time_s: f64,
         /// Mean wind [m/s].
+        #[serde(deserialize_with = "super::triple::exact")]
         velocity_mps: [f64; 3],
         /// Gust amplitude along the mean wind [m/s] (1 − cos gusts). Default 0.
         #[serde(default)]
@@ -164,6 +167,7 @@ pub struct QuadrotorSection {
     /// Arm length [m]. Default 0.21.
     pub arm_m: f64,
     /// Principal inertias [kg·m²]. Default [0.004, 0.004, 0.0084].
+    #[serde(deserialize_with = "super::triple::exact")]
     pub inertia_kgm2: [f64; 3],
     /// Thrust factor b [N·s²]. Default 3.13e-5.
     pub thrust_coeff: f64,
@@ -210,12 +214,14 @@ pub struct PositionMpcSection {
     /// z tracking weight R_z. Default 1e4.
     pub z_tracking_weight: f64,
     /// z weight spread over (error, rate, integral). Default [1, 0.1, 0.1].
+    #[serde(deserialize_with = "super::triple::exact")]
     pub z_state_weights: [f64; 3],
     /// xy input weight Q_xy. Default 10.
     pub xy_input_weight: f64,
     /// xy tracking weight R_xy. Default 1e4.
     pub xy_tracking_weight: f64,
     /// xy weight spread. Default [1, 0.1, 0.1].
+    #[serde(deserialize_with = "super::triple::exact")]
     pub xy_state_weights: [f64; 3],
     /// Tilt limit θ_max [deg]. Default 30.
     pub tilt_max_deg: f64,
@@ -254,6 +260,7 @@ pub struct AttitudeMpcSection {
     /// Tracking weight R_η. Default 1e4.
     pub tracking_weight: f64,
     /// Weight spread over (angle error, rate, integral). Default [1, 0, 1].
+    #[serde(deserialize_with = "super::triple::exact")]
     pub state_weights: [f64; 3],
     /// When a rotor limit would bind: "qp" or "clip". Default "qp".
     pub limits: LimitHandling,
@@ -419,14 +426,17 @@ pub struct ShapeSection {
 pub struct FormationSection {
     /// Slot targets relative to the leader; slot 0 is the leader at [0, 0, 0].
     #[serde(default)]
+    #[serde(deserialize_with = "super::triple::exact_opt_vec")]
     pub offsets_m: Option<Vec<[f64; 3]>>,
     /// Or a generated shape.
     #[serde(default)]
     pub shape: Option<ShapeSection>,
     /// Leader start [m]; vehicle i spawns at start + offset_i.
+    #[serde(deserialize_with = "super::triple::exact")]
     pub start_m: [f64; 3],
     /// Leader reference path after the start [m].
     #[serde(default)]
+    #[serde(deserialize_with = "super::triple::exact_vec")]
     pub waypoints_m: Vec<[f64; 3]>,
     /// Cruise speed V [m/s]. Default 1.
     #[serde(default = "default_cruise")]
@@ -449,6 +459,7 @@ fn default_ramp() -> f64 {
 #[serde(deny_unknown_fields)]
 pub struct ObstacleSection {
     /// Centre [m].
+    #[serde(deserialize_with = "super::triple::exact")]
     pub center_m: [f64; 3],
     /// Radius [m].
     pub radius_m: f64,

@@ -5,13 +5,17 @@ use glam::DVec3;
 use super::error::ScenarioError;
 use super::schema::{FormationSection, Scenario};
 use super::shapes::shape_offsets;
-use crate::mpc::axis::AxisWeights;
+use crate::mpc::axis::{AxisMpc, AxisWeights};
+use crate::mpc::lower::LowerLayerModel;
 use crate::mpc::path::ReferencePath;
 use crate::mpc::planner::{ObstacleParams, PlannerParams, SphereObstacle, VehicleParams};
 use crate::mpc::quadrotor::{Airframe, GRAVITY};
 
 /// Most vehicles one scenario may hold.
 pub const MAX_VEHICLES: usize = 100_000;
+/// Largest magnitude of any coordinate or vector component in a scenario [m, m/s, ...]:
+/// a 2000 km box, far beyond any swarm, keeps every derived distance finite.
+pub const MAX_COORDINATE: f64 = 1.0e6;
 /// Longest simulated time [s].
 pub const MAX_DURATION_S: f64 = 1.0e6;
 
@@ -50,6 +54,9 @@ pub struct ValidScenario {
     pub body_radius_m: f64,
     /// z, xy and attitude loop weights.
     pub lower: [AxisWeights; 3],
+    /// The lower layer's gains built from them (checked positive definite here, so that
+    /// building a simulation cannot fail on them).
+    pub lower_model: LowerLayerModel,
     /// Tilt limit [rad].
     pub tilt_max_rad: f64,
     /// Planner parameters.
@@ -123,9 +130,12 @@ impl Check {
             ))
         }
     }
+    /// Three finite coordinates, each within ±[`MAX_COORDINATE`].
     fn vec3(&self, v: [f64; 3]) -> Result<DVec3, ScenarioError> {
         for (i, c) in v.iter().enumerate() {
-            at(format!("{}[{i}]", self.key)).finite(*c)?;
+            let k = at(format!("{}[{i}]", self.key));
+            k.finite(*c)?;
+            k.at_most(c.abs(), MAX_COORDINATE)?;
         }
         Ok(DVec3::from_array(v))
     }
@@ -212,6 +222,116 @@ fn resolve_formation(i: usize, f: &FormationSection) -> Result<ResolvedFormation
     })
 }
 
+/// Airframe mass range [kg]: a micro drone to a heavy lifter.
+pub const MASS_RANGE_KG: (f64, f64) = (1e-3, 1e3);
+/// Principal inertia range [kg m²].
+pub const INERTIA_RANGE_KGM2: (f64, f64) = (1e-9, 1e3);
+/// Arm length range [m].
+pub const ARM_RANGE_M: (f64, f64) = (1e-3, 10.0);
+/// Largest drag-to-thrust coefficient ratio d/b [m].
+pub const DRAG_TO_THRUST_MAX_M: f64 = 1.0;
+/// Largest rotor inertia as a share of the smaller roll/pitch inertia.
+pub const ROTOR_TO_BODY_INERTIA_MAX: f64 = 0.05;
+/// Largest collision radius [m].
+pub const MAX_BODY_RADIUS_M: f64 = 10.0;
+/// Thrust-to-weight ratios the model is checked for (above 1.05 to climb at all).
+pub const THRUST_TO_WEIGHT_RANGE: (f64, f64) = (1.05, 50.0);
+
+/// What the model derives from the airframe: physical ranges, thrust-to-weight, and a hover
+/// rotor speed inside the rotor limits.
+fn check_airframe(a: &Airframe) -> Result<(), ScenarioError> {
+    let in_range = |key: &str, v: f64, (lo, hi): (f64, f64)| {
+        if (lo..=hi).contains(&v) {
+            Ok(())
+        } else {
+            Err(ScenarioError::invalid(
+                key,
+                format!("must be between {lo:e} and {hi:e}, got {v:e}"),
+            ))
+        }
+    };
+    in_range("quadrotor.mass_kg", a.mass_kg, MASS_RANGE_KG)?;
+    for (i, v) in a.inertia_kgm2.to_array().iter().enumerate() {
+        in_range(&format!("quadrotor.inertia_kgm2[{i}]"), *v, INERTIA_RANGE_KGM2)?;
+    }
+    in_range("quadrotor.arm_m", a.arm_m, ARM_RANGE_M)?;
+    // The gyroscopic coupling Jr·Ωr/I must stay a small correction: rotors far lighter than
+    // the body.
+    let i_min = a.inertia_kgm2.x.min(a.inertia_kgm2.y);
+    in_range(
+        "quadrotor.rotor_inertia_kgm2",
+        a.rotor_inertia_kgm2,
+        (0.0, ROTOR_TO_BODY_INERTIA_MAX * i_min),
+    )?;
+    in_range("quadrotor.rotor_speed_max_radps", a.rotor_speed_max_radps, (1.0, 1e5))?;
+    let weight = a.mass_kg * GRAVITY;
+    let ratio = a.max_thrust_n() / weight;
+    let (lo, hi) = THRUST_TO_WEIGHT_RANGE;
+    if !ratio.is_finite() || ratio <= lo {
+        return Err(ScenarioError::invalid(
+            "quadrotor.rotor_speed_max_radps",
+            format!(
+                "gives {:.3} N of thrust, too little to lift {:.3} N (thrust-to-weight must exceed {lo}), got {}",
+                a.max_thrust_n(),
+                weight,
+                a.rotor_speed_max_radps
+            ),
+        ));
+    }
+    if ratio > hi {
+        return Err(ScenarioError::invalid(
+            "quadrotor.thrust_coeff",
+            format!(
+                "gives a thrust-to-weight ratio of {ratio:.3e} with mass_kg = {} and rotor_speed_max_radps = {} (at most {hi}), got {}",
+                a.mass_kg, a.rotor_speed_max_radps, a.thrust_coeff
+            ),
+        ));
+    }
+    // Yaw torque per thrust, d/b, is a length of the order of a few centimetres.
+    in_range(
+        "quadrotor.drag_coeff",
+        a.drag_coeff,
+        (a.thrust_coeff * 1e-6, a.thrust_coeff * DRAG_TO_THRUST_MAX_M),
+    )?;
+    let hover = a.hover_rotor_speed_radps();
+    if !(hover.is_finite() && hover > a.rotor_speed_min_radps) {
+        return Err(ScenarioError::invalid(
+            "quadrotor.rotor_speed_min_radps",
+            format!("must be below the hover rotor speed ({hover:.3} rad/s), got {}", a.rotor_speed_min_radps),
+        ));
+    }
+    Ok(())
+}
+
+/// Builds the lower layer's condensed MPCs, naming the key whose value breaks one (a
+/// Hessian that is not finite and positive definite).
+fn lower_model(
+    frame: Airframe,
+    [z, xy, att]: [AxisWeights; 3],
+    tilt_max_rad: f64,
+) -> Result<LowerLayerModel, ScenarioError> {
+    let i = frame.inertia_kgm2;
+    let broken = |key: &str, what: &str| {
+        ScenarioError::invalid(
+            key,
+            format!("gives the {what} MPC a Hessian that is not finite and positive definite"),
+        )
+    };
+    if AxisMpc::new(&z, 1.0 / frame.mass_kg).is_none() {
+        return Err(broken("position_mpc.z_state_weights", "z"));
+    }
+    for (k, b) in [frame.arm_m / i.x, frame.arm_m / i.y, 1.0 / i.z].iter().enumerate() {
+        if AxisMpc::new(&att, *b).is_none() {
+            return Err(broken(&format!("quadrotor.inertia_kgm2[{k}]"), "attitude"));
+        }
+    }
+    if AxisMpc::new(&xy, frame.max_thrust_n() / frame.mass_kg).is_none() {
+        return Err(broken("position_mpc.xy_state_weights", "xy"));
+    }
+    LowerLayerModel::new(frame, z, xy, att, tilt_max_rad)
+        .ok_or_else(|| broken("position_mpc", "lower-layer"))
+}
+
 impl Scenario {
     /// Checks every value and cross-field rule, and derives the run data.
     pub fn validate(&self) -> Result<ValidScenario, ScenarioError> {
@@ -250,18 +370,9 @@ impl Scenario {
                 ),
             ));
         }
-        if airframe.max_thrust_n() <= airframe.mass_kg * GRAVITY * 1.05 {
-            return Err(ScenarioError::invalid(
-                "quadrotor.rotor_speed_max_radps",
-                format!(
-                    "gives {:.3} N of thrust, too little to lift {:.3} N, got {}",
-                    airframe.max_thrust_n(),
-                    airframe.mass_kg * GRAVITY,
-                    q.rotor_speed_max_radps
-                ),
-            ));
-        }
+        check_airframe(&airframe)?;
         let body_radius_m = at("quadrotor.body_radius_m").positive(q.body_radius_m)?;
+        at("quadrotor.body_radius_m").at_most(body_radius_m, MAX_BODY_RADIUS_M)?;
 
         let p = &self.position_mpc;
         let position_every = at("position_mpc.period_s").ticks(p.period_s, dt)?;
@@ -333,6 +444,19 @@ impl Scenario {
                     .finite(pl.vehicle.tie_break_rad)?,
             },
         };
+        for (section, danger, margin) in [
+            ("obstacle", pl.obstacle.danger_m, pl.obstacle.margin_m),
+            ("vehicle", pl.vehicle.danger_m, pl.vehicle.margin_m),
+        ] {
+            if danger < margin {
+                return Err(ScenarioError::invalid(
+                    format!("planner.{section}.danger_m"),
+                    format!(
+                        "must be >= planner.{section}.margin_m ({margin}): the danger zone cannot lie inside the minimum distance, got {danger}"
+                    ),
+                ));
+            }
+        }
         at("planner.obstacle.tie_break_rad").at_most(pl.obstacle.tie_break_rad.abs(), 1.0)?;
         at("planner.vehicle.tie_break_rad").at_most(pl.vehicle.tie_break_rad.abs(), 1.0)?;
 
@@ -419,6 +543,7 @@ impl Scenario {
 
         let total_ticks = (duration / dt).round() as u64;
         let faults = resolve_faults(&self.faults, dt, duration, vehicles)?;
+        let lower_model = lower_model(airframe, [z, xy, att], tilt.to_radians())?;
         Ok(ValidScenario {
             scenario: self.clone(),
             rates: Rates {
@@ -430,6 +555,7 @@ impl Scenario {
             airframe,
             body_radius_m,
             lower: [z, xy, att],
+            lower_model,
             tilt_max_rad: tilt.to_radians(),
             planner,
             formations,
@@ -549,10 +675,13 @@ fn resolve_faults(
                     wind: Wind {
                         velocity_mps: v,
                         gust_mps: g,
-                        gust_period_s: at(key("gust_period_s")).positive(*gust_period_s)?,
+                        gust_period_s: at(key("gust_period_s"))
+                            .positive(*gust_period_s)
+                            .and_then(|v| at(key("gust_period_s")).at_most(v, MAX_DURATION_S))?,
                         turbulence_mps: tu,
                         turbulence_time_s: at(key("turbulence_time_s"))
-                            .positive(*turbulence_time_s)?,
+                            .positive(*turbulence_time_s)
+                            .and_then(|v| at(key("turbulence_time_s")).at_most(v, MAX_DURATION_S))?,
                         region,
                     },
                 }
@@ -563,6 +692,7 @@ fn resolve_faults(
                 vehicle: v,
             } => {
                 let d = at(key("duration_s")).positive(*duration_s)?;
+                at(key("duration_s")).at_most(d, MAX_DURATION_S)?;
                 let start = tick(*time_s)?;
                 let vehicle = match v {
                     Some(v) => Some(vehicle(*v)?),
@@ -570,7 +700,7 @@ fn resolve_faults(
                 };
                 Fault::SolverFailure {
                     tick: start,
-                    until: start + (d / dt).round() as u64,
+                    until: start.saturating_add((d / dt).round() as u64),
                     vehicle,
                 }
             }

@@ -113,7 +113,7 @@ pub fn apply_faults(
                     &clock,
                     "solver_failure",
                     who,
-                    format!("planner QPs fail for {} ticks", until - tick),
+                    format!("planner QPs fail for {} ticks", until.saturating_sub(tick)),
                 ));
             }
         }
@@ -209,7 +209,7 @@ pub fn apply_wind(
         let mut covered = None;
         for (start, w) in &active.winds {
             if w.covers(p) {
-                air += w.mean_and_gust((clock.tick - start) as f64 * clock.dt_s);
+                air += w.mean_and_gust(clock.tick.saturating_sub(*start) as f64 * clock.dt_s);
                 covered.get_or_insert(*w);
             }
         }

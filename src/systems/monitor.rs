@@ -5,10 +5,24 @@ use bevy_ecs::prelude::*;
 use crate::components::{Formation, MemberOf, Quadrotor, RigidBody, VehicleId};
 use crate::resources::{CollisionConfig, MONITOR_RANGE_M, ObstacleList, RunMetrics, SimClock};
 
-/// Largest acceleration a vehicle is assumed capable of when bounding how far a pair can close
-/// between two attitude ticks [m/s²] (10 g: several times what the rotors and the modelled
-/// disturbances give).
-const MAX_ACCEL_MPS2: f64 = 100.0;
+/// Extra acceleration allowed for in the closing bound [m/s²]: covers the change of a wind
+/// disturbance within one attitude period and rounding.
+const ACCEL_MARGIN_MPS2: f64 = 1.0;
+
+/// The largest acceleration any vehicle can have until the next attitude tick [m/s²]: full
+/// thrust over its mass plus gravity (a vehicle thrusting down-wards at full tilt cannot
+/// exceed it), plus twice the largest disturbance now or so far in the run.
+pub fn max_acceleration_mps2<'a>(
+    vehicles: impl Iterator<Item = (&'a crate::mpc::quadrotor::Airframe, f64)>,
+    peak_disturbance_mps2: f64,
+) -> f64 {
+    let (mut thrust, mut disturbance) = (0.0f64, peak_disturbance_mps2);
+    for (frame, d) in vehicles {
+        thrust = thrust.max(frame.max_thrust_n() / frame.mass_kg);
+        disturbance = disturbance.max(d);
+    }
+    thrust + crate::mpc::quadrotor::GRAVITY + 2.0 * disturbance + ACCEL_MARGIN_MPS2
+}
 
 /// Vehicle-vehicle (centre distance < 2 body radii) and vehicle-obstacle (distance to the
 /// surface < body radius) contacts, counted on entry. Runs every base tick so no contact is
@@ -69,15 +83,20 @@ pub fn detect_collisions(
     // Obstacles near each vehicle as of the last attitude tick: in 5 ticks a vehicle moves
     // centimetres, far less than the 6 m margin, so no contact can be missed.
     let n = m.points.len();
-    if m.near_offsets.len() != n + 1 {
-        // Before the first attitude tick (or after the swarm changed): every obstacle.
-        let all = obstacles.0.len() as u32;
-        m.near_obstacles = (0..n as u32).flat_map(|_| 0..all).collect();
-        m.near_offsets = (0..=n as u32).map(|i| i * all).collect();
-    }
+    // Before the first attitude tick (or after the swarm changed) every obstacle is a
+    // candidate; that list is not materialised (n × obstacles entries).
+    let near_ready = m.near_offsets.len() == n + 1;
+    let every: Vec<u32> = if near_ready {
+        Vec::new()
+    } else {
+        (0..u32::try_from(obstacles.0.len()).unwrap_or(u32::MAX)).collect()
+    };
     for (i, p) in m.points.iter().enumerate() {
-        let candidates =
-            &m.near_obstacles[m.near_offsets[i] as usize..m.near_offsets[i + 1] as usize];
+        let candidates = if near_ready {
+            &m.near_obstacles[m.near_offsets[i] as usize..m.near_offsets[i + 1] as usize]
+        } else {
+            &every[..]
+        };
         for &k in candidates {
             let o = &obstacles.0[k as usize];
             let clearance = (*p - o.center).length() - o.radius;
@@ -113,7 +132,11 @@ pub fn measure_separation(
     rates: Res<crate::resources::SimRates>,
     obstacles: Res<ObstacleList>,
     mut metrics: ResMut<RunMetrics>,
-    vehicles: Query<&RigidBody, (With<Quadrotor>, Without<crate::components::Lost>)>,
+    faults: Option<Res<crate::resources::ActiveFaults>>,
+    vehicles: Query<
+        (&RigidBody, &crate::components::QuadParams, Option<&crate::components::Disturbance>),
+        (With<Quadrotor>, Without<crate::components::Lost>),
+    >,
     mut near: Local<Vec<usize>>,
 ) {
     let m = &mut *metrics;
@@ -152,11 +175,17 @@ pub fn measure_separation(
     let horizon_s = rates.attitude_every as f64 * clock.dt_s;
     let max_speed = vehicles
         .iter()
-        .map(|b| b.0.velocity.length())
+        .map(|(b, _, _)| b.0.velocity.length())
         .fold(0.0, f64::max);
+    let max_accel = max_acceleration_mps2(
+        vehicles
+            .iter()
+            .map(|(_, q, d)| (&q.0, d.map_or(0.0, |d| d.linear_mps2.length()))),
+        faults.map_or(0.0, |f| f.max_disturbance_mps2),
+    );
     let contact = 2.0 * config.body_radius_m;
-    let candidate_reach =
-        contact + 2.0 * (max_speed + MAX_ACCEL_MPS2 * horizon_s) * horizon_s + 0.05;
+    let candidate_reach = contact + 2.0 * (max_speed + max_accel * horizon_s) * horizon_s + 0.05;
+    // A non-finite reach (a diverged vehicle) falls back to the exhaustive check every tick.
     let collect = candidate_reach <= MONITOR_RANGE_M;
     let RunMetrics {
         range_grid,
@@ -221,13 +250,15 @@ pub fn sample_flight_metrics(
             }
         }
     }
-    let mut all_leaders_home = true;
+    // Every formation needs a surviving leader at its goal: a formation lost entirely never
+    // arrives, and no vehicles at all is not an arrival.
+    let mut leaders_home = 0usize;
     for (_, body, member) in vehicles.iter() {
         let Ok((_, f)) = formations.get(member.formation) else {
             continue;
         };
         if member.slot == 0 {
-            all_leaders_home &= (body.0.position - f.path.goal()).length() < 0.1;
+            leaders_home += usize::from((body.0.position - f.path.goal()).length() < 0.1);
             continue;
         }
         let Ok((_, leader, _)) = vehicles.get(f.leader) else {
@@ -250,7 +281,9 @@ pub fn sample_flight_metrics(
             m.formation_free_max_m = m.formation_free_max_m.max(e);
         }
     }
+    let all_leaders_home = leaders_home > 0 && leaders_home == formations.iter().count();
     if all_leaders_home && m.time_to_goal_s.is_none() {
-        m.time_to_goal_s = Some(clock.time_s());
+        // The state measured here is the one after this tick's integration.
+        m.time_to_goal_s = Some(clock.integrated_time_s());
     }
 }

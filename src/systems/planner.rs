@@ -22,7 +22,10 @@ struct Scratch {
     /// Rebuilds one term at a time to price it at the chosen plan.
     pricing: Option<QpBuilder>,
     x: Vec<f64>,
+    /// The linearisation the accepted SQP pass was solved about.
     relinearized: Vec<DVec3>,
+    /// The next pass's linearisation.
+    candidate: Vec<DVec3>,
     neighbour_plans: Vec<DVec3>,
     leader_plan: Vec<DVec3>,
 }
@@ -46,6 +49,7 @@ pub fn plan_trajectories(
         &mut Plan,
         &mut PlannerStats,
         &mut PlannerTermCosts,
+        Option<&mut crate::components::PlanLinkStats>,
     )>,
 ) {
     let params = &config.0;
@@ -54,7 +58,7 @@ pub fn plan_trajectories(
     let range = params.neighbour_range_m();
     vehicles.par_iter_mut().for_each_init(
         Scratch::default,
-        |scratch, (id, body, member, mut solver, mut plan, mut stats, mut costs)| {
+        |scratch, (id, body, member, mut solver, mut plan, mut stats, mut costs, links)| {
             let started = Instant::now();
             let Some(&me) = exchange
                 .index_of
@@ -93,7 +97,7 @@ pub fn plan_trajectories(
             let received = |j: usize, out: &mut Vec<DVec3>| match &link {
                 None => {
                     out.extend_from_slice(&exchange.board.entries[j].plan);
-                    true
+                    Some(1)
                 }
                 Some(l) => receive_plan(
                     &exchange,
@@ -110,19 +114,26 @@ pub fn plan_trajectories(
             };
             // Links that lose a plan, or are out of range, leave that neighbour unseen.
             let mut kept = 0;
+            let mut age_sum = 0u64;
             for idx in 0..scratch.neighbours.len() {
                 let j = scratch.neighbours[idx];
-                if received(j, &mut scratch.neighbour_plans) {
+                if let Some(age) = received(j, &mut scratch.neighbour_plans) {
                     scratch.neighbours[kept] = j;
                     kept += 1;
+                    age_sum += age as u64;
                 }
+            }
+            if let Some(mut l) = links {
+                l.received += kept as u64;
+                l.missed += (scratch.neighbours.len() - kept) as u64;
+                l.age_ticks_sum += age_sum;
             }
             scratch.neighbours.truncate(kept);
             scratch.leader_plan.clear();
             let leader_plan: &[DVec3] = match leader_k {
                 Some(k) if k as usize == me => own_plan,
                 Some(k) => {
-                    if !received(k as usize, &mut scratch.leader_plan) {
+                    if received(k as usize, &mut scratch.leader_plan).is_none() {
                         // No recent plan from the leader: its measured position, held.
                         scratch.leader_plan.clear();
                         scratch.leader_plan.extend(std::iter::repeat_n(
@@ -155,26 +166,36 @@ pub fn plan_trajectories(
             }
             let mut outcome = solver.finish(params);
             // Optional SQP refinement (spec §3.6): re-linearise about the new plan, solve again.
+            // A failed pass keeps the last solved one; the plan is priced about the
+            // linearisation it was solved with.
+            let mut refined = false;
             for _ in 1..params.sqp_iterations {
                 if !outcome.is_solved() {
                     break;
                 }
-                scratch.relinearized.clear();
+                scratch.candidate.clear();
                 let (mut p, mut v) = (p0, v0);
                 for a in &solver.accelerations {
                     p += v * params.dt_s;
                     v += *a * params.dt_s;
-                    scratch.relinearized.push(p);
+                    scratch.candidate.push(p);
                 }
                 let ctx2 = TermContext {
-                    linearization: &scratch.relinearized,
+                    linearization: &scratch.candidate,
                     ..ctx
                 };
                 let qp = solver.begin(p0, v0);
                 for term in &terms.0 {
                     term.add_to(&ctx2, qp);
                 }
-                outcome = solver.finish(params);
+                match solver.refine(params) {
+                    Some(o) => {
+                        outcome = o;
+                        refined = true;
+                        std::mem::swap(&mut scratch.relinearized, &mut scratch.candidate);
+                    }
+                    None => break,
+                }
             }
             write_plan(
                 &mut plan,
@@ -187,11 +208,19 @@ pub fn plan_trajectories(
             );
 
             let us = started.elapsed().as_secs_f64() * 1e6;
+            let priced_ctx = TermContext {
+                linearization: if refined {
+                    &scratch.relinearized
+                } else {
+                    own_plan
+                },
+                ..ctx
+            };
             price_terms(
                 &mut scratch.pricing,
                 &mut scratch.x,
                 &terms.0,
-                &ctx,
+                &priced_ctx,
                 solver,
                 params,
                 &mut costs,
@@ -216,8 +245,9 @@ pub fn plan_trajectories(
 
 /// The newest plan of board entry `j` that has reached `receiver` over a delayed, lossy,
 /// range-limited link, moved forward to this tick (spec §3.10's shift, applied once per tick of
-/// age; beyond its horizon the plan continues at its end velocity). False when nothing usable
-/// arrived (out of range, or every recent plan lost or too old).
+/// age; beyond its horizon the plan continues at its end velocity), and its age in planner
+/// ticks. `None` when nothing usable arrived (out of range, or every recent plan lost or too
+/// old).
 #[expect(
     clippy::too_many_arguments,
     reason = "a pure function of the link and the board"
@@ -233,9 +263,9 @@ fn receive_plan(
     n: usize,
     dt: f64,
     out: &mut Vec<DVec3>,
-) -> bool {
+) -> Option<usize> {
     let Some(&sender) = ex.ids.get(j) else {
-        return false;
+        return None;
     };
     let me = ex
         .index_of
@@ -244,12 +274,10 @@ fn receive_plan(
         .unwrap_or(u32::MAX) as usize;
     if let Some(mine) = ex.board.entries.get(me) {
         if (mine.position - ex.board.entries[j].position).length() > link.range_m {
-            return false;
+            return None;
         }
     }
-    let Some(history) = ex.history.get(sender as usize) else {
-        return false;
-    };
+    let history = ex.history.get(sender as usize)?;
     let travel = every * (1 + link.delay_ticks as u64);
     for p in history.iter().rev() {
         if p.tick + travel > now || dropped(seed, p.tick, sender, receiver, link.drop_probability) {
@@ -257,7 +285,7 @@ fn receive_plan(
         }
         let age = ((now - p.tick.min(now)) / every.max(1)) as usize;
         if age > n || p.positions.len() != n {
-            return false;
+            return None;
         }
         for s in 1..=n {
             let k = age + s - 1;
@@ -267,9 +295,9 @@ fn receive_plan(
                 out.push(p.positions[n - 1] + p.end_velocity * (dt * (k + 1 - n) as f64));
             }
         }
-        return true;
+        return Some(age);
     }
-    false
+    None
 }
 
 /// Each term's cost at the accelerations applied this tick.

@@ -166,3 +166,28 @@ pub fn validate_json(
     }
     Ok(())
 }
+
+/// Rows per entity path in a stream of rerun messages (every chunk decoded).
+pub fn chunks_of(
+    msgs: impl IntoIterator<Item = rerun::log::LogMsg>,
+) -> std::collections::BTreeMap<String, usize> {
+    let mut rows = std::collections::BTreeMap::new();
+    for msg in msgs {
+        if let rerun::log::LogMsg::ArrowMsg(_, arrow) = msg {
+            let chunk = rerun::log::Chunk::from_arrow_msg(&arrow).expect("chunk decodes");
+            *rows.entry(chunk.entity_path().to_string()).or_default() += chunk.num_rows();
+        }
+    }
+    rows
+}
+
+/// Decodes a whole .rrd file through rerun's own decoder (every message must decode) and
+/// counts rows per entity path.
+pub fn decode_rrd(path: &std::path::Path) -> std::collections::BTreeMap<String, usize> {
+    let file = std::fs::File::open(path).expect("rrd exists");
+    let decoder = rerun::external::re_log_encoding::DecoderApp::decode_eager(
+        std::io::BufReader::new(file),
+    )
+    .expect("rrd decodes");
+    chunks_of(decoder.map(|m| m.expect("message decodes")))
+}

@@ -151,6 +151,23 @@ impl PlannerSolver {
         outcome
     }
 
+    /// An SQP refinement pass (spec §3.6): like [`PlannerSolver::finish`], but when it fails
+    /// the pass before it — this tick's solved plan — is kept, not the fallback (which would
+    /// shift this tick's plan as if it were last tick's). `None` when the pass failed.
+    pub fn refine(&mut self, params: &PlannerParams) -> Option<PlanOutcome> {
+        let kept = self.accelerations.clone();
+        let kept_x = self.x.clone();
+        let failures = self.consecutive_failures;
+        let outcome = self.finish(params);
+        if outcome.is_solved() {
+            return Some(outcome);
+        }
+        self.accelerations = kept;
+        self.x = kept_x;
+        self.consecutive_failures = failures;
+        None
+    }
+
     fn add_common_rows(&mut self, params: &PlannerParams) {
         let b = &mut self.builder;
         let (n, dt) = (b.horizon(), params.dt_s);
@@ -348,6 +365,20 @@ mod tests {
     };
 
     fn leader_solve(params: &PlannerParams, bounded: bool) -> (PlanOutcome, Vec<f64>) {
+        solve_with(
+            params,
+            bounded,
+            PlannerRole::Leader,
+            &[&LeaderTracking::default(), &AccelerationEffort::default()],
+        )
+    }
+
+    fn solve_with(
+        params: &PlannerParams,
+        bounded: bool,
+        role: PlannerRole,
+        terms: &[&dyn PlannerTerm],
+    ) -> (PlanOutcome, Vec<f64>) {
         let mut p = *params;
         if !bounded {
             p.max_accel_mps2 = 1e6;
@@ -359,7 +390,7 @@ mod tests {
         let board = PlanBoard::default();
         let ctx = TermContext {
             me: 0,
-            role: PlannerRole::Leader,
+            role,
             position: DVec3::new(0.0, 0.0, 1.0),
             velocity: DVec3::ZERO,
             reference: &reference,
@@ -372,8 +403,9 @@ mod tests {
             params: &p,
         };
         let qp = s.begin(ctx.position, ctx.velocity);
-        LeaderTracking::default().add_to(&ctx, qp);
-        AccelerationEffort::default().add_to(&ctx, qp);
+        for t in terms {
+            t.add_to(&ctx, qp);
+        }
         let out = s.finish(&p);
         (out, s.solution()[..5].to_vec())
     }
@@ -397,6 +429,57 @@ mod tests {
         for m in 0..5 {
             assert!((ax[m] - want[m]).abs() < 1e-4, "{ax:?}");
         }
+    }
+
+    /// A term's own `weight` overrides the scenario's: leader tracking 1 and effort 10 under
+    /// the default (10, 1) parameters give the literal reading's sequence exactly; slot
+    /// tracking (leader plan 1 m ahead, zero offset) follows its weight the same way.
+    #[test]
+    fn term_weights_override_the_scenario_weights() {
+        use crate::mpc::planner::terms::SlotTracking;
+        let p = PlannerParams::default();
+        let literal = PlannerParams {
+            tracking_weight: 1.0,
+            accel_weight: 10.0,
+            ..Default::default()
+        };
+        let overridden = solve_with(
+            &p,
+            false,
+            PlannerRole::Leader,
+            &[
+                &LeaderTracking { weight: Some(1.0) },
+                &AccelerationEffort { weight: Some(10.0) },
+            ],
+        );
+        let reference = leader_solve(&literal, false);
+        assert_eq!(overridden, reference);
+        assert_ne!(overridden, leader_solve(&p, false));
+        // Slot tracking: the follower's target is the leader plan (here the linearisation,
+        // 1 m below the reference) plus a zero offset; a larger weight pulls harder.
+        let follower = PlannerRole::Follower { offset: DVec3::X };
+        let first_ax = |w: f64| {
+            solve_with(
+                &p,
+                false,
+                follower,
+                &[&SlotTracking { weight: Some(w) }, &AccelerationEffort::default()],
+            )
+            .1[0]
+        };
+        let (weak, strong) = (first_ax(0.5), first_ax(50.0));
+        assert!(weak > 0.0 && strong > weak, "a_x(k|k): weight 0.5 → {weak}, 50 → {strong}");
+        // Effort: a larger weight moves less.
+        let effort_ax = |w: f64| {
+            solve_with(
+                &p,
+                false,
+                PlannerRole::Leader,
+                &[&LeaderTracking::default(), &AccelerationEffort { weight: Some(w) }],
+            )
+            .1[0]
+        };
+        assert!(effort_ax(50.0) < effort_ax(1.0));
     }
 
     #[test]

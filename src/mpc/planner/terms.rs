@@ -122,7 +122,7 @@ impl PlannerTerm for LeaderTracking {
             qp.add_tracking(
                 Quantity::Position,
                 s + 1,
-                ctx.params.tracking_weight,
+                self.weight.unwrap_or(ctx.params.tracking_weight),
                 *target,
             );
         }
@@ -148,7 +148,7 @@ impl PlannerTerm for SlotTracking {
             qp.add_tracking(
                 Quantity::Position,
                 s + 1,
-                ctx.params.tracking_weight,
+                self.weight.unwrap_or(ctx.params.tracking_weight),
                 *leader + offset,
             );
         }
@@ -171,7 +171,7 @@ impl PlannerTerm for AccelerationEffort {
             qp.add_tracking(
                 Quantity::Acceleration,
                 s,
-                ctx.params.accel_weight,
+                self.weight.unwrap_or(ctx.params.accel_weight),
                 DVec3::ZERO,
             );
         }
