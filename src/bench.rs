@@ -72,13 +72,9 @@ pub struct ScalingRow {
     pub peak_rss_mb: Option<f64>,
 }
 
-/// Runs one scaling case in this process.
-pub fn scaling_case(
-    n: usize,
-    duration_s: f64,
-    threads: Option<usize>,
-) -> Result<ScalingRow, ScenarioError> {
-    let v = Scenario::from_toml(&swarm_scenario_toml(n, duration_s))?.validate()?;
+/// Validates a scenario's text, runs it to its end in this process, and returns its summary.
+pub fn run_to_end(toml: &str, threads: Option<usize>) -> Result<Summary, ScenarioError> {
+    let v = Scenario::from_toml(toml)?.validate()?;
     let mut sim = Simulation::new(
         &v,
         &SimOptions {
@@ -87,7 +83,16 @@ pub fn scaling_case(
         },
     )?;
     sim.run(None, |_, _| {});
-    let s = sim.summary();
+    Ok(sim.summary())
+}
+
+/// Runs one scaling case in this process.
+pub fn scaling_case(
+    n: usize,
+    duration_s: f64,
+    threads: Option<usize>,
+) -> Result<ScalingRow, ScenarioError> {
+    let s = run_to_end(&swarm_scenario_toml(n, duration_s), threads)?;
     Ok(ScalingRow {
         vehicles: s.vehicles,
         sim_time_s: s.sim_time_s,

@@ -4,6 +4,8 @@
 pub mod bench;
 pub mod components;
 pub mod faults;
+pub mod dense_bench;
+pub mod generate;
 #[cfg(feature = "figures")]
 pub mod figures;
 pub mod mpc;

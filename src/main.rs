@@ -88,7 +88,11 @@ enum Command {
         /// Print the scaling scenario for this many vehicles as TOML and exit.
         #[arg(long, value_name = "N")]
         write_scenario: Option<usize>,
+        #[command(flatten)]
+        dense: cli::dense::DenseArgs,
     },
+    /// Write a dense-swarm benchmark scenario (circle swap, random transitions, crossing).
+    Generate(cli::generate::GenerateArgs),
 }
 
 /// Recording options of `run`.
@@ -470,6 +474,7 @@ fn main() -> ExitCode {
             record,
         } => run(scenario, duration_s, summary, quiet, threads, record),
         Command::Sweep(args) => cli::sweep::sweep(args),
+        Command::Generate(args) => cli::generate::generate(args),
         Command::Plot {
             recording,
             out,
@@ -501,7 +506,14 @@ fn main() -> ExitCode {
             case,
             repeat,
             write_scenario,
+            dense,
         } => {
+            if dense.dense {
+                if let Err(e) = check_threads(threads) {
+                    return bad_input(e);
+                }
+                return cli::dense::dense(&dense, threads);
+            }
             if let Some(n) = write_scenario {
                 if n == 0 || n > 100_000 {
                     return bad_input(format!(

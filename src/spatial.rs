@@ -201,6 +201,33 @@ impl SweepAndPrune {
 
 #[cfg(test)]
 mod tests {
+    /// A diverged or non-finite position lands in a clamped cell, so that the neighbour
+    /// offsets cannot overflow (before: `floor() as i64` saturated to i64::MAX and the +1 of
+    /// a neighbour run overflowed).
+    #[test]
+    fn diverged_points_have_cells_whose_neighbours_do_not_overflow() {
+        use glam::DVec3;
+        for p in [
+            DVec3::splat(1e300),
+            DVec3::splat(-1e300),
+            DVec3::new(f64::NAN, f64::INFINITY, f64::NEG_INFINITY),
+            DVec3::new(1e18, -1e18, 3.0),
+        ] {
+            let c = super::cell_of(p, 0.5);
+            for (dx, dy, z0, z1) in super::FORWARD_RUNS {
+                assert!(c[0].checked_add(dx).is_some() && c[1].checked_add(dy).is_some());
+                assert!(c[2].checked_add(z0).is_some() && c[2].checked_add(z1).is_some());
+            }
+        }
+        let mut grid = super::SpatialGrid::default();
+        let pts = [DVec3::splat(1e300), DVec3::ZERO, DVec3::new(0.1, 0.0, 0.0), DVec3::splat(f64::NAN)];
+        grid.rebuild(pts.iter().copied(), 1.0);
+        let mut pairs = Vec::new();
+        grid.for_each_pair(1.0, |i, j, d| pairs.push((i, j, d)));
+        assert_eq!(pairs.len(), 1, "{pairs:?}");
+        assert_eq!((pairs[0].0.min(pairs[0].1), pairs[0].0.max(pairs[0].1)), (1, 2));
+    }
+
     #[test]
     fn sweep_and_prune_matches_brute_force_as_points_move() {
         let mut sap = super::SweepAndPrune::default();

@@ -35,6 +35,32 @@ pub struct SolveTimes {
     pub max: f64,
 }
 
+/// Planner ticks that needed slack on one kind of row, and the largest violation.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct SlackUse {
+    /// Vehicle planner ticks with this kind of row violated (> 1 µm).
+    pub ticks: u64,
+    /// Largest violation [m].
+    pub max_m: f64,
+}
+
+/// Slack use of the planners over the run: how often, how much, on which kind of row.
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+pub struct SlackSummary {
+    /// Vehicle planner ticks with any soft row violated.
+    pub ticks: u64,
+    /// Largest violation of any soft row [m].
+    pub max_m: f64,
+    /// Inter-vehicle separation rows.
+    pub vehicle: SlackUse,
+    /// Obstacle clearance rows.
+    pub obstacle: SlackUse,
+    /// The soft ground.
+    pub ground: SlackUse,
+    /// Other terms' soft rows.
+    pub other: SlackUse,
+}
+
 /// What the planners heard of their neighbours' plans, summed over vehicles.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
 pub struct PlanExchangeSummary {
@@ -135,6 +161,13 @@ pub struct Summary {
     /// goal_error_max_m ≤ 0.5 m, and every formation still has a vehicle (lost vehicles
     /// are never at their goal; a run where all are lost has not reached it).
     pub goal_reached: bool,
+    /// First time every surviving vehicle was within 0.5 m of its goal [s] (the makespan of
+    /// the dense benchmarks; null: never).
+    #[serde(default)]
+    pub all_at_goal_s: Option<f64>,
+    /// Surviving vehicles within 0.5 m of their goal (last waypoint + offset) at the end.
+    #[serde(default)]
+    pub vehicles_at_goal: usize,
     /// First time every formation's leader was within 0.1 m of its last waypoint, stamped
     /// with the time of the measured state [s].
     pub time_to_goal_s: Option<f64>,
@@ -154,6 +187,14 @@ pub struct Summary {
     pub max_disturbance_mps2: f64,
     /// Vehicles lost during the run.
     pub vehicles_lost: usize,
+    /// Slack the planners used (rows that could not all hold), by kind of row.
+    #[serde(default)]
+    pub slack: SlackSummary,
+    /// Smallest distance between a vehicle's planned position and a neighbour's plan at the
+    /// same step [m], next to the flown `min_vehicle_distance_m` (null: no neighbour planned
+    /// around).
+    #[serde(default)]
+    pub min_planned_separation_m: Option<f64>,
     /// Neighbour plans received, missed, and their age.
     #[serde(default)]
     pub plan_exchange: PlanExchangeSummary,
@@ -226,6 +267,7 @@ impl Summary {
         let mut goal_error: f64 = 0.0;
         let mut leader_error: f64 = 0.0;
         let mut final_formation: f64 = 0.0;
+        let mut at_goal = 0usize;
         let mut members =
             world.query_filtered::<(Entity, &RigidBody, &MemberOf), With<Quadrotor>>();
         let bodies: Vec<(Entity, glam::DVec3, MemberOf)> = members
@@ -246,6 +288,7 @@ impl Summary {
             };
             let err = (*position - (f.path.goal() + *offset)).length();
             goal_error = max_or_nan(goal_error, err);
+            at_goal += usize::from(err <= GOAL_TOLERANCE_M);
             if member.slot == 0 {
                 leader_error = max_or_nan(leader_error, err);
             } else if let Some((_, leader, _)) = bodies.iter().find(|(e, _, _)| *e == f.leader) {
@@ -292,6 +335,8 @@ impl Summary {
             goal_error_max_m: goal_error,
             leader_goal_error_m: leader_error,
             goal_reached: every_formation_flies && goal_error <= GOAL_TOLERANCE_M,
+            vehicles_at_goal: at_goal,
+            all_at_goal_s: m.all_at_goal_s,
             time_to_goal_s: m.time_to_goal_s,
             max_tilt_deg: m.max_tilt_rad.to_degrees(),
             nonfinite_states: m.nonfinite_states,
@@ -304,6 +349,34 @@ impl Summary {
             max_disturbance_mps2: world
                 .get_resource::<crate::resources::ActiveFaults>()
                 .map_or(0.0, |a| a.max_disturbance_mps2),
+            slack: {
+                let mut x = SlackSummary::default();
+                for sl in world
+                    .query::<&crate::components::PlannerSlack>()
+                    .iter(world)
+                {
+                    x.ticks += sl.any_ticks;
+                    for (k, u) in [&mut x.vehicle, &mut x.obstacle, &mut x.ground, &mut x.other]
+                        .into_iter()
+                        .enumerate()
+                    {
+                        u.ticks += sl.ticks[k];
+                        u.max_m = u.max_m.max(sl.max_m[k]);
+                    }
+                }
+                x.max_m = [x.vehicle.max_m, x.obstacle.max_m, x.ground.max_m, x.other.max_m]
+                    .into_iter()
+                    .fold(0.0, f64::max);
+                x
+            },
+            min_planned_separation_m: {
+                let m = world
+                    .query::<&crate::components::PlannerSlack>()
+                    .iter(world)
+                    .map(|s| s.min_planned_separation_m)
+                    .fold(f64::INFINITY, f64::min);
+                m.is_finite().then_some(m)
+            },
             plan_exchange: {
                 let mut x = PlanExchangeSummary::default();
                 let mut age = 0u64;
@@ -373,8 +446,23 @@ impl Summary {
             self.collisions.vehicle_vehicle, self.collisions.vehicle_obstacle
         );
         s += &format!(
-            "min pair distance   {} m\n",
-            opt(self.min_vehicle_distance_m)
+            "min pair distance   {} m flown, {} m planned\n",
+            opt(self.min_vehicle_distance_m),
+            opt(self.min_planned_separation_m)
+        );
+        let sl = &self.slack;
+        s += &format!(
+            "planner slack       {} ticks, max {:.3} m (vehicle {} / {:.3} m, obstacle {} / {:.3} m, ground {} / {:.3} m, other {} / {:.3} m)\n",
+            sl.ticks,
+            sl.max_m,
+            sl.vehicle.ticks,
+            sl.vehicle.max_m,
+            sl.obstacle.ticks,
+            sl.obstacle.max_m,
+            sl.ground.ticks,
+            sl.ground.max_m,
+            sl.other.ticks,
+            sl.other.max_m
         );
         s += &format!(
             "min clearance       {} m\n",

@@ -368,8 +368,11 @@ fn formation_error_follows_a_leader_hand_over() {
     let (summary, errs) = sim.finish();
     assert!(errs.is_empty(), "{errs:?}");
     let m = summary.formation_error_max_m;
+    // The metric samples at the attitude ticks (tick % 5 == 0), the figures at the record
+    // ticks ((tick + 1) % 10 == 0): different instants, so the figure's maximum may exceed
+    // the metric's by what the error changes in a few milliseconds.
     assert!(
-        max <= m + 1e-9 && max > 0.95 * m,
+        max <= m + 0.01 && max > 0.95 * m,
         "figure max {max} vs metric {m}"
     );
     let n = d.times.len();

@@ -1,3 +1,5 @@
 //! Subcommands of the `quadswarm` binary that have grown past a few lines.
 
+pub mod dense;
+pub mod generate;
 pub mod sweep;

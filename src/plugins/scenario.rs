@@ -68,6 +68,7 @@ impl Plugin for ScenarioPlugin {
                     Plan::default(),
                     PlannerStats::default(),
                     crate::components::PlanLinkStats::default(),
+                    crate::components::PlannerSlack::default(),
                 ));
                 e.insert(crate::components::RotorCommand {
                     u1_n: hover.u1_n,

@@ -43,6 +43,8 @@ pub struct PlanSnapshot {
     pub term_costs: Vec<f64>,
     /// Wall time of the solve [µs] (NaN: unknown).
     pub solve_time_us: f64,
+    /// Largest violation of its soft rows per kind (vehicle, obstacle, ground, other) [m].
+    pub slack_m: [f64; 4],
 }
 
 /// One vehicle at one sample.
@@ -538,6 +540,7 @@ impl Writer {
                     "start_position_m": arr(plan.start_position),
                     "positions_m": plan.positions.iter().map(|p| arr(*p)).collect::<Vec<_>>(),
                     "accelerations_mps2": plan.accelerations.iter().map(|a| arr(*a)).collect::<Vec<_>>(),
+                    "slack_m": crate::components::RowKind::NAMES.iter().zip(plan.slack_m).map(|(n, v)| (n.to_string(), json!(v))).collect::<serde_json::Map<_, _>>(),
                     "term_costs": sample.term_names.iter().zip(&plan.term_costs).map(|(n, c)| (n.clone(), json!(c))).collect::<serde_json::Map<_, _>>()});
                 w.write(plan_ch, ns, &msg)?;
             }

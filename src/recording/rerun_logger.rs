@@ -61,6 +61,9 @@ pub struct RerunSample {
     pub planner: (u64, f64, u64),
     /// Each planner term's name and its cost summed over vehicles (when plans changed).
     pub term_costs: Option<(Arc<[String]>, Vec<f64>)>,
+    /// The largest slack of the new plans per kind of row (vehicle, obstacle, ground,
+    /// other) [m], when plans changed.
+    pub slack_m: Option<[f64; 4]>,
     /// Vehicle-vehicle and vehicle-obstacle contacts so far.
     pub contacts: (u64, u64),
 }
@@ -399,6 +402,24 @@ impl Logger {
             &rerun::Scalars::single(fallbacks as f64),
         );
         self.planner_seen = s.planner;
+        if let Some(slack) = &s.slack_m {
+            for (kind, v) in crate::components::RowKind::NAMES.iter().zip(slack) {
+                let _ = rec.log(
+                    format!("plots/planner/slack_m/{kind}"),
+                    &rerun::Scalars::single(*v),
+                );
+            }
+            if slack[0] > 0.01 {
+                let _ = rec.log(
+                    "events/slack",
+                    &rerun::TextLog::new(format!(
+                        "planner relaxed vehicle-separation rows by up to {:.3} m",
+                        slack[0]
+                    ))
+                    .with_level(rerun::TextLogLevel::WARN),
+                );
+            }
+        }
         if let Some((names, sums)) = &s.term_costs {
             if self.term_paths.len() != names.len() {
                 self.term_paths = names

@@ -50,6 +50,7 @@ pub const PLAN: &str = r#"{
     "positions_m": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}},
     "accelerations_mps2": {"type": "array", "items": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}},
     "term_costs": {"type": "object", "description": "each planner term's cost at this plan, by name"},
+    "slack_m": {"type": "object", "description": "largest violation of this plan's soft rows by kind of row [m]: 0 where every row held", "properties": {"vehicle": {"type": "number"}, "obstacle": {"type": "number"}, "ground": {"type": "number"}, "other": {"type": "number"}}},
     "solve_time_us": {"type": ["number", "null"], "description": "wall time of the solve that made this plan [µs]"}
   },
   "required": ["t_s", "vehicle", "outcome", "start_position_m", "positions_m", "accelerations_mps2"]

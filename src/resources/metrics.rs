@@ -34,6 +34,9 @@ pub struct RunMetrics {
     /// First time every formation's leader was within 0.1 m of its last waypoint [s]
     /// (a formation lost entirely never arrives).
     pub time_to_goal_s: Option<f64>,
+    /// First time every surviving vehicle was within 0.5 m of its goal [s] (the dense
+    /// benchmarks' makespan).
+    pub all_at_goal_s: Option<f64>,
     /// Pairs in contact on the last check (to count contacts on entry).
     pub touching_pairs: Vec<(u32, u32)>,
     /// (vehicle, obstacle) in contact on the last check.
@@ -86,6 +89,7 @@ impl Default for RunMetrics {
             max_tilt_rad: 0.0,
             nonfinite_states: 0,
             time_to_goal_s: None,
+            all_at_goal_s: None,
             touching_pairs: Vec::new(),
             touching_obstacles: Vec::new(),
             points: Vec::new(),

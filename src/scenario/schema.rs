@@ -376,8 +376,21 @@ pub struct VehicleTermSection {
     pub margin_m: f64,
     /// Constraint buffer μ_p [m]. Default 0.5.
     pub buffer_m: f64,
-    /// Tie-break rotation of the separating plane [rad]. Default 0.2.
+    /// Tie-break rotation of the separating plane [rad]. Default 0.4 (the spec: 0.2; see docs/dense.md).
     pub tie_break_rad: f64,
+    /// Constraint formulation: what a plan's end must satisfy towards a neighbour whose plan
+    /// comes within the danger distance 2 d_D: `"no_closing"` (its end velocity may not point
+    /// into the neighbour's half-space), `"stop"` (it ends at rest) or `"none"`. Default
+    /// `"no_closing"`.
+    pub terminal: crate::mpc::planner::Terminal,
+    /// Constraint formulation: a vehicle that is stuck (below 0.25 m/s, its target more than
+    /// 1 m away, a neighbour's plan within 2 d_D) also pulls to the right of its target
+    /// direction, so that a frozen ring unwinds as a roundabout. Default true.
+    pub right_hand_rule: bool,
+    /// Constraint formulation: each separating plane also bounds the previous step's planned
+    /// position, so that the straight segment between two samples stays on its side.
+    /// Default false.
+    pub segment_rows: bool,
 }
 
 impl Default for VehicleTermSection {
@@ -387,7 +400,10 @@ impl Default for VehicleTermSection {
             danger_m: 1.25,
             margin_m: 0.5,
             buffer_m: 0.5,
-            tie_break_rad: 0.2,
+            tie_break_rad: 0.4,
+            terminal: crate::mpc::planner::Terminal::NoClosing,
+            right_hand_rule: true,
+            segment_rows: false,
         }
     }
 }

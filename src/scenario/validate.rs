@@ -442,6 +442,9 @@ impl Scenario {
                 buffer_m: at("planner.vehicle.buffer_m").non_negative(pl.vehicle.buffer_m)?,
                 tie_break_rad: at("planner.vehicle.tie_break_rad")
                     .finite(pl.vehicle.tie_break_rad)?,
+                terminal: pl.vehicle.terminal,
+                right_hand_rule: pl.vehicle.right_hand_rule,
+                segment_rows: pl.vehicle.segment_rows,
             },
         };
         for (section, danger, margin) in [

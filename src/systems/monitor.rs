@@ -253,10 +253,16 @@ pub fn sample_flight_metrics(
     // Every formation needs a surviving leader at its goal: a formation lost entirely never
     // arrives, and no vehicles at all is not an arrival.
     let mut leaders_home = 0usize;
+    let (mut flying, mut at_goal) = (0usize, 0usize);
     for (_, body, member) in vehicles.iter() {
         let Ok((_, f)) = formations.get(member.formation) else {
             continue;
         };
+        if let Some(offset) = f.offsets.get(member.slot) {
+            flying += 1;
+            let err = (body.0.position - (f.path.goal() + *offset)).length();
+            at_goal += usize::from(err <= crate::summary::GOAL_TOLERANCE_M);
+        }
         if member.slot == 0 {
             leaders_home += usize::from((body.0.position - f.path.goal()).length() < 0.1);
             continue;
@@ -281,9 +287,36 @@ pub fn sample_flight_metrics(
             m.formation_free_max_m = m.formation_free_max_m.max(e);
         }
     }
+    if flying > 0 && at_goal == flying && m.all_at_goal_s.is_none() {
+        m.all_at_goal_s = Some(clock.integrated_time_s());
+    }
     let all_leaders_home = leaders_home > 0 && leaders_home == formations.iter().count();
     if all_leaders_home && m.time_to_goal_s.is_none() {
         // The state measured here is the one after this tick's integration.
         m.time_to_goal_s = Some(clock.integrated_time_s());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::mpc::quadrotor::{Airframe, GRAVITY};
+
+    /// The closing bound follows the airframe: a light, strong vehicle (thrust-to-weight 41)
+    /// can accelerate at ~400 m/s², far above the 10 g the monitor used to assume.
+    #[test]
+    fn the_contact_bound_covers_a_light_airframe_and_the_wind() {
+        let light = Airframe {
+            mass_kg: 0.036,
+            ..Airframe::default()
+        };
+        let thrust = light.max_thrust_n() / light.mass_kg;
+        assert!(thrust > 300.0, "{thrust}");
+        let a = super::max_acceleration_mps2([(&light, 0.0)].into_iter(), 0.0);
+        assert!(a >= thrust + GRAVITY && a > 100.0, "{a}");
+        // A disturbance now or earlier in the run widens it.
+        let d = Airframe::default();
+        let calm = super::max_acceleration_mps2([(&d, 0.0)].into_iter(), 0.0);
+        assert!(super::max_acceleration_mps2([(&d, 3.0)].into_iter(), 0.0) >= calm + 6.0);
+        assert!(super::max_acceleration_mps2([(&d, 0.0)].into_iter(), 3.0) >= calm + 6.0);
     }
 }

@@ -6,6 +6,7 @@ use bevy_ecs::prelude::*;
 use glam::DVec3;
 
 use crate::components::{
+    RowKind,
     Formation, MemberOf, Plan, PlannerState, PlannerStats, PlannerTermCosts, RigidBody, VehicleId,
 };
 use crate::faults::{LinkModel, dropped};
@@ -50,15 +51,18 @@ pub fn plan_trajectories(
         &mut PlannerStats,
         &mut PlannerTermCosts,
         Option<&mut crate::components::PlanLinkStats>,
+        Option<&mut crate::components::PlannerSlack>,
     )>,
 ) {
     let params = &config.0;
     let n = params.horizon;
+    let kinds: Vec<RowKind> = terms.0.iter().map(|t| RowKind::of_term(t.name())).collect();
+    let kinds = &kinds;
     let t_k = clock.time_s();
     let range = params.neighbour_range_m();
     vehicles.par_iter_mut().for_each_init(
         Scratch::default,
-        |scratch, (id, body, member, mut solver, mut plan, mut stats, mut costs, links)| {
+        |scratch, (id, body, member, mut solver, mut plan, mut stats, mut costs, links, slack)| {
             let started = Instant::now();
             let Some(&me) = exchange
                 .index_of
@@ -161,7 +165,8 @@ pub fn plan_trajectories(
             };
             let solver = &mut solver.0;
             let qp = solver.begin(p0, v0);
-            for term in &terms.0 {
+            for (k, term) in terms.0.iter().enumerate() {
+                qp.set_tag(k as u16);
                 term.add_to(&ctx, qp);
             }
             let mut outcome = solver.finish(params);
@@ -185,7 +190,8 @@ pub fn plan_trajectories(
                     ..ctx
                 };
                 let qp = solver.begin(p0, v0);
-                for term in &terms.0 {
+                for (k, term) in terms.0.iter().enumerate() {
+                    qp.set_tag(k as u16);
                     term.add_to(&ctx2, qp);
                 }
                 match solver.refine(params) {
@@ -225,6 +231,21 @@ pub fn plan_trajectories(
                 params,
                 &mut costs,
             );
+            // Slack of the applied plan (`scratch.x`, set by `price_terms`) per kind of row,
+            // and its closest approach to the neighbours' plans.
+            plan.slack_m = slack_by_kind(solver.builder().soft_rows(), &scratch.x, &kinds);
+            if let Some(mut sl) = slack {
+                sl.record(&plan.slack_m);
+                for (k, _) in scratch.neighbours.iter().enumerate() {
+                    let theirs = &scratch.neighbour_plans[k * n..(k + 1) * n];
+                    for (mine, other) in plan.positions.iter().zip(theirs) {
+                        let d = (*mine - *other).length();
+                        if d < sl.min_planned_separation_m {
+                            sl.min_planned_separation_m = d;
+                        }
+                    }
+                }
+            }
             let st = &mut stats.0;
             st.record_time(us);
             match outcome {
@@ -298,6 +319,24 @@ fn receive_plan(
         return Some(age);
     }
     None
+}
+
+/// The largest violation of the soft rows by `x`, per [`RowKind`] [m]; `kinds[tag]` names
+/// the kind of a term's rows, the common ones are the ground's.
+fn slack_by_kind(rows: &[crate::mpc::planner::Row], x: &[f64], kinds: &[RowKind]) -> [f64; 4] {
+    let mut out = [0.0f64; 4];
+    for r in rows {
+        let v = r.violation(x);
+        if v > 0.0 {
+            let kind = if r.tag == crate::mpc::planner::builder::TAG_COMMON {
+                RowKind::Ground
+            } else {
+                kinds.get(r.tag as usize).copied().unwrap_or(RowKind::Other)
+            };
+            out[kind as usize] = out[kind as usize].max(v);
+        }
+    }
+    out
 }
 
 /// Each term's cost at the accelerations applied this tick.

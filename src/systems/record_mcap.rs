@@ -124,6 +124,7 @@ pub fn record_mcap(
                 accelerations: p.accelerations.clone(),
                 term_costs: costs.map(|c| c.last.clone()).unwrap_or_default(),
                 solve_time_us: stats.map_or(f64::NAN, |s| s.0.last_us),
+                slack_m: p.slack_m,
             });
         snaps.push(VehicleSnapshot {
             id: id.0,

@@ -175,6 +175,18 @@ pub fn record_rerun(
         plans_changed |= plan.is_some_and(|pl| seen.plans.is_new(id.0, pl.tick));
     }
     let mut planner = (0u64, 0.0f64, 0u64);
+    // The largest slack per kind of row among this sample's new plans.
+    let slack_m = plans_changed.then(|| {
+        let mut m = [0.0f64; 4];
+        for (.., plan, _) in &rows {
+            if let Some(pl) = plan {
+                for (a, b) in m.iter_mut().zip(pl.slack_m) {
+                    *a = a.max(b);
+                }
+            }
+        }
+        m
+    });
     let snaps = rows
         .iter()
         .map(|(id, body, setpoint, reference, member, plan, stats)| {
@@ -236,6 +248,7 @@ pub fn record_rerun(
         plans_changed,
         planner,
         term_costs,
+        slack_m,
         contacts: (metrics.vehicle_contacts, metrics.obstacle_contacts),
     };
     let sent = sink

@@ -20,6 +20,23 @@ pub struct Row {
     pub h: f64,
     /// Slack price ρ of a soft row (`None`: the planner's `slack_weight`); unused for hard rows.
     pub price: Option<f64>,
+    /// Who added the row ([`QpBuilder::set_tag`]): the planner's term index, or
+    /// [`TAG_COMMON`] for the rows every QP has.
+    pub tag: u16,
+    /// ‖dir‖ of the row `dirᵀq ≥ bound`: a violation gᵀx − h divided by it is in the
+    /// quantity's unit (metres for position rows).
+    pub dir_norm: f64,
+}
+
+/// The tag of the common rows of §3.8 (acceleration box, velocity bound, soft ground).
+pub const TAG_COMMON: u16 = u16::MAX;
+
+impl Row {
+    /// How far `x` violates the row, in the quantity's unit (0 when it holds).
+    pub fn violation(&self, x: &[f64]) -> f64 {
+        let lhs: f64 = self.g.iter().zip(x).map(|(g, x)| g * x).sum();
+        ((lhs - self.h) / self.dir_norm.max(1e-300)).max(0.0)
+    }
 }
 
 /// Accumulates P, q and the rows of one planner QP. Buffers are reused across ticks.
@@ -43,6 +60,8 @@ pub struct QpBuilder {
     /// One row's coefficients while a term is added (3N; reused, so nothing is zeroed per row
     /// beyond the 3N entries `affine` clears).
     scratch: Vec<f64>,
+    /// Tag of the rows being added.
+    tag: u16,
     /// When set (the box |xᵢ| ≤ a_max will be enforced), rows that clearly hold for every x
     /// in the box are not stored (see [`QpBuilder::skip_redundant_rows`]).
     skip_a_max: Option<f64>,
@@ -66,6 +85,7 @@ impl QpBuilder {
             hard_len: 0,
             soft_len: 0,
             scratch: vec![0.0; n],
+            tag: 0,
             skip_a_max: None,
             row_l1: Vec::new(),
         }
@@ -104,8 +124,15 @@ impl QpBuilder {
         a_max * g_l1 * (1.0 + 1e-10) < h - 1e-9 - 1e-10 * h.abs()
     }
 
+    /// Marks the rows added from now on as coming from `tag` (the planner sets its term index
+    /// before each term, so that the summary can say which kind of row needed slack).
+    pub fn set_tag(&mut self, tag: u16) {
+        self.tag = tag;
+    }
+
     /// Clears the QP and sets the measured initial state.
     pub fn reset(&mut self, p0: DVec3, v0: DVec3) {
+        self.tag = 0;
         self.p0 = p0;
         self.v0 = v0;
         self.hessian.data.fill(0.0);
@@ -288,6 +315,8 @@ impl QpBuilder {
                 g: vec![0.0; 3 * n],
                 h: 0.0,
                 price: None,
+                tag: 0,
+                dir_norm: 1.0,
             });
         }
         let row = &mut rows[*len];
@@ -296,6 +325,8 @@ impl QpBuilder {
         }
         row.h = c - bound;
         row.price = price;
+        row.tag = self.tag;
+        row.dir_norm = dir.length();
         *len += 1;
         self.scratch = g;
     }

@@ -27,6 +27,22 @@ pub enum Avoidance {
     Constraint,
 }
 
+/// What the constraint formulation asks of a plan's end when a neighbour's plan comes
+/// within the danger distance 2 d_D: the condition that keeps the shifted plan feasible on
+/// the next tick (docs/dense.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Terminal {
+    /// Nothing (the spec's rows alone).
+    None,
+    /// The end velocity may not point into that neighbour's half-space (m̃ᵀ v(k+N) ≥ 0):
+    /// the shifted plan, continued at its end velocity, stays on its side.
+    #[default]
+    NoClosing,
+    /// The plan ends at rest (v(k+N) = 0).
+    Stop,
+}
+
 /// Obstacle-avoidance parameters: a, l_D, l_M and the constraint buffer μ_o.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObstacleParams {
@@ -53,8 +69,15 @@ pub struct VehicleParams {
     pub margin_m: f64,
     /// Extra buffer μ_p of the constraint formulation [m]. Default 0.5.
     pub buffer_m: f64,
-    /// Tie-break rotation of the separating plane's normal [rad]. Default 0.2.
+    /// Tie-break rotation of the separating plane's normal [rad]. Default 0.4 (the spec: 0.2; see docs/dense.md).
     pub tie_break_rad: f64,
+    /// The terminal condition towards closing neighbours (constraint formulation).
+    pub terminal: Terminal,
+    /// A stuck vehicle with closing neighbours also pulls to its right (constraint
+    /// formulation).
+    pub right_hand_rule: bool,
+    /// Separating planes also bound the previous step (constraint formulation).
+    pub segment_rows: bool,
 }
 
 /// Planner parameters (spec §3). Defaults are the spec's default reading.
@@ -112,7 +135,10 @@ impl Default for PlannerParams {
                 danger_m: 1.25,
                 margin_m: 0.5,
                 buffer_m: 0.5,
-                tie_break_rad: 0.2,
+                tie_break_rad: 0.4,
+                terminal: Terminal::NoClosing,
+                right_hand_rule: true,
+                segment_rows: false,
             },
         }
     }

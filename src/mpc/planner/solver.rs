@@ -170,6 +170,7 @@ impl PlannerSolver {
 
     fn add_common_rows(&mut self, params: &PlannerParams) {
         let b = &mut self.builder;
+        b.set_tag(super::builder::TAG_COMMON);
         let (n, dt) = (b.horizon(), params.dt_s);
         let v0 = b.initial_velocity();
         for s in 1..=n {
@@ -488,6 +489,32 @@ mod tests {
         assert_eq!(out, PlanOutcome::Solved);
         assert!((ax[0] - 2.0).abs() < 1e-4, "a(k|k) = {}", ax[0]);
         assert!(ax.iter().all(|a| a.abs() <= 2.0 + 1e-9));
+    }
+
+    /// A failed SQP refinement pass keeps this tick's solved plan (before: the fallback shifted
+    /// it as if it were last tick's, dropping its first acceleration).
+    #[test]
+    fn a_failed_refinement_keeps_the_first_pass() {
+        let p = PlannerParams::default();
+        let mut s = PlannerSolver::new(&p);
+        // Track 3 m ahead at the end, but stay behind x = 0.3 m at step 2: a binding row, so
+        // clarabel answers and the accelerations differ step to step.
+        let build = |s: &mut PlannerSolver| {
+            let qp = s.begin(DVec3::ZERO, DVec3::ZERO);
+            qp.add_tracking(Quantity::Position, 5, 10.0, DVec3::new(3.0, 0.0, 0.0));
+            qp.add_upper_bound(Quantity::Position, 2, DVec3::X, 0.3, false);
+        };
+        build(&mut s);
+        assert_eq!(s.finish(&p), PlanOutcome::Solved);
+        let first = s.accelerations.clone();
+        assert!((first[0] - first[1]).length() > 1e-3, "{first:?}");
+        s.inject_failure = true;
+        build(&mut s);
+        assert_eq!(s.refine(&p), None);
+        assert_eq!(s.accelerations, first);
+        // And it is not counted as a failure: the next real failure still shifts first.
+        assert_eq!(s.finish(&p), PlanOutcome::ShiftedPrevious);
+        assert_eq!(s.accelerations[0], first[1]);
     }
 
     #[test]

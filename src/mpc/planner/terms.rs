@@ -4,7 +4,7 @@
 use glam::DVec3;
 
 use super::builder::{QpBuilder, Quantity};
-use super::{Avoidance, PlanBoard, PlannerParams, SphereObstacle};
+use super::{Avoidance, PlanBoard, PlannerParams, SphereObstacle, Terminal};
 
 /// The vehicle's role in its formation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -294,6 +294,7 @@ impl PlannerTerm for VehicleAvoidance {
         let v = &p.vehicle;
         let reach = 2.0 * p.max_speed_mps * qp.horizon() as f64 * p.dt_s;
         let cos_sin = (v.tie_break_rad.cos(), v.tie_break_rad.sin());
+        let mut any_closing = false;
         for (k, &j) in ctx.neighbours.iter().enumerate() {
             let other = &ctx.board.entries[j];
             let plan = ctx.neighbour_plan(k);
@@ -316,7 +317,11 @@ impl PlannerTerm for VehicleAvoidance {
                     if d >= 2.0 * v.danger_m + reach {
                         continue;
                     }
+                    let mut closing = false;
+                    let mut last_normal = DVec3::ZERO;
                     for (s, lin) in ctx.linearization.iter().enumerate() {
+                        // A neighbour whose plan comes within the danger distance 2 d_D.
+                        closing |= (*lin - plan[s]).length() < 2.0 * v.danger_m;
                         let n = unit_or(*lin - plan[s], DVec3::X);
                         let m = if v.tie_break_rad == 0.0 {
                             n
@@ -326,10 +331,64 @@ impl PlannerTerm for VehicleAvoidance {
                         let mid = 0.5 * (*lin + plan[s]);
                         let bound = m.dot(mid) + v.margin_m + 0.5 * v.buffer_m;
                         qp.add_lower_bound(Quantity::Position, s + 1, m, bound, true);
+                        last_normal = m;
+                        if v.segment_rows && s > 0 {
+                            qp.add_lower_bound(Quantity::Position, s, m, bound, true);
+                        }
                     }
+                    if closing && v.terminal == Terminal::NoClosing {
+                        // The shifted plan continues at the end velocity: not towards j.
+                        qp.add_lower_bound(Quantity::Velocity, qp.horizon(), last_normal, 0.0, true);
+                    }
+                    any_closing |= closing;
                 }
             }
         }
+        if any_closing && v.terminal == Terminal::Stop {
+            // End at rest: the shifted plan (holding still) stays a feasible, safe answer.
+            let n = qp.horizon();
+            for e in DVec3::AXES {
+                qp.add_lower_bound(Quantity::Velocity, n, e, 0.0, true);
+                qp.add_lower_bound(Quantity::Velocity, n, -e, 0.0, true);
+            }
+        }
+        if any_closing && v.right_hand_rule {
+            right_hand_push(ctx, qp);
+        }
+    }
+}
+
+/// Speed below which a vehicle with closing neighbours and a distant target counts as stuck
+/// [m/s].
+const STUCK_SPEED_MPS: f64 = 0.5;
+/// Target distance beyond which a slow vehicle is stuck rather than arriving [m].
+const STUCK_DISTANCE_M: f64 = 1.0;
+
+/// The right-hand rule of the buffered-Voronoi literature (Zhou et al. 2017): a vehicle that
+/// is stuck (slow, its target more than 1 m away, a neighbour closing) also pulls to the
+/// right of its target direction, as if the target were 1 m to its right. Every vehicle turns
+/// the same way, so a frozen ring starts to rotate and unwinds as a roundabout; the rows are
+/// untouched, so safety is not traded.
+fn right_hand_push(ctx: &TermContext<'_>, qp: &mut QpBuilder) {
+    if ctx.velocity.length() >= STUCK_SPEED_MPS {
+        return;
+    }
+    let n = qp.horizon();
+    let target = match ctx.role {
+        PlannerRole::Leader => ctx.reference.get(n - 1).copied(),
+        PlannerRole::Follower { offset } => ctx.leader_plan.get(n - 1).map(|p| *p + offset),
+    };
+    let Some(target) = target else { return };
+    let d = (target - ctx.position).truncate();
+    if d.length() < STUCK_DISTANCE_M {
+        return;
+    }
+    let d = d.normalize();
+    // Right of the heading, in the horizontal plane.
+    let right = DVec3::new(d.y, -d.x, 0.0);
+    let w = 6.0 * ctx.params.tracking_weight;
+    for s in 1..=n {
+        qp.add_linear(Quantity::Position, s, -w * right);
     }
 }
 
@@ -405,6 +464,52 @@ mod tests {
             );
             assert_eq!(qp.linear[5 + m], 0.0);
         }
+    }
+
+    /// The terminal rows are added only when a neighbour's plan comes within the danger
+    /// distance 2 d_D, not for a neighbour flying alongside: one row (no closing at the end)
+    /// per closing neighbour, or six (v(k+N) = 0) for the stop rule.
+    #[test]
+    fn terminal_rows_only_for_a_closing_neighbour() {
+        use crate::mpc::planner::BoardEntry;
+        assert_eq!(PlannerParams::default().vehicle.terminal, Terminal::NoClosing);
+        let rows_with = |neighbour_plan: Vec<DVec3>, terminal: Terminal| {
+            let mut params = PlannerParams::default();
+            params.vehicle.terminal = terminal;
+            let lin: Vec<DVec3> = (1..=5).map(|s| DVec3::new(s as f64 * 0.35, 0.0, 3.0)).collect();
+            let board = PlanBoard {
+                entries: vec![
+                    BoardEntry { position: DVec3::new(0.0, 0.0, 3.0), plan: lin.clone() },
+                    BoardEntry { position: neighbour_plan[0], plan: neighbour_plan.clone() },
+                ],
+            };
+            let ctx = TermContext {
+                me: 0,
+                role: PlannerRole::Leader,
+                position: DVec3::new(0.0, 0.0, 3.0),
+                velocity: DVec3::new(1.0, 0.0, 0.0),
+                reference: &[],
+                leader_plan: &lin,
+                linearization: &lin,
+                board: &board,
+                neighbours: &[1],
+                neighbour_plans: &neighbour_plan,
+                obstacles: &[],
+                params: &params,
+            };
+            let mut qp = QpBuilder::new(Prediction::new(0.35, 5));
+            qp.reset(ctx.position, ctx.velocity);
+            VehicleAvoidance::default().add_to(&ctx, &mut qp);
+            qp.soft_rows().len()
+        };
+        // Alongside, 3 m to the side, same speed; head-on from 4 m (within 2.5 m soon).
+        let alongside: Vec<DVec3> = (1..=5).map(|s| DVec3::new(s as f64 * 0.35, 3.0, 3.0)).collect();
+        let head_on: Vec<DVec3> = (1..=5).map(|s| DVec3::new(4.0 - s as f64 * 0.35, 0.3, 3.0)).collect();
+        let extra = |plan: &Vec<DVec3>, t| rows_with(plan.clone(), t) - rows_with(plan.clone(), Terminal::None);
+        assert_eq!(extra(&alongside, Terminal::NoClosing), 0);
+        assert_eq!(extra(&alongside, Terminal::Stop), 0);
+        assert_eq!(extra(&head_on, Terminal::NoClosing), 1);
+        assert_eq!(extra(&head_on, Terminal::Stop), 6);
     }
 
     #[test]
