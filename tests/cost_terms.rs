@@ -344,3 +344,36 @@ fn the_custom_cost_term_example_runs() {
         .expect("prints the capped altitude");
     assert!(top <= 4.1, "{text}");
 }
+
+/// The new user's check from the review: weights 0.5 / 0.5 / 50 on the tracking and effort
+/// terms of paper_constraint.toml must change the flight the expected way (weaker tracking,
+/// dearer acceleration: larger formation error, gentler tilt), not leave it identical.
+#[test]
+fn term_weights_in_the_scenario_file_change_the_flight() {
+    let text = std::fs::read_to_string(format!(
+        "{}/scenarios/paper_constraint.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let terms = "\n[[planner.terms]]\nname = \"leader_tracking\"\nweight = 0.5\n\
+                 [[planner.terms]]\nname = \"slot_tracking\"\nweight = 0.5\n\
+                 [[planner.terms]]\nname = \"acceleration_effort\"\nweight = 50.0\n\
+                 [[planner.terms]]\nname = \"obstacle_avoidance\"\n\
+                 [[planner.terms]]\nname = \"vehicle_avoidance\"\n";
+    let short = |t: String| {
+        let mut v = common::scenario(&t);
+        v.scenario.sim.duration_s = 20.0;
+        v.rates.total_ticks = (20.0 / v.scenario.sim.dt_s).round() as u64;
+        common::run(&v)
+    };
+    let plain = short(text.clone());
+    let weighted = short(format!("{text}{terms}"));
+    println!("{}\n{}", plain.table(), weighted.table());
+    assert!(
+        weighted.formation_error_rms_m > plain.formation_error_rms_m,
+        "{} vs {}",
+        weighted.formation_error_rms_m,
+        plain.formation_error_rms_m
+    );
+    assert!(weighted.max_tilt_deg < plain.max_tilt_deg);
+}

@@ -76,6 +76,8 @@ fn cases() -> Vec<(String, &'static str)> {
         ("[[formations]]\noffsets_m = [[0.0, 0.0, 0.0]]\nstart_m = [0.0, 0.0, 1.0, 2.0]\n".to_string(), "start_m"),
         with("[planner.obstacle]\ndanger_m = 1.0", "planner.obstacle.danger_m"),
         with("[planner.vehicle]\ndanger_m = 0.3", "planner.vehicle.danger_m"),
+        // A weight that would be ignored is refused.
+        (format!("[planner]\navoidance = \"constraint\"\n[[planner.terms]]\nname = \"leader_tracking\"\n[[planner.terms]]\nname = \"vehicle_avoidance\"\nweight = 50.0\n{f}"), "planner.terms[1].weight"),
         ("\u{0}\u{1}\u{2}".to_string(), "invalid scenario"),
     ]
 }

@@ -45,8 +45,9 @@ fn base() -> Vec<(&'static str, Vec<(&'static str, String)>)> {
         ("[[planner.terms]]", vec![("name", s("\"leader_tracking\"")), ("weight", s("10.0"))]),
         ("[[planner.terms]]", vec![("name", s("\"slot_tracking\"")), ("weight", s("10.0"))]),
         ("[[planner.terms]]", vec![("name", s("\"acceleration_effort\"")), ("weight", s("1.0"))]),
-        ("[[planner.terms]]", vec![("name", s("\"obstacle_avoidance\"")), ("weight", s("1000.0"))]),
-        ("[[planner.terms]]", vec![("name", s("\"vehicle_avoidance\"")), ("weight", s("500.0"))]),
+        // (Their penalty weights act only in the penalty formulation; refused here.)
+        ("[[planner.terms]]", vec![("name", s("\"obstacle_avoidance\""))]),
+        ("[[planner.terms]]", vec![("name", s("\"vehicle_avoidance\""))]),
         ("[[planner.terms]]", vec![("name", s("\"altitude_band\"")), ("min_m", s("0.5")), ("max_m", s("8.0")), ("weight", s("50.0"))]),
         ("[[formations]]", vec![
             ("offsets_m", s("[[0.0, 0.0, 0.0], [-2.0, 1.5, 0.0], [-2.0, -1.5, 0.0]]")), ("start_m", s("[0.0, 0.0, 2.0]")),

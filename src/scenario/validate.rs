@@ -460,6 +460,22 @@ impl Scenario {
                 ));
             }
         }
+        // A penalty weight on an avoidance term acts only in the penalty formulation; in the
+        // constraint formulation it would be silently ignored.
+        if pl.avoidance == crate::mpc::planner::Avoidance::Constraint {
+            for (i, t) in pl.terms.iter().flatten().enumerate() {
+                let name = t.get("name").and_then(|v| v.as_str()).unwrap_or("");
+                if matches!(name, "obstacle_avoidance" | "vehicle_avoidance") && t.contains_key("weight") {
+                    return Err(ScenarioError::invalid(
+                        format!("planner.terms[{i}].weight"),
+                        format!(
+                            "is {name}'s penalty weight, which only the penalty formulation uses; with planner.avoidance = \"constraint\" it has no effect (the rows' slack is priced by planner.slack_weight), got {}",
+                            t["weight"]
+                        ),
+                    ));
+                }
+            }
+        }
         at("planner.obstacle.tie_break_rad").at_most(pl.obstacle.tie_break_rad.abs(), 1.0)?;
         at("planner.vehicle.tie_break_rad").at_most(pl.vehicle.tie_break_rad.abs(), 1.0)?;
 
