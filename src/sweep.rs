@@ -205,19 +205,34 @@ fn opt(v: Option<f64>) -> String {
 
 /// The CSV header.
 pub fn header(spec: &SweepSpec) -> String {
-    let mut cols = vec!["index".to_string(), "seed".into()];
-    cols.extend(spec.sets.iter().map(|s| s.key.clone()));
-    cols.push("status".into());
-    cols.push("error".into());
-    cols.extend(SUMMARY_COLUMNS.iter().map(|c| c.to_string()));
-    cols.iter()
+    header_fields(spec)
+        .iter()
         .map(|c| csv_field(c))
         .collect::<Vec<_>>()
         .join(",")
 }
 
+/// The column names, unquoted.
+pub fn header_fields(spec: &SweepSpec) -> Vec<String> {
+    let mut cols = vec!["index".to_string(), "seed".into()];
+    cols.extend(spec.sets.iter().map(|s| s.key.clone()));
+    cols.push("status".into());
+    cols.push("error".into());
+    cols.extend(SUMMARY_COLUMNS.iter().map(|c| c.to_string()));
+    cols
+}
+
 /// One CSV row.
 pub fn row(run: &Run, result: &Result<Summary, String>) -> String {
+    row_fields(run, result)
+        .iter()
+        .map(|c| csv_field(c))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// One row's fields, unquoted (the Python package turns them into a dict).
+pub fn row_fields(run: &Run, result: &Result<Summary, String>) -> Vec<String> {
     let mut cols = vec![run.index.to_string(), run.seed.to_string()];
     cols.extend(run.values.iter().cloned());
     match result {
@@ -252,10 +267,7 @@ pub fn row(run: &Run, result: &Result<Summary, String>) -> String {
             ]);
         }
     }
-    cols.iter()
-        .map(|c| csv_field(c))
-        .collect::<Vec<_>>()
-        .join(",")
+    cols
 }
 
 /// How a sweep runs: worker threads, the stop flag it polls, indices already done.

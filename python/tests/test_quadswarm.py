@@ -1,0 +1,163 @@
+"""The Python package over the engine: load and validate, step, numpy state and plans,
+summaries equal to the command line's, recordings, sweeps equal to the CSV, bad input."""
+
+import csv
+import io
+import json
+import os
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import quadswarm
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+PAPER = os.path.join(ROOT, "scenarios", "paper_constraint.toml")
+BIN = os.environ.get("QUADSWARM_BIN")
+TIMING = ("wall_time", "real_time_factor", "time_us", "total_time_s")
+
+
+def strip(v):
+    if isinstance(v, dict):
+        return {
+            k: strip(x)
+            for k, x in v.items()
+            if not (k.startswith("wall_time") or k == "real_time_factor" or k.endswith("time_us") or k == "total_time_s")
+        }
+    if isinstance(v, list):
+        return [strip(x) for x in v]
+    return v
+
+
+def test_load_validates_and_describes_the_scenario():
+    s = quadswarm.load(PAPER)
+    assert s.name == "paper_constraint" and s.vehicles == 3 and s.duration_s == 80.0
+    again = quadswarm.Scenario.from_toml(s.to_toml())
+    assert again.vehicles == 3
+
+
+@pytest.mark.parametrize(
+    "text,key",
+    [
+        ("[quadrotor]\nmass_kg = -0.74\n", "quadrotor.mass_kg"),
+        ("[sim]\ndt_s = nan\n", "sim.dt_s"),
+        ("[[obstacles]]\ncenter_m = [1.0, 2.0, 3.0, 4.0]\nradius_m = 1.0\n", "center_m"),
+        ("wings = 2\n", "wings"),
+    ],
+)
+def test_bad_input_raises_scenario_error_naming_the_key(text, key):
+    f = "[[formations]]\noffsets_m = [[0.0, 0.0, 0.0]]\nstart_m = [0.0, 0.0, 2.0]\n"
+    with pytest.raises(quadswarm.ScenarioError, match=key.replace("[", r"\[").replace("]", r"\]")):
+        quadswarm.Scenario.from_toml(text + f)
+    assert issubclass(quadswarm.ScenarioError, ValueError)
+
+
+def test_bad_arguments_raise_scenario_error():
+    s = quadswarm.load(PAPER)
+    with pytest.raises(quadswarm.ScenarioError, match="duration_s"):
+        quadswarm.Simulation(s, duration_s=-1.0)
+    with pytest.raises(quadswarm.ScenarioError, match="threads"):
+        quadswarm.Simulation(s, threads=0)
+    with pytest.raises(quadswarm.ScenarioError):
+        quadswarm.load(os.path.join(ROOT, "no-such-file.toml"))
+    with pytest.raises(quadswarm.ScenarioError, match="seeds"):
+        quadswarm.sweep(PAPER, seeds=[1, 5])
+    with pytest.raises(quadswarm.ScenarioError):
+        quadswarm.run(42)
+
+
+def test_step_states_and_plans():
+    sim = quadswarm.Simulation(quadswarm.load(PAPER), duration_s=3.0)
+    assert sim.time_s == 0.0 and not sim.done
+    assert np.isnan(sim.plans()).all(), "no plan before the first planner tick"
+    sim.step()
+    sim.step(n=199)
+    assert abs(sim.time_s - 0.4) < 1e-12
+    x = sim.states()
+    assert x.dtype == np.float64 and x.shape == (3, 12)
+    assert sim.vehicle_ids() == [0, 1, 2]
+    assert np.isfinite(x).all()
+    p = sim.plans()
+    assert p.shape == (3, 5, 3) and np.isfinite(p).all()
+    # The plan starts where the vehicle is and heads along the reference.
+    assert np.linalg.norm(p[:, 0, :] - x[:, 0:3], axis=1).max() < 1.0
+    sim.run()
+    assert sim.done and abs(sim.time_s - 3.0) < 1e-12
+    sim.step(10)  # past the end: nothing happens
+    assert abs(sim.time_s - 3.0) < 1e-12
+
+
+def test_summary_equals_the_command_lines():
+    sim = quadswarm.Simulation(quadswarm.load(PAPER), threads=2, duration_s=10.0)
+    sim.run()
+    mine = strip(sim.summary())
+    if BIN:
+        out = subprocess.run(
+            [BIN, "run", PAPER, "--quiet", "--summary", "-", "--threads", "2", "--duration-s", "10"],
+            check=True,
+            capture_output=True,
+        )
+        assert mine == strip(json.loads(out.stdout))
+    assert mine["vehicles"] == 3 and mine["sim_time_s"] == 10.0
+    assert quadswarm.run(PAPER, duration_s=10.0, threads=2)["collisions"] == mine["collisions"]
+
+
+def test_run_writes_the_recordings(tmp_path):
+    rrd, mcap = tmp_path / "r.rrd", tmp_path / "r.mcap"
+    s = quadswarm.run(PAPER, duration_s=2.0, rrd=rrd, mcap=mcap)
+    assert s["sim_time_s"] == 2.0
+    assert rrd.stat().st_size > 1000
+    data = mcap.read_bytes()
+    assert data[:8] == b"\x89MCAP0\r\n" and data[-8:] == b"\x89MCAP0\r\n", "finished MCAP"
+
+
+def test_sweep_rows_equal_the_csv(tmp_path):
+    rows = quadswarm.sweep(PAPER, seeds=range(1, 3), set={"sim.duration_s": [3.0, 4.0]}, jobs=2)
+    assert [r["index"] for r in rows] == [0, 1, 2, 3]
+    assert [r["seed"] for r in rows] == [1, 2, 1, 2]
+    assert [r["sim.duration_s"] for r in rows] == [3.0, 3.0, 4.0, 4.0]
+    assert all(r["status"] == "ok" and r["error"] is None for r in rows)
+    if BIN:
+        out = subprocess.run(
+            [BIN, "sweep", PAPER, "--seeds", "1..2", "--set", "sim.duration_s=3.0,4.0", "--jobs", "2", "--quiet"],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
+        table = list(csv.DictReader(io.StringIO(out.stdout)))
+        assert len(table) == len(rows)
+        for mine, theirs in zip(rows, table):
+            for k, v in theirs.items():
+                if k in ("wall_time_s", "real_time_factor"):
+                    continue
+                assert mine[k] == quadswarm._cell(v), k
+
+
+def test_the_gil_is_released_while_the_engine_steps():
+    swarm = quadswarm.load(os.path.join(ROOT, "scenarios", "swarm50.toml"))
+    sim = quadswarm.Simulation(swarm, duration_s=20.0, threads=1)
+    ticks = []
+    stop = threading.Event()
+
+    def count():
+        while not stop.is_set():
+            ticks.append(1)
+            time.sleep(0.001)
+
+    t = threading.Thread(target=count)
+    t.start()
+    time.sleep(0.05)
+    before = len(ticks)
+    started = time.perf_counter()
+    sim.step(1500)  # 3 s of 50 vehicles: ~0.1 s of engine work in three chunks
+    took = time.perf_counter() - started
+    during = len(ticks) - before
+    stop.set()
+    t.join()
+    assert abs(sim.time_s - 3.0) < 1e-9
+    # With the GIL held the counting thread could not run at all while the engine steps.
+    # (Measured: ~50 counts in 55 ms; held, it could count only at the chunk boundaries.)
+    assert took > 0.02 and during >= max(8, 0.2 * took / 0.0011), (during, took)
