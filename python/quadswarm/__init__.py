@@ -19,11 +19,12 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
-from ._quadswarm import Scenario, ScenarioError, load
+from ._quadswarm import QpBuilder, Scenario, ScenarioError, TermContext, load
 from ._quadswarm import Simulation as _Simulation
 from ._quadswarm import _run, _sweep
 
 __all__ = [
+    "QpBuilder",
     "Scenario",
     "ScenarioError",
     "Simulation",
@@ -31,6 +32,7 @@ __all__ = [
     "load",
     "run",
     "sweep",
+    "TermContext",
 ]
 
 #: The columns of :meth:`Simulation.states`: position [m], velocity [m/s], roll, pitch,

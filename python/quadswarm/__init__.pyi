@@ -1,5 +1,5 @@
 import os
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Protocol, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -37,6 +37,36 @@ class Simulation:
     def states(self) -> np.ndarray: ...
     def plans(self) -> np.ndarray: ...
     def summary(self) -> Dict[str, Any]: ...
+    def add_term(self, term: PlannerTerm) -> None: ...
+
+class TermContext:
+    me: int
+    role: str
+    slot_offset: Optional[Tuple[float, float, float]]
+    position: Tuple[float, float, float]
+    velocity: Tuple[float, float, float]
+    reference: List[Tuple[float, float, float]]
+    leader_plan: List[Tuple[float, float, float]]
+    linearization: List[Tuple[float, float, float]]
+    neighbour_positions: List[Tuple[float, float, float]]
+    neighbour_plans: List[List[Tuple[float, float, float]]]
+    obstacles: List[Tuple[Tuple[float, float, float], float]]
+    dt_s: float
+    horizon: int
+
+Vec3 = Sequence[float]
+
+class QpBuilder:
+    def horizon(self) -> int: ...
+    def add_linear(self, quantity: str, s: int, grad: Vec3) -> None: ...
+    def add_tracking(self, quantity: str, s: int, weight: float, target: Vec3) -> None: ...
+    def add_lower_bound(self, quantity: str, s: int, dir: Vec3, bound: float, soft: bool = True) -> None: ...
+    def add_upper_bound(self, quantity: str, s: int, dir: Vec3, bound: float, soft: bool = True) -> None: ...
+    def add_soft_lower_bound(self, quantity: str, s: int, dir: Vec3, bound: float, price: float) -> None: ...
+
+class PlannerTerm(Protocol):
+    name: str
+    def add_to(self, ctx: TermContext, qp: QpBuilder) -> None: ...
 
 def run(
     path_or_scenario: Union[str, os.PathLike, Scenario],

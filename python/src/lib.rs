@@ -14,6 +14,8 @@ use quadswarm::prelude::*;
 use quadswarm::recording::RecordOptions;
 use quadswarm::scenario::validate::MAX_DURATION_S;
 
+mod terms;
+
 create_exception!(
     _quadswarm,
     ScenarioError,
@@ -108,6 +110,8 @@ fn check_options(duration_s: Option<f64>, threads: Option<usize>) -> PyResult<()
 struct PySimulation {
     sim: Simulation,
     dt: f64,
+    /// The error slots of the Python terms added with `add_term`.
+    py_terms: Vec<std::sync::Arc<std::sync::Mutex<(Option<PyErr>, u64)>>>,
 }
 
 /// Lets the engine step with the GIL released. The closure runs on the calling thread;
@@ -136,7 +140,25 @@ impl PySimulation {
         Ok(Self {
             dt: scenario.inner.scenario.sim.dt_s,
             sim,
+            py_terms: Vec::new(),
         })
+    }
+
+    /// Adds a planner term written in Python (an object with `name` and `add_to(ctx, qp)`),
+    /// after the scenario's terms; before the first step.
+    fn add_term(&mut self, term: &Bound<'_, PyAny>) -> PyResult<()> {
+        if self.sim.tick() > 0 {
+            return Err(bad("planner terms must be added before the first step"));
+        }
+        let t = terms::PyTerm::new(term)?;
+        self.py_terms.push(t.error.clone());
+        self.sim
+            .app_mut()
+            .world_mut()
+            .resource_mut::<quadswarm::resources::PlannerTerms>()
+            .0
+            .push(Box::new(t));
+        Ok(())
     }
 
     /// Advances `n` base ticks (default 1), stopping at the end of the run.
@@ -148,6 +170,7 @@ impl PySimulation {
             let sim = OnThisThread(&mut self.sim);
             py.detach(move || sim.steps(k));
             left -= k;
+            self.raise_term_error()?;
             py.check_signals()?;
         }
         Ok(())
@@ -216,6 +239,17 @@ impl PySimulation {
 type VehicleRow = (u32, quadswarm::mpc::quadrotor::QuadState, Option<Vec<glam::DVec3>>);
 
 impl PySimulation {
+    /// Raises the first exception a Python term raised (once).
+    fn raise_term_error(&self) -> PyResult<()> {
+        for slot in &self.py_terms {
+            let mut s = slot.lock().unwrap_or_else(|p| p.into_inner());
+            if let Some(e) = s.0.take() {
+                return Err(e);
+            }
+        }
+        Ok(())
+    }
+
     fn rows(&mut self) -> Vec<VehicleRow> {
         let world = self.sim.app_mut().world_mut();
         let mut q = world.query::<(&VehicleId, &RigidBody, Option<&Plan>)>();
@@ -319,6 +353,8 @@ fn _quadswarm(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ScenarioError", m.py().get_type::<ScenarioError>())?;
     m.add_class::<PyScenario>()?;
     m.add_class::<PySimulation>()?;
+    m.add_class::<terms::PyTermContext>()?;
+    m.add_class::<terms::PyQp>()?;
     m.add_function(wrap_pyfunction!(load, m)?)?;
     m.add_function(wrap_pyfunction!(_run, m)?)?;
     m.add_function(wrap_pyfunction!(_sweep, m)?)?;

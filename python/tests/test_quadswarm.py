@@ -161,3 +161,83 @@ def test_the_gil_is_released_while_the_engine_steps():
     # With the GIL held the counting thread could not run at all while the engine steps.
     # (Measured: ~50 counts in 55 ms; held, it could count only at the chunk boundaries.)
     assert took > 0.02 and during >= max(8, 0.2 * took / 0.0011), (during, took)
+
+
+class AltitudeCeiling:
+    """The Python twin of examples/custom_cost_term.rs: z(k+s) <= max_m, soft."""
+
+    name = "altitude_ceiling"
+
+    def __init__(self, max_m, weight=1e4):
+        self.max_m, self.weight = max_m, weight
+        self.calls = 0
+
+    def add_to(self, ctx, qp):
+        self.calls += 1
+        assert ctx.horizon == qp.horizon() and len(ctx.linearization) == ctx.horizon
+        for s in range(1, qp.horizon() + 1):
+            qp.add_soft_lower_bound("position", s, (0.0, 0.0, -1.0), -self.max_m, self.weight)
+
+
+PENALTY = os.path.join(ROOT, "scenarios", "paper.toml")
+TERMS = "".join(
+    f'\n[[planner.terms]]\nname = "{n}"\n'
+    for n in ("leader_tracking", "slot_tracking", "acceleration_effort", "obstacle_avoidance", "vehicle_avoidance")
+)
+
+
+def test_a_python_term_changes_the_plan_exactly_as_its_rust_twin():
+    # paper.toml (penalties) climbs to ~10 m over the obstacles; a 4 m ceiling binds.
+    text = open(PENALTY).read()
+    free = quadswarm.Simulation(quadswarm.Scenario.from_toml(text), duration_s=30.0)
+    free.run()
+    py = quadswarm.Simulation(quadswarm.Scenario.from_toml(text), duration_s=30.0)
+    term = AltitudeCeiling(4.0)
+    py.add_term(term)
+    py.run()
+    rust = quadswarm.Simulation(
+        quadswarm.Scenario.from_toml(text + TERMS + '[[planner.terms]]\nname = "altitude_band"\nmax_m = 4.0\nweight = 1e4\n'),
+        duration_s=30.0,
+    )
+    rust.run()
+    assert term.calls > 0
+    top = lambda sim: sim.summary()  # noqa: E731
+    a, b, f = strip(py.summary()), strip(rust.summary()), strip(free.summary())
+    assert np.array_equal(py.states(), rust.states()), "the same rows give the same flight"
+    for k in ("collisions", "min_vehicle_distance_m", "formation_error_max_m", "max_tilt_deg", "slack"):
+        assert a[k] == b[k], k
+    assert a["planner_terms"][-1]["name"] == "altitude_ceiling"
+    assert a["max_tilt_deg"] != f["max_tilt_deg"] and a["slack"]["other"]["ticks"] > 0
+
+
+def test_python_term_errors_surface_and_bad_terms_are_refused():
+    class Broken:
+        name = "broken"
+
+        def add_to(self, ctx, qp):
+            qp.add_linear("position", 99, (1.0, 0.0, 0.0))
+
+    sim = quadswarm.Simulation(quadswarm.load(PAPER), duration_s=2.0)
+    sim.add_term(Broken())
+    with pytest.raises(quadswarm.ScenarioError, match="s must be in 1..=5"):
+        sim.run()
+    with pytest.raises(quadswarm.ScenarioError, match="name"):
+        quadswarm.Simulation(quadswarm.load(PAPER)).add_term(object())
+    started = quadswarm.Simulation(quadswarm.load(PAPER), duration_s=2.0)
+    started.step()
+    with pytest.raises(quadswarm.ScenarioError, match="before the first step"):
+        started.add_term(AltitudeCeiling(4.0))
+
+    kept = []
+
+    class Keeper:
+        name = "keeper"
+
+        def add_to(self, ctx, qp):
+            kept.append(qp)
+
+    sim = quadswarm.Simulation(quadswarm.load(PAPER), duration_s=1.0)
+    sim.add_term(Keeper())
+    sim.run()
+    with pytest.raises(RuntimeError, match="finished add_to"):
+        kept[0].add_linear("position", 1, (1.0, 0.0, 0.0))
