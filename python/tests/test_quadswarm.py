@@ -90,19 +90,20 @@ def test_step_states_and_plans():
     assert abs(sim.time_s - 3.0) < 1e-12
 
 
-def test_summary_equals_the_command_lines():
-    sim = quadswarm.Simulation(quadswarm.load(PAPER), threads=2, duration_s=10.0)
-    sim.run()
+def test_the_paper_scenario_stepped_to_the_end_gives_the_command_lines_summary():
+    sim = quadswarm.Simulation(quadswarm.load(PAPER), threads=2)
+    while not sim.done:
+        sim.step(1000)
     mine = strip(sim.summary())
     if BIN:
         out = subprocess.run(
-            [BIN, "run", PAPER, "--quiet", "--summary", "-", "--threads", "2", "--duration-s", "10"],
+            [BIN, "run", PAPER, "--quiet", "--summary", "-", "--threads", "2"],
             check=True,
             capture_output=True,
         )
         assert mine == strip(json.loads(out.stdout))
-    assert mine["vehicles"] == 3 and mine["sim_time_s"] == 10.0
-    assert quadswarm.run(PAPER, duration_s=10.0, threads=2)["collisions"] == mine["collisions"]
+    assert mine["vehicles"] == 3 and mine["sim_time_s"] == 80.0 and mine["goal_reached"]
+    assert strip(quadswarm.run(PAPER, threads=2)) == mine
 
 
 def test_run_writes_the_recordings(tmp_path):
@@ -241,3 +242,37 @@ def test_python_term_errors_surface_and_bad_terms_are_refused():
     sim.run()
     with pytest.raises(RuntimeError, match="finished add_to"):
         kept[0].add_linear("position", 1, (1.0, 0.0, 0.0))
+
+
+def _example(name):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, os.path.join(ROOT, "python", "examples", f"{name}.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_dask_example_fans_a_sweep_out_and_gets_the_same_rows():
+    distributed = pytest.importorskip("dask.distributed")
+    ex = _example("dask_sweep")
+    sets = {"planner.max_speed_mps": [1.5, 2.0], "sim.duration_s": [4.0, 5.0]}
+    with distributed.Client(processes=False, n_workers=1, threads_per_worker=2) as client:
+        rows = ex.fan_out(PAPER, range(1, 3), sets, client)
+    local = quadswarm.sweep(PAPER, seeds=range(1, 3), set=sets, jobs=2)
+    drop = ("wall_time_s", "real_time_factor")
+    assert [{k: v for k, v in r.items() if k not in drop} for r in rows] == [
+        {k: v for k, v in r.items() if k not in drop} for r in local
+    ]
+
+
+def test_the_paper_example_draws_its_figure(tmp_path):
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "paper.png"
+    subprocess.run(
+        [os.sys.executable, os.path.join(ROOT, "python", "examples", "paper.py"), PAPER, "--out", str(out)],
+        check=True,
+        cwd=ROOT,
+        capture_output=True,
+    )
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
