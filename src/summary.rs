@@ -349,48 +349,9 @@ impl Summary {
             max_disturbance_mps2: world
                 .get_resource::<crate::resources::ActiveFaults>()
                 .map_or(0.0, |a| a.max_disturbance_mps2),
-            slack: {
-                let mut x = SlackSummary::default();
-                for sl in world
-                    .query::<&crate::components::PlannerSlack>()
-                    .iter(world)
-                {
-                    x.ticks += sl.any_ticks;
-                    for (k, u) in [&mut x.vehicle, &mut x.obstacle, &mut x.ground, &mut x.other]
-                        .into_iter()
-                        .enumerate()
-                    {
-                        u.ticks += sl.ticks[k];
-                        u.max_m = u.max_m.max(sl.max_m[k]);
-                    }
-                }
-                x.max_m = [x.vehicle.max_m, x.obstacle.max_m, x.ground.max_m, x.other.max_m]
-                    .into_iter()
-                    .fold(0.0, f64::max);
-                x
-            },
-            min_planned_separation_m: {
-                let m = world
-                    .query::<&crate::components::PlannerSlack>()
-                    .iter(world)
-                    .map(|s| s.min_planned_separation_m)
-                    .fold(f64::INFINITY, f64::min);
-                m.is_finite().then_some(m)
-            },
-            plan_exchange: {
-                let mut x = PlanExchangeSummary::default();
-                let mut age = 0u64;
-                for l in world
-                    .query::<&crate::components::PlanLinkStats>()
-                    .iter(world)
-                {
-                    x.received += l.received;
-                    x.missed += l.missed;
-                    age += l.age_ticks_sum;
-                }
-                x.mean_age_ticks = (x.received > 0).then(|| age as f64 / x.received as f64);
-                x
-            },
+            slack: slack_summary(world),
+            min_planned_separation_m: min_planned_separation(world),
+            plan_exchange: plan_exchange_summary(world),
             vehicles_lost: world
                 .query::<&crate::components::Lost>()
                 .iter(world)
@@ -501,4 +462,52 @@ fn max_or_nan(a: f64, b: f64) -> f64 {
     } else {
         a.max(b)
     }
+}
+
+/// The planners' slack use over the run, summed over vehicles.
+fn slack_summary(world: &mut World) -> SlackSummary {
+    let mut x = SlackSummary::default();
+    for sl in world
+        .query::<&crate::components::PlannerSlack>()
+        .iter(world)
+    {
+        x.ticks += sl.any_ticks;
+        for (k, u) in [&mut x.vehicle, &mut x.obstacle, &mut x.ground, &mut x.other]
+            .into_iter()
+            .enumerate()
+        {
+            u.ticks += sl.ticks[k];
+            u.max_m = u.max_m.max(sl.max_m[k]);
+        }
+    }
+    x.max_m = [x.vehicle.max_m, x.obstacle.max_m, x.ground.max_m, x.other.max_m]
+        .into_iter()
+        .fold(0.0, f64::max);
+    x
+}
+
+/// The smallest planned separation of any vehicle (None: no neighbour was planned around).
+fn min_planned_separation(world: &mut World) -> Option<f64> {
+    let m = world
+        .query::<&crate::components::PlannerSlack>()
+        .iter(world)
+        .map(|s| s.min_planned_separation_m)
+        .fold(f64::INFINITY, f64::min);
+    m.is_finite().then_some(m)
+}
+
+/// What the planners heard of their neighbours, summed over vehicles.
+fn plan_exchange_summary(world: &mut World) -> PlanExchangeSummary {
+    let mut x = PlanExchangeSummary::default();
+    let mut age = 0u64;
+    for l in world
+        .query::<&crate::components::PlanLinkStats>()
+        .iter(world)
+    {
+        x.received += l.received;
+        x.missed += l.missed;
+        age += l.age_ticks_sum;
+    }
+    x.mean_age_ticks = (x.received > 0).then(|| age as f64 / x.received as f64);
+    x
 }

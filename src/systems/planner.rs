@@ -233,18 +233,11 @@ pub fn plan_trajectories(
             );
             // Slack of the applied plan (`scratch.x`, set by `price_terms`) per kind of row,
             // and its closest approach to the neighbours' plans.
-            plan.slack_m = slack_by_kind(solver.builder().soft_rows(), &scratch.x, &kinds);
+            plan.slack_m = slack_by_kind(solver.builder().soft_rows(), &scratch.x, kinds);
             if let Some(mut sl) = slack {
                 sl.record(&plan.slack_m);
-                for (k, _) in scratch.neighbours.iter().enumerate() {
-                    let theirs = &scratch.neighbour_plans[k * n..(k + 1) * n];
-                    for (mine, other) in plan.positions.iter().zip(theirs) {
-                        let d = (*mine - *other).length();
-                        if d < sl.min_planned_separation_m {
-                            sl.min_planned_separation_m = d;
-                        }
-                    }
-                }
+                let closest = closest_planned(&plan.positions, &scratch.neighbour_plans, n);
+                sl.min_planned_separation_m = sl.min_planned_separation_m.min(closest);
             }
             let st = &mut stats.0;
             st.record_time(us);
@@ -319,6 +312,15 @@ fn receive_plan(
         return Some(age);
     }
     None
+}
+
+/// The smallest distance between `mine` and any neighbour's plan (chunks of `n`) at the
+/// same step [m] (`INFINITY` with no neighbour).
+fn closest_planned(mine: &[DVec3], neighbour_plans: &[DVec3], n: usize) -> f64 {
+    neighbour_plans
+        .chunks(n.max(1))
+        .flat_map(|theirs| mine.iter().zip(theirs).map(|(a, b)| (*a - *b).length()))
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// The largest violation of the soft rows by `x`, per [`RowKind`] [m]; `kinds[tag]` names
