@@ -93,3 +93,38 @@ fn the_penalty_formulation_collides_on_the_swap_as_documented() {
     assert!(s.collisions.vehicle_vehicle >= 10, "{}", s.collisions.vehicle_vehicle);
     assert!(s.min_vehicle_distance_m.unwrap() < 0.72);
 }
+
+#[test]
+fn generate_writes_valid_files_and_refuses_bad_values() {
+    let dir = std::env::temp_dir().join(format!("quadswarm-generate-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (args, file) in [
+        (vec!["swap", "--vehicles", "12", "--jitter-deg", "2"], "s.toml"),
+        (vec!["transitions", "--vehicles", "20", "--seed", "4"], "t.toml"),
+        (vec!["crossing", "--per-formation", "9", "--angle-deg", "60"], "x.toml"),
+    ] {
+        let path = dir.join(file);
+        let out = common::bin().arg("generate").args(&args).arg("--out").arg(&path).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v = Scenario::load(&path).unwrap().validate().unwrap();
+        assert!(!v.formations.is_empty());
+        let again = common::bin().arg("generate").args(&args).output().unwrap();
+        assert_eq!(again.stdout, std::fs::read(&path).unwrap(), "reproducible");
+    }
+    for (args, key) in [
+        (vec!["swap", "--vehicles", "1"], "--vehicles"),
+        (vec!["swap", "--vehicles", "8", "--speed-mps", "-1"], "--speed-mps"),
+        (vec!["swap", "--vehicles", "8", "--avoidance", "magic"], "--avoidance"),
+        (vec!["swap", "--vehicles", "8", "--jitter-deg", "90"], "--jitter-deg"),
+        (vec!["transitions", "--vehicles", "50", "--min-separation-m", "40"], "--min-separation-m"),
+        (vec!["crossing", "--angle-deg", "nan"], "--angle-deg"),
+    ] {
+        let out = common::bin().arg("generate").args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(key) && !err.contains("panicked"), "{args:?}: {err}");
+    }
+    let out = common::bin().args(["bench", "--dense", "--speeds", "0"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--speeds"));
+}
