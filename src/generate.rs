@@ -196,7 +196,12 @@ pub fn crossing(per_formation: usize, angle_deg: f64, length_m: f64, c: &BenchCo
         "Formation crossing: two {per_formation}-vehicle grids crossing at {angle_deg}° mid-way along {length_m} m"
     );
     Generated {
-        toml: header(&format!("crossing{}x2_{angle_deg}deg", per_formation), &what, c, straight) + &body,
+        toml: header(
+            &format!("crossing{}x2_{angle_deg}deg", per_formation),
+            &what,
+            c,
+            straight,
+        ) + &body,
         vehicles: 2 * per_formation,
         straight_line_s: straight,
     }
@@ -231,6 +236,9 @@ mod tests {
         let x = crossing(9, 60.0, 60.0, &c);
         let v = Scenario::from_toml(&x.toml).unwrap().validate().unwrap();
         assert_eq!(v.formations.len(), 2);
-        assert!(random_transitions(100, 5.0, 3.0, &c).is_none(), "too dense to place");
+        assert!(
+            random_transitions(100, 5.0, 3.0, &c).is_none(),
+            "too dense to place"
+        );
     }
 }

@@ -3,11 +3,11 @@
 
 pub mod bench;
 pub mod components;
-pub mod faults;
 pub mod dense_bench;
-pub mod generate;
+pub mod faults;
 #[cfg(feature = "figures")]
 pub mod figures;
+pub mod generate;
 pub mod mpc;
 pub mod plugins;
 pub mod recording;

@@ -378,7 +378,10 @@ fn run(
     }
     let nonfinite = s.nonfinite_fields();
     if !nonfinite.is_empty() {
-        eprintln!("error: non-finite summary values (null in JSON): {}", nonfinite.join(", "));
+        eprintln!(
+            "error: non-finite summary values (null in JSON): {}",
+            nonfinite.join(", ")
+        );
         return ExitCode::from(1);
     }
     if !record_errors.is_empty() {

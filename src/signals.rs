@@ -95,7 +95,8 @@ fn monotonic_ns() -> u64 {
 }
 
 #[cfg(unix)]
-const FORCED: &[u8] = b"\nquadswarm: second stop signal, exiting without finishing the recordings; \
+const FORCED: &[u8] =
+    b"\nquadswarm: second stop signal, exiting without finishing the recordings; \
 the MCAP file is readable up to its last flushed chunk (stream it; no summary section) and the \
 .rrd up to its last flushed message\n";
 

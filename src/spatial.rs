@@ -220,12 +220,20 @@ mod tests {
             }
         }
         let mut grid = super::SpatialGrid::default();
-        let pts = [DVec3::splat(1e300), DVec3::ZERO, DVec3::new(0.1, 0.0, 0.0), DVec3::splat(f64::NAN)];
+        let pts = [
+            DVec3::splat(1e300),
+            DVec3::ZERO,
+            DVec3::new(0.1, 0.0, 0.0),
+            DVec3::splat(f64::NAN),
+        ];
         grid.rebuild(pts.iter().copied(), 1.0);
         let mut pairs = Vec::new();
         grid.for_each_pair(1.0, |i, j, d| pairs.push((i, j, d)));
         assert_eq!(pairs.len(), 1, "{pairs:?}");
-        assert_eq!((pairs[0].0.min(pairs[0].1), pairs[0].0.max(pairs[0].1)), (1, 2));
+        assert_eq!(
+            (pairs[0].0.min(pairs[0].1), pairs[0].0.max(pairs[0].1)),
+            (1, 2)
+        );
     }
 
     #[test]

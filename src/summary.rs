@@ -480,9 +480,14 @@ fn slack_summary(world: &mut World) -> SlackSummary {
             u.max_m = u.max_m.max(sl.max_m[k]);
         }
     }
-    x.max_m = [x.vehicle.max_m, x.obstacle.max_m, x.ground.max_m, x.other.max_m]
-        .into_iter()
-        .fold(0.0, f64::max);
+    x.max_m = [
+        x.vehicle.max_m,
+        x.obstacle.max_m,
+        x.ground.max_m,
+        x.other.max_m,
+    ]
+    .into_iter()
+    .fold(0.0, f64::max);
     x
 }
 

@@ -419,7 +419,10 @@ pub fn completed_rows(text: &str, header: &str) -> Result<(BTreeSet<usize>, usiz
         }
         let first = line.split(',').next().unwrap_or("");
         let index = first.parse::<usize>().map_err(|_| {
-            format!("--resume: line {} does not start with a row index: {first:?}", n + 1)
+            format!(
+                "--resume: line {} does not start with a row index: {first:?}",
+                n + 1
+            )
         })?;
         done.insert(index);
     }

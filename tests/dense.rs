@@ -15,11 +15,19 @@ fn assert_safe_and_live(case: &str, g: &generate::Generated) -> Summary {
     println!("{}", s.table());
     println!("{row:?}");
     assert_eq!(s.collisions.vehicle_vehicle, 0, "{case}: contacts");
-    assert_eq!(s.vehicles_at_goal, s.vehicles, "{case}: every vehicle at its goal");
+    assert_eq!(
+        s.vehicles_at_goal, s.vehicles,
+        "{case}: every vehicle at its goal"
+    );
     let ratio = row.makespan_ratio.expect("all arrived");
-    assert!(ratio <= 1.6, "{case}: makespan {ratio:.2}× the straight-line time");
+    assert!(
+        ratio <= 1.6,
+        "{case}: makespan {ratio:.2}× the straight-line time"
+    );
     // The planned separation is reported next to the flown one, and is itself safe.
-    let planned = s.min_planned_separation_m.expect("neighbours were planned around");
+    let planned = s
+        .min_planned_separation_m
+        .expect("neighbours were planned around");
     assert!(planned > 2.0 * 0.36, "{case}: planned {planned}");
     s
 }
@@ -48,8 +56,8 @@ fn random_transitions_over_several_seeds_are_collision_free_and_live() {
             seed,
             ..BenchCommon::default()
         };
-        let g = generate::random_transitions(30, generate::transition_box(30, 3.0), 2.5, &c)
-            .unwrap();
+        let g =
+            generate::random_transitions(30, generate::transition_box(30, 3.0), 2.5, &c).unwrap();
         assert_safe_and_live(&format!("transitions 30, seed {seed}"), &g);
     }
 }
@@ -90,7 +98,11 @@ fn the_penalty_formulation_collides_on_the_swap_as_documented() {
     let g = generate::circle_swap(16, generate::swap_radius(16, 3.0), 0.0, &c);
     let (_, s) = dense_case("penalty swap 16", &g, None).unwrap();
     println!("{}", s.table());
-    assert!(s.collisions.vehicle_vehicle >= 10, "{}", s.collisions.vehicle_vehicle);
+    assert!(
+        s.collisions.vehicle_vehicle >= 10,
+        "{}",
+        s.collisions.vehicle_vehicle
+    );
     assert!(s.min_vehicle_distance_m.unwrap() < 0.72);
 }
 
@@ -99,13 +111,32 @@ fn generate_writes_valid_files_and_refuses_bad_values() {
     let dir = std::env::temp_dir().join(format!("quadswarm-generate-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     for (args, file) in [
-        (vec!["swap", "--vehicles", "12", "--jitter-deg", "2"], "s.toml"),
-        (vec!["transitions", "--vehicles", "20", "--seed", "4"], "t.toml"),
-        (vec!["crossing", "--per-formation", "9", "--angle-deg", "60"], "x.toml"),
+        (
+            vec!["swap", "--vehicles", "12", "--jitter-deg", "2"],
+            "s.toml",
+        ),
+        (
+            vec!["transitions", "--vehicles", "20", "--seed", "4"],
+            "t.toml",
+        ),
+        (
+            vec!["crossing", "--per-formation", "9", "--angle-deg", "60"],
+            "x.toml",
+        ),
     ] {
         let path = dir.join(file);
-        let out = common::bin().arg("generate").args(&args).arg("--out").arg(&path).output().unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let out = common::bin()
+            .arg("generate")
+            .args(&args)
+            .arg("--out")
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let v = Scenario::load(&path).unwrap().validate().unwrap();
         assert!(!v.formations.is_empty());
         let again = common::bin().arg("generate").args(&args).output().unwrap();
@@ -113,18 +144,42 @@ fn generate_writes_valid_files_and_refuses_bad_values() {
     }
     for (args, key) in [
         (vec!["swap", "--vehicles", "1"], "--vehicles"),
-        (vec!["swap", "--vehicles", "8", "--speed-mps", "-1"], "--speed-mps"),
-        (vec!["swap", "--vehicles", "8", "--avoidance", "magic"], "--avoidance"),
-        (vec!["swap", "--vehicles", "8", "--jitter-deg", "90"], "--jitter-deg"),
-        (vec!["transitions", "--vehicles", "50", "--min-separation-m", "40"], "--min-separation-m"),
+        (
+            vec!["swap", "--vehicles", "8", "--speed-mps", "-1"],
+            "--speed-mps",
+        ),
+        (
+            vec!["swap", "--vehicles", "8", "--avoidance", "magic"],
+            "--avoidance",
+        ),
+        (
+            vec!["swap", "--vehicles", "8", "--jitter-deg", "90"],
+            "--jitter-deg",
+        ),
+        (
+            vec![
+                "transitions",
+                "--vehicles",
+                "50",
+                "--min-separation-m",
+                "40",
+            ],
+            "--min-separation-m",
+        ),
         (vec!["crossing", "--angle-deg", "nan"], "--angle-deg"),
     ] {
         let out = common::bin().arg("generate").args(&args).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-        assert!(err.contains(key) && !err.contains("panicked"), "{args:?}: {err}");
+        assert!(
+            err.contains(key) && !err.contains("panicked"),
+            "{args:?}: {err}"
+        );
     }
-    let out = common::bin().args(["bench", "--dense", "--speeds", "0"]).output().unwrap();
+    let out = common::bin()
+        .args(["bench", "--dense", "--speeds", "0"])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--speeds"));
 }

@@ -61,7 +61,10 @@ fn fifty_vehicles_stay_collision_free_with_20_percent_drops_and_a_tick_of_delay(
     // least two planner ticks old (one tick of delay on top of the exchange's one).
     let x = &s.plan_exchange;
     assert!(x.missed > 0, "plans were dropped: {x:?}");
-    assert!((x.missed as f64) < 0.2 * (x.received + x.missed) as f64, "{x:?}");
+    assert!(
+        (x.missed as f64) < 0.2 * (x.received + x.missed) as f64,
+        "{x:?}"
+    );
     let age = x.mean_age_ticks.expect("plans were used");
     assert!((2.0..3.0).contains(&age), "delayed by a tick: {x:?}");
     // The same swarm on a perfect link: nothing missed, every plan last tick's.
@@ -75,7 +78,11 @@ fn fifty_vehicles_stay_collision_free_with_20_percent_drops_and_a_tick_of_delay(
     v.scenario.sim.duration_s = 10.0;
     v.rates.total_ticks = (10.0 / v.scenario.sim.dt_s).round() as u64;
     let perfect = common::run(&v);
-    assert_eq!(perfect.plan_exchange.missed, 0, "{:?}", perfect.plan_exchange);
+    assert_eq!(
+        perfect.plan_exchange.missed, 0,
+        "{:?}",
+        perfect.plan_exchange
+    );
     assert_eq!(perfect.plan_exchange.mean_age_ticks, Some(1.0));
 }
 
@@ -121,7 +128,10 @@ fn injected_solver_failures_fall_back_without_nan_and_are_counted() {
             if tick + 1 != now {
                 continue; // only plans made in this step
             }
-            if matches!(p.outcome, Some(PlanOutcome::ShiftedPrevious | PlanOutcome::Brake)) {
+            if matches!(
+                p.outcome,
+                Some(PlanOutcome::ShiftedPrevious | PlanOutcome::Brake)
+            ) {
                 if (12.0..14.0 + 1e-9).contains(&(tick as f64 * dt)) {
                     fell_back_inside += 1;
                 } else {
@@ -179,7 +189,10 @@ fn a_weak_motor_is_flown_around() {
     }
     let s = sim.summary();
     println!("{}", s.table());
-    assert!(before_above > 0, "before the fault the rotor ran above the later limit");
+    assert!(
+        before_above > 0,
+        "before the fault the rotor ran above the later limit"
+    );
     assert_eq!(above_limit, 0, "after it, never above");
     assert!(at_limit > 0, "and the limit bound");
     assert_eq!(s.nonfinite_states, 0);

@@ -43,7 +43,11 @@ fn every_ready_scenario_matches_its_golden_summary() {
             differ.push(diff(name, &want, &got));
         }
     }
-    assert!(differ.is_empty(), "summaries changed:\n{}", differ.join("\n"));
+    assert!(
+        differ.is_empty(),
+        "summaries changed:\n{}",
+        differ.join("\n")
+    );
 }
 
 /// The fields that differ, as `scenario: path: golden -> now` lines.
@@ -63,7 +67,12 @@ fn walk(path: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<
         (Object(x), Object(y)) => {
             for k in x.keys().chain(y.keys().filter(|k| !x.contains_key(*k))) {
                 let null = serde_json::Value::Null;
-                walk(&format!("{path}.{k}"), x.get(k).unwrap_or(&null), y.get(k).unwrap_or(&null), out);
+                walk(
+                    &format!("{path}.{k}"),
+                    x.get(k).unwrap_or(&null),
+                    y.get(k).unwrap_or(&null),
+                    out,
+                );
             }
         }
         (Array(x), Array(y)) if x.len() == y.len() => {

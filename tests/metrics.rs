@@ -26,7 +26,11 @@ fn time_to_goal_is_the_time_of_the_first_state_within_0_1_m() {
     }
     let s = sim.summary();
     let first = first.expect("the vehicle arrived");
-    assert_eq!(s.time_to_goal_s, Some(first), "stamped with the state's time");
+    assert_eq!(
+        s.time_to_goal_s,
+        Some(first),
+        "stamped with the state's time"
+    );
 }
 
 #[test]
@@ -48,7 +52,11 @@ fn a_formation_lost_entirely_keeps_the_run_from_its_goal() {
          [[faults]]\nkind = \"vehicle_loss\"\ntime_s = 0.0\nvehicle = 1\n"
     ));
     let s = common::run(&v);
-    assert!(s.goal_error_max_m < 0.5, "the survivor arrived: {}", s.goal_error_max_m);
+    assert!(
+        s.goal_error_max_m < 0.5,
+        "the survivor arrived: {}",
+        s.goal_error_max_m
+    );
     assert!(!s.goal_reached);
     assert_eq!(s.time_to_goal_s, None);
 }

@@ -40,7 +40,10 @@ fn wait_bounded(mut child: Child, limit: Duration) -> Output {
 fn wait_until(mut ready: impl FnMut() -> bool) {
     let start = Instant::now();
     while !ready() {
-        assert!(start.elapsed() < Duration::from_secs(60), "the run never got going");
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the run never got going"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
 }
@@ -50,7 +53,15 @@ fn start_recorded_run(d: &Path) -> (Child, PathBuf, PathBuf, PathBuf) {
     let (rrd, mcap, summary) = (d.join("t.rrd"), d.join("t.mcap"), d.join("t.json"));
     let scenario = format!("{}/scenarios/paper.toml", env!("CARGO_MANIFEST_DIR"));
     let child = common::bin()
-        .args(["run", &scenario, "--duration-s", "100000", "--threads", "1", "--quiet"])
+        .args([
+            "run",
+            &scenario,
+            "--duration-s",
+            "100000",
+            "--threads",
+            "1",
+            "--quiet",
+        ])
         .arg("--rrd")
         .arg(&rrd)
         .arg("--mcap")
@@ -71,7 +82,10 @@ fn start_recorded_run(d: &Path) -> (Child, PathBuf, PathBuf, PathBuf) {
 fn assert_finished(out: &Output, code: i32, name: &str, rrd: &Path, mcap: &Path, summary: &Path) {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(code), "{stderr}");
-    assert!(stderr.contains(&format!("interrupted ({name})")), "{stderr}");
+    assert!(
+        stderr.contains(&format!("interrupted ({name})")),
+        "{stderr}"
+    );
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(summary).expect("summary written"))
             .expect("summary is JSON");
@@ -145,13 +159,18 @@ fn rows_of(csv: &str, header: &str) -> Vec<usize> {
 fn sigterm_to_a_sweep_keeps_complete_rows_and_resume_finishes_it() {
     let d = dir("sweep");
     let out = d.join("rows.csv");
-    let scenario = format!("{}/scenarios/paper_constraint.toml", env!("CARGO_MANIFEST_DIR"));
+    let scenario = format!(
+        "{}/scenarios/paper_constraint.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
     let args = |resume: bool| {
         let mut c = common::bin();
-        c.args(["sweep", &scenario, "--seeds", "1..60", "--jobs", "2", "--quiet", "--out"])
-            .arg(&out)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped());
+        c.args([
+            "sweep", &scenario, "--seeds", "1..60", "--jobs", "2", "--quiet", "--out",
+        ])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
         if resume {
             c.arg("--resume");
         }
@@ -167,17 +186,29 @@ fn sigterm_to_a_sweep_keeps_complete_rows_and_resume_finishes_it() {
     let text = std::fs::read_to_string(&out).unwrap();
     let header = text.lines().next().unwrap().to_string();
     let first = rows_of(&text, &header);
-    assert!(!first.is_empty() && first.len() < 60, "stopped part-way: {} rows", first.len());
+    assert!(
+        !first.is_empty() && first.len() < 60,
+        "stopped part-way: {} rows",
+        first.len()
+    );
     // Every row written is a finished run: status ok and a summary.
     for line in text.lines().skip(1) {
         assert!(line.contains(",ok,"), "{line}");
     }
     // Resume: only the missing indices run; together every index exactly once.
     let resumed = wait_bounded(args(true).spawn().unwrap(), Duration::from_secs(300));
-    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    assert!(
+        resumed.status.success(),
+        "{}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
     let text = std::fs::read_to_string(&out).unwrap();
     let mut all = rows_of(&text, &header);
-    assert_eq!(&all[..first.len()], &first[..], "earlier rows kept as they were");
+    assert_eq!(
+        &all[..first.len()],
+        &first[..],
+        "earlier rows kept as they were"
+    );
     all.sort_unstable();
     assert_eq!(all, (0..60).collect::<Vec<_>>());
 }
@@ -186,10 +217,22 @@ fn sigterm_to_a_sweep_keeps_complete_rows_and_resume_finishes_it() {
 fn resume_cuts_a_torn_last_line_and_refuses_a_foreign_file() {
     let d = dir("torn");
     let out = d.join("rows.csv");
-    let scenario = format!("{}/scenarios/paper_constraint.toml", env!("CARGO_MANIFEST_DIR"));
+    let scenario = format!(
+        "{}/scenarios/paper_constraint.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
     let sweep = |extra: &[&str]| {
         common::bin()
-            .args(["sweep", &scenario, "--seeds", "1..3", "--set", "sim.duration_s=5.0", "--quiet", "--out"])
+            .args([
+                "sweep",
+                &scenario,
+                "--seeds",
+                "1..3",
+                "--set",
+                "sim.duration_s=5.0",
+                "--quiet",
+                "--out",
+            ])
             .arg(&out)
             .args(extra)
             .output()
@@ -212,7 +255,10 @@ fn resume_cuts_a_torn_last_line_and_refuses_a_foreign_file() {
     let r = sweep(&["--resume"]);
     assert_eq!(r.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&r.stderr).contains("--resume"));
-    assert_eq!(std::fs::read_to_string(&out).unwrap(), "index,seed,other\n0,1,x\n");
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap(),
+        "index,seed,other\n0,1,x\n"
+    );
     // --resume to standard output makes no sense.
     let r = common::bin()
         .args(["sweep", &scenario, "--resume", "--out", "-"])

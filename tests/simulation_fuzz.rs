@@ -9,8 +9,15 @@ use quadswarm::prelude::*;
 
 /// Key paths an error may start from.
 const SECTIONS: [&str; 9] = [
-    "sim.", "quadrotor.", "position_mpc.", "attitude_mpc.", "planner.", "formations[",
-    "obstacles[", "faults[", "planner.terms[",
+    "sim.",
+    "quadrotor.",
+    "position_mpc.",
+    "attitude_mpc.",
+    "planner.",
+    "formations[",
+    "obstacles[",
+    "faults[",
+    "planner.terms[",
 ];
 
 /// Most ticks one case steps (a tiny `dt_s` would otherwise make a short run long).
@@ -20,48 +27,185 @@ const MAX_TICKS: u64 = 300;
 fn base() -> Vec<(&'static str, Vec<(&'static str, String)>)> {
     let s = |v: &str| v.to_string();
     vec![
-        ("[sim]", vec![("dt_s", s("0.002")), ("duration_s", s("0.6")), ("seed", s("3")), ("perturbation_m", s("0.1"))]),
-        ("[quadrotor]", vec![
-            ("mass_kg", s("0.74")), ("arm_m", s("0.21")), ("inertia_kgm2", s("[0.004, 0.004, 0.0084]")),
-            ("thrust_coeff", s("2.9842e-5")), ("drag_coeff", s("3.2320e-7")), ("rotor_inertia_kgm2", s("2.8385e-5")),
-            ("rotor_speed_min_radps", s("0.0")), ("rotor_speed_max_radps", s("340.0")), ("body_radius_m", s("0.2")),
-        ]),
-        ("[position_mpc]", vec![
-            ("period_s", s("0.09")), ("horizon_z", s("3")), ("horizon_xy", s("10")), ("z_input_weight", s("10.0")),
-            ("z_tracking_weight", s("10000.0")), ("z_state_weights", s("[1.0, 0.1, 0.1]")), ("xy_input_weight", s("10.0")),
-            ("xy_tracking_weight", s("10000.0")), ("xy_state_weights", s("[1.0, 0.1, 0.1]")), ("tilt_max_deg", s("30.0")),
-        ]),
-        ("[attitude_mpc]", vec![
-            ("period_s", s("0.01")), ("horizon", s("10")), ("input_weight", s("1.0")), ("tracking_weight", s("10000.0")),
-            ("state_weights", s("[1.0, 0.0, 1.0]")),
-        ]),
-        ("[planner]", vec![
-            ("period_s", s("0.35")), ("horizon", s("5")), ("tracking_weight", s("10.0")), ("accel_weight", s("1.0")),
-            ("max_accel_mps2", s("2.0")), ("max_speed_mps", s("2.0")), ("ground_min_m", s("0.5")), ("slack_weight", s("10000.0")),
-            ("sqp_iterations", s("2")), ("avoidance", s("\"constraint\"")),
-        ]),
-        ("[planner.obstacle]", vec![("weight", s("1000.0")), ("danger_m", s("4.0")), ("margin_m", s("2.0")), ("buffer_m", s("0.25")), ("tie_break_rad", s("0.2"))]),
-        ("[planner.vehicle]", vec![("weight", s("500.0")), ("danger_m", s("1.25")), ("margin_m", s("0.5")), ("buffer_m", s("0.5")), ("tie_break_rad", s("0.2"))]),
-        ("[[planner.terms]]", vec![("name", s("\"leader_tracking\"")), ("weight", s("10.0"))]),
-        ("[[planner.terms]]", vec![("name", s("\"slot_tracking\"")), ("weight", s("10.0"))]),
-        ("[[planner.terms]]", vec![("name", s("\"acceleration_effort\"")), ("weight", s("1.0"))]),
+        (
+            "[sim]",
+            vec![
+                ("dt_s", s("0.002")),
+                ("duration_s", s("0.6")),
+                ("seed", s("3")),
+                ("perturbation_m", s("0.1")),
+            ],
+        ),
+        (
+            "[quadrotor]",
+            vec![
+                ("mass_kg", s("0.74")),
+                ("arm_m", s("0.21")),
+                ("inertia_kgm2", s("[0.004, 0.004, 0.0084]")),
+                ("thrust_coeff", s("2.9842e-5")),
+                ("drag_coeff", s("3.2320e-7")),
+                ("rotor_inertia_kgm2", s("2.8385e-5")),
+                ("rotor_speed_min_radps", s("0.0")),
+                ("rotor_speed_max_radps", s("340.0")),
+                ("body_radius_m", s("0.2")),
+            ],
+        ),
+        (
+            "[position_mpc]",
+            vec![
+                ("period_s", s("0.09")),
+                ("horizon_z", s("3")),
+                ("horizon_xy", s("10")),
+                ("z_input_weight", s("10.0")),
+                ("z_tracking_weight", s("10000.0")),
+                ("z_state_weights", s("[1.0, 0.1, 0.1]")),
+                ("xy_input_weight", s("10.0")),
+                ("xy_tracking_weight", s("10000.0")),
+                ("xy_state_weights", s("[1.0, 0.1, 0.1]")),
+                ("tilt_max_deg", s("30.0")),
+            ],
+        ),
+        (
+            "[attitude_mpc]",
+            vec![
+                ("period_s", s("0.01")),
+                ("horizon", s("10")),
+                ("input_weight", s("1.0")),
+                ("tracking_weight", s("10000.0")),
+                ("state_weights", s("[1.0, 0.0, 1.0]")),
+            ],
+        ),
+        (
+            "[planner]",
+            vec![
+                ("period_s", s("0.35")),
+                ("horizon", s("5")),
+                ("tracking_weight", s("10.0")),
+                ("accel_weight", s("1.0")),
+                ("max_accel_mps2", s("2.0")),
+                ("max_speed_mps", s("2.0")),
+                ("ground_min_m", s("0.5")),
+                ("slack_weight", s("10000.0")),
+                ("sqp_iterations", s("2")),
+                ("avoidance", s("\"constraint\"")),
+            ],
+        ),
+        (
+            "[planner.obstacle]",
+            vec![
+                ("weight", s("1000.0")),
+                ("danger_m", s("4.0")),
+                ("margin_m", s("2.0")),
+                ("buffer_m", s("0.25")),
+                ("tie_break_rad", s("0.2")),
+            ],
+        ),
+        (
+            "[planner.vehicle]",
+            vec![
+                ("weight", s("500.0")),
+                ("danger_m", s("1.25")),
+                ("margin_m", s("0.5")),
+                ("buffer_m", s("0.5")),
+                ("tie_break_rad", s("0.2")),
+            ],
+        ),
+        (
+            "[[planner.terms]]",
+            vec![("name", s("\"leader_tracking\"")), ("weight", s("10.0"))],
+        ),
+        (
+            "[[planner.terms]]",
+            vec![("name", s("\"slot_tracking\"")), ("weight", s("10.0"))],
+        ),
+        (
+            "[[planner.terms]]",
+            vec![("name", s("\"acceleration_effort\"")), ("weight", s("1.0"))],
+        ),
         // (Their penalty weights act only in the penalty formulation; refused here.)
-        ("[[planner.terms]]", vec![("name", s("\"obstacle_avoidance\""))]),
-        ("[[planner.terms]]", vec![("name", s("\"vehicle_avoidance\""))]),
-        ("[[planner.terms]]", vec![("name", s("\"altitude_band\"")), ("min_m", s("0.5")), ("max_m", s("8.0")), ("weight", s("50.0"))]),
-        ("[[formations]]", vec![
-            ("offsets_m", s("[[0.0, 0.0, 0.0], [-2.0, 1.5, 0.0], [-2.0, -1.5, 0.0]]")), ("start_m", s("[0.0, 0.0, 2.0]")),
-            ("waypoints_m", s("[[6.0, 0.0, 2.0]]")), ("cruise_speed_mps", s("1.0")), ("ramp_s", s("3.0")),
-        ]),
-        ("[[obstacles]]", vec![("center_m", s("[4.0, 3.0, 2.0]")), ("radius_m", s("1.0"))]),
-        ("[[faults]]", vec![("kind", s("\"vehicle_loss\"")), ("time_s", s("0.4")), ("vehicle", s("2"))]),
-        ("[[faults]]", vec![("kind", s("\"motor_failure\"")), ("time_s", s("0.1")), ("vehicle", s("1")), ("rotor", s("2")), ("fraction", s("0.8"))]),
-        ("[[faults]]", vec![("kind", s("\"comm\"")), ("time_s", s("0.0")), ("delay_ticks", s("1")), ("drop_probability", s("0.3")), ("range_m", s("30.0"))]),
-        ("[[faults]]", vec![
-            ("kind", s("\"wind\"")), ("time_s", s("0.05")), ("velocity_mps", s("[2.0, 0.0, 0.0]")), ("gust_mps", s("1.0")),
-            ("gust_period_s", s("2.0")), ("turbulence_mps", s("0.5")), ("turbulence_time_s", s("1.0")),
-        ]),
-        ("[[faults]]", vec![("kind", s("\"solver_failure\"")), ("time_s", s("0.3")), ("duration_s", s("0.2")), ("vehicle", s("0"))]),
+        (
+            "[[planner.terms]]",
+            vec![("name", s("\"obstacle_avoidance\""))],
+        ),
+        (
+            "[[planner.terms]]",
+            vec![("name", s("\"vehicle_avoidance\""))],
+        ),
+        (
+            "[[planner.terms]]",
+            vec![
+                ("name", s("\"altitude_band\"")),
+                ("min_m", s("0.5")),
+                ("max_m", s("8.0")),
+                ("weight", s("50.0")),
+            ],
+        ),
+        (
+            "[[formations]]",
+            vec![
+                (
+                    "offsets_m",
+                    s("[[0.0, 0.0, 0.0], [-2.0, 1.5, 0.0], [-2.0, -1.5, 0.0]]"),
+                ),
+                ("start_m", s("[0.0, 0.0, 2.0]")),
+                ("waypoints_m", s("[[6.0, 0.0, 2.0]]")),
+                ("cruise_speed_mps", s("1.0")),
+                ("ramp_s", s("3.0")),
+            ],
+        ),
+        (
+            "[[obstacles]]",
+            vec![("center_m", s("[4.0, 3.0, 2.0]")), ("radius_m", s("1.0"))],
+        ),
+        (
+            "[[faults]]",
+            vec![
+                ("kind", s("\"vehicle_loss\"")),
+                ("time_s", s("0.4")),
+                ("vehicle", s("2")),
+            ],
+        ),
+        (
+            "[[faults]]",
+            vec![
+                ("kind", s("\"motor_failure\"")),
+                ("time_s", s("0.1")),
+                ("vehicle", s("1")),
+                ("rotor", s("2")),
+                ("fraction", s("0.8")),
+            ],
+        ),
+        (
+            "[[faults]]",
+            vec![
+                ("kind", s("\"comm\"")),
+                ("time_s", s("0.0")),
+                ("delay_ticks", s("1")),
+                ("drop_probability", s("0.3")),
+                ("range_m", s("30.0")),
+            ],
+        ),
+        (
+            "[[faults]]",
+            vec![
+                ("kind", s("\"wind\"")),
+                ("time_s", s("0.05")),
+                ("velocity_mps", s("[2.0, 0.0, 0.0]")),
+                ("gust_mps", s("1.0")),
+                ("gust_period_s", s("2.0")),
+                ("turbulence_mps", s("0.5")),
+                ("turbulence_time_s", s("1.0")),
+            ],
+        ),
+        (
+            "[[faults]]",
+            vec![
+                ("kind", s("\"solver_failure\"")),
+                ("time_s", s("0.3")),
+                ("duration_s", s("0.2")),
+                ("vehicle", s("0")),
+            ],
+        ),
     ]
 }
 
@@ -94,7 +238,10 @@ fn literal(default: &str, value: f64, position: usize) -> String {
     if default.starts_with("[[") {
         // One coordinate of the first point.
         let end = default.find(']').unwrap_or(default.len());
-        let mut parts: Vec<String> = default[2..end].split(',').map(|s| s.trim().to_string()).collect();
+        let mut parts: Vec<String> = default[2..end]
+            .split(',')
+            .map(|s| s.trim().to_string())
+            .collect();
         parts[position % 3] = num(value);
         return format!("[[{}{}", parts.join(", "), &default[end..]);
     }
@@ -166,11 +313,20 @@ fn check(changes: &[(usize, usize, String)]) -> Result<(), TestCaseError> {
         }
         Ok(v) => v,
     };
-    let mut sim = match Simulation::new(&v, &SimOptions { duration_s: None, threads: Some(1) }) {
+    let mut sim = match Simulation::new(
+        &v,
+        &SimOptions {
+            duration_s: None,
+            threads: Some(1),
+        },
+    ) {
         Ok(sim) => sim,
         Err(e) => {
             let msg = e.to_string();
-            prop_assert!(msg.contains('.') || msg.contains('['), "unnamed error: {msg}");
+            prop_assert!(
+                msg.contains('.') || msg.contains('['),
+                "unnamed error: {msg}"
+            );
             return Ok(());
         }
     };
@@ -181,20 +337,41 @@ fn check(changes: &[(usize, usize, String)]) -> Result<(), TestCaseError> {
     let world = sim.app_mut().world_mut();
     let mut bodies = world.query::<&RigidBody>();
     for b in bodies.iter(world) {
-        prop_assert!(b.0.is_finite(), "non-finite state {:?} for {changes:?}", b.0);
+        prop_assert!(
+            b.0.is_finite(),
+            "non-finite state {:?} for {changes:?}",
+            b.0
+        );
     }
     let s = sim.summary();
     prop_assert_eq!(s.nonfinite_states, 0);
-    prop_assert!(s.nonfinite_fields().is_empty(), "{:?}", s.nonfinite_fields());
+    prop_assert!(
+        s.nonfinite_fields().is_empty(),
+        "{:?}",
+        s.nonfinite_fields()
+    );
     prop_assert!(serde_json::to_string(&s).is_ok());
     Ok(())
 }
 
 fn number() -> impl Strategy<Value = f64> {
     prop_oneof![
-        Just(f64::NAN), Just(f64::INFINITY), Just(f64::NEG_INFINITY), Just(0.0), Just(-0.0),
-        Just(1e308), Just(-1e308), Just(1e-308), Just(1e-300), Just(1e17), Just(1e6), Just(2.0),
-        any::<f64>(), -1e6f64..1e6, -10.0f64..10.0, 0.0f64..1.0,
+        Just(f64::NAN),
+        Just(f64::INFINITY),
+        Just(f64::NEG_INFINITY),
+        Just(0.0),
+        Just(-0.0),
+        Just(1e308),
+        Just(-1e308),
+        Just(1e-308),
+        Just(1e-300),
+        Just(1e17),
+        Just(1e6),
+        Just(2.0),
+        any::<f64>(),
+        -1e6f64..1e6,
+        -10.0f64..10.0,
+        0.0f64..1.0,
     ]
 }
 

@@ -47,7 +47,11 @@ impl PyScenario {
     /// The scenario's name ("unnamed" when it has none).
     #[getter]
     fn name(&self) -> String {
-        self.inner.scenario.name.clone().unwrap_or_else(|| "unnamed".into())
+        self.inner
+            .scenario
+            .name
+            .clone()
+            .unwrap_or_else(|| "unnamed".into())
     }
 
     /// Vehicles in all formations.
@@ -84,7 +88,9 @@ fn toml_text(v: &ValidScenario) -> PyResult<String> {
 /// Loads and validates a scenario file.
 #[pyfunction]
 fn load(path: PathBuf) -> PyResult<PyScenario> {
-    let inner = Scenario::load(&path).and_then(|s| s.validate()).map_err(bad)?;
+    let inner = Scenario::load(&path)
+        .and_then(|s| s.validate())
+        .map_err(bad)?;
     Ok(PyScenario { inner })
 }
 
@@ -134,9 +140,20 @@ const CHUNK_TICKS: u64 = 500;
 impl PySimulation {
     #[new]
     #[pyo3(signature = (scenario, threads=None, duration_s=None))]
-    fn new(scenario: &PyScenario, threads: Option<usize>, duration_s: Option<f64>) -> PyResult<Self> {
+    fn new(
+        scenario: &PyScenario,
+        threads: Option<usize>,
+        duration_s: Option<f64>,
+    ) -> PyResult<Self> {
         check_options(duration_s, threads)?;
-        let sim = Simulation::new(&scenario.inner, &SimOptions { duration_s, threads }).map_err(bad)?;
+        let sim = Simulation::new(
+            &scenario.inner,
+            &SimOptions {
+                duration_s,
+                threads,
+            },
+        )
+        .map_err(bad)?;
         Ok(Self {
             dt: scenario.inner.scenario.sim.dt_s,
             sim,
@@ -232,11 +249,16 @@ impl PySimulation {
 
     /// The summary so far, as the JSON text `quadswarm run --summary` writes.
     fn _summary_json(&mut self) -> PyResult<String> {
-        serde_json::to_string(&self.sim.summary()).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+        serde_json::to_string(&self.sim.summary())
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))
     }
 }
 
-type VehicleRow = (u32, quadswarm::mpc::quadrotor::QuadState, Option<Vec<glam::DVec3>>);
+type VehicleRow = (
+    u32,
+    quadswarm::mpc::quadrotor::QuadState,
+    Option<Vec<glam::DVec3>>,
+);
 
 impl PySimulation {
     /// Raises the first exception a Python term raised (once).
@@ -255,7 +277,13 @@ impl PySimulation {
         let mut q = world.query::<(&VehicleId, &RigidBody, Option<&Plan>)>();
         let mut rows: Vec<VehicleRow> = q
             .iter(world)
-            .map(|(id, b, p)| (id.0, b.0, p.filter(|p| p.tick.is_some()).map(|p| p.positions.clone())))
+            .map(|(id, b, p)| {
+                (
+                    id.0,
+                    b.0,
+                    p.filter(|p| p.tick.is_some()).map(|p| p.positions.clone()),
+                )
+            })
             .collect();
         rows.sort_unstable_by_key(|r| r.0);
         rows
@@ -307,7 +335,10 @@ fn _sweep(
 ) -> PyResult<(Vec<String>, Vec<Vec<String>>)> {
     use quadswarm::sweep::*;
     if seeds.0 > seeds.1 {
-        return Err(bad(format!("seeds must be increasing, got {}..{}", seeds.0, seeds.1)));
+        return Err(bad(format!(
+            "seeds must be increasing, got {}..{}",
+            seeds.0, seeds.1
+        )));
     }
     if let Some(j) = jobs.filter(|j| *j == 0 || *j > 1024) {
         return Err(bad(format!("jobs must be between 1 and 1024, got {j}")));

@@ -14,7 +14,12 @@ use quadswarm::mpc::planner::{PlannerRole, PlannerTerm, QpBuilder, Quantity, Ter
 fn vec3(v: Vec<f64>, what: &str) -> PyResult<DVec3> {
     <[f64; 3]>::try_from(v.as_slice())
         .map(DVec3::from_array)
-        .map_err(|_| crate::bad(format!("{what} must be 3 numbers [x, y, z], got {} numbers", v.len())))
+        .map_err(|_| {
+            crate::bad(format!(
+                "{what} must be 3 numbers [x, y, z], got {} numbers",
+                v.len()
+            ))
+        })
 }
 
 fn quantity(q: &str) -> PyResult<Quantity> {
@@ -84,7 +89,11 @@ impl PyTermContext {
             neighbour_plans: (0..ctx.neighbours.len())
                 .map(|k| xyz(&ctx.neighbour_plans[k * n..(k + 1) * n]))
                 .collect(),
-            obstacles: ctx.obstacles.iter().map(|o| (o.center.to_array(), o.radius)).collect(),
+            obstacles: ctx
+                .obstacles
+                .iter()
+                .map(|o| (o.center.to_array(), o.radius))
+                .collect(),
             dt_s: ctx.params.dt_s,
             horizon: n,
         }
@@ -109,7 +118,10 @@ impl PyQp {
             ));
         }
         if !(1..=self.horizon).contains(&s) {
-            return Err(crate::bad(format!("s must be in 1..={}, got {s}", self.horizon)));
+            return Err(crate::bad(format!(
+                "s must be in 1..={}, got {s}",
+                self.horizon
+            )));
         }
         // SAFETY: `valid` is set only while the `add_to` call that owns the exclusive borrow
         // of this builder runs; Python code runs under the GIL on that same call stack, and
@@ -132,7 +144,13 @@ impl PyQp {
     }
 
     /// Adds `weight·‖q(s) − target‖²` to the cost.
-    fn add_tracking(&self, quantity: &str, s: usize, weight: f64, target: Vec<f64>) -> PyResult<()> {
+    fn add_tracking(
+        &self,
+        quantity: &str,
+        s: usize,
+        weight: f64,
+        target: Vec<f64>,
+    ) -> PyResult<()> {
         let (q, t) = (self::quantity(quantity)?, vec3(target, "target")?);
         finite(weight, "weight")?;
         self.with(s, |b| b.add_tracking(q, s, weight, t))
@@ -140,7 +158,14 @@ impl PyQp {
 
     /// Adds the row `dirᵀ q(s) ≥ bound`, hard or soft at the planner's slack price.
     #[pyo3(signature = (quantity, s, dir, bound, soft=true))]
-    fn add_lower_bound(&self, quantity: &str, s: usize, dir: Vec<f64>, bound: f64, soft: bool) -> PyResult<()> {
+    fn add_lower_bound(
+        &self,
+        quantity: &str,
+        s: usize,
+        dir: Vec<f64>,
+        bound: f64,
+        soft: bool,
+    ) -> PyResult<()> {
         let (q, d) = (self::quantity(quantity)?, vec3(dir, "dir")?);
         finite(bound, "bound")?;
         self.with(s, |b| b.add_lower_bound(q, s, d, bound, soft))
@@ -148,14 +173,28 @@ impl PyQp {
 
     /// Adds the row `dirᵀ q(s) ≤ bound`.
     #[pyo3(signature = (quantity, s, dir, bound, soft=true))]
-    fn add_upper_bound(&self, quantity: &str, s: usize, dir: Vec<f64>, bound: f64, soft: bool) -> PyResult<()> {
+    fn add_upper_bound(
+        &self,
+        quantity: &str,
+        s: usize,
+        dir: Vec<f64>,
+        bound: f64,
+        soft: bool,
+    ) -> PyResult<()> {
         let (q, d) = (self::quantity(quantity)?, vec3(dir, "dir")?);
         finite(bound, "bound")?;
         self.with(s, |b| b.add_upper_bound(q, s, d, bound, soft))
     }
 
     /// Adds the soft row `dirᵀ q(s) ≥ bound` whose violation σ costs `price·σ + ½σ²`.
-    fn add_soft_lower_bound(&self, quantity: &str, s: usize, dir: Vec<f64>, bound: f64, price: f64) -> PyResult<()> {
+    fn add_soft_lower_bound(
+        &self,
+        quantity: &str,
+        s: usize,
+        dir: Vec<f64>,
+        bound: f64,
+        price: f64,
+    ) -> PyResult<()> {
         let (q, d) = (self::quantity(quantity)?, vec3(dir, "dir")?);
         finite(bound, "bound")?;
         finite(price, "price")?;
@@ -167,7 +206,9 @@ fn finite(v: f64, what: &str) -> PyResult<()> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(crate::bad(format!("{what} must be a finite number, got {v}")))
+        Err(crate::bad(format!(
+            "{what} must be a finite number, got {v}"
+        )))
     }
 }
 
@@ -188,7 +229,9 @@ impl PyTerm {
             .and_then(|n| n.extract())
             .map_err(|_| crate::bad("a planner term needs a `name` attribute (a string)"))?;
         if !obj.getattr("add_to").is_ok_and(|f| f.is_callable()) {
-            return Err(crate::bad(format!("planner term {name:?} needs a method add_to(ctx, qp)")));
+            return Err(crate::bad(format!(
+                "planner term {name:?} needs a method add_to(ctx, qp)"
+            )));
         }
         Ok(Self {
             name,

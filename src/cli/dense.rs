@@ -90,7 +90,12 @@ pub fn dense(a: &DenseArgs, threads: Option<usize>) -> ExitCode {
                 for &j in &a.jitter_deg {
                     let seed = a.seeds.first().copied().unwrap_or(1);
                     let g = generate::circle_swap(n, generate::swap_radius(n, 3.0), j, &c(seed));
-                    run_case(&mut rows, format!("swap, {speed} m/s, jitter {j}°"), &g, threads)?;
+                    run_case(
+                        &mut rows,
+                        format!("swap, {speed} m/s, jitter {j}°"),
+                        &g,
+                        threads,
+                    )?;
                 }
             }
             for &n in &a.transitions {
@@ -99,13 +104,23 @@ pub fn dense(a: &DenseArgs, threads: Option<usize>) -> ExitCode {
                     let Some(g) = generate::random_transitions(n, side, 2.5, &c(seed)) else {
                         return Err(format!("cannot place {n} transitions in {side:.1} m"));
                     };
-                    run_case(&mut rows, format!("transitions, {speed} m/s, seed {seed}"), &g, threads)?;
+                    run_case(
+                        &mut rows,
+                        format!("transitions, {speed} m/s, seed {seed}"),
+                        &g,
+                        threads,
+                    )?;
                 }
             }
             if a.crossing > 0 {
                 for angle in [90.0, 45.0] {
                     let g = generate::crossing(a.crossing, angle, 60.0, &c(1));
-                    run_case(&mut rows, format!("crossing {angle}°, {speed} m/s"), &g, threads)?;
+                    run_case(
+                        &mut rows,
+                        format!("crossing {angle}°, {speed} m/s"),
+                        &g,
+                        threads,
+                    )?;
                 }
             }
         }

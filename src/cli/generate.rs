@@ -25,7 +25,10 @@ impl CommonArgs {
     /// Checked settings.
     pub fn common(&self) -> Result<BenchCommon, String> {
         if !(self.speed_mps.is_finite() && self.speed_mps > 0.0 && self.speed_mps <= 20.0) {
-            return Err(format!("--speed-mps must be in (0, 20], got {}", self.speed_mps));
+            return Err(format!(
+                "--speed-mps must be in (0, 20], got {}",
+                self.speed_mps
+            ));
         }
         Ok(BenchCommon {
             speed_mps: self.speed_mps,
@@ -41,7 +44,9 @@ pub fn parse_avoidance(s: &str) -> Result<Avoidance, String> {
     match s {
         "constraint" => Ok(Avoidance::Constraint),
         "penalty" => Ok(Avoidance::Penalty),
-        other => Err(format!("--avoidance must be constraint or penalty, got {other:?}")),
+        other => Err(format!(
+            "--avoidance must be constraint or penalty, got {other:?}"
+        )),
     }
 }
 

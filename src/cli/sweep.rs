@@ -68,10 +68,21 @@ fn spec(a: &SweepArgs) -> Result<SweepSpec, String> {
 fn open_out(
     a: &SweepArgs,
     header_line: &str,
-) -> Result<(Box<dyn Write + Send>, std::collections::BTreeSet<usize>, bool), String> {
+) -> Result<
+    (
+        Box<dyn Write + Send>,
+        std::collections::BTreeSet<usize>,
+        bool,
+    ),
+    String,
+> {
     let cannot = |e: std::io::Error| format!("cannot write {}: {e}", a.out);
     if a.out == "-" {
-        return Ok((Box::new(std::io::stdout()), Default::default(), !a.no_header));
+        return Ok((
+            Box::new(std::io::stdout()),
+            Default::default(),
+            !a.no_header,
+        ));
     }
     if a.resume {
         if let Ok(text) = std::fs::read_to_string(&a.out) {

@@ -430,14 +430,26 @@ mod tests {
         let base = u1 / (4.0 * b);
         let unclamped = |u2: f64, u4: f64| {
             let yaw = u4 / (4.0 * d);
-            [base - yaw, base - u2 / (2.0 * b) + yaw, base - yaw, base + u2 / (2.0 * b) + yaw]
+            [
+                base - yaw,
+                base - u2 / (2.0 * b) + yaw,
+                base - yaw,
+                base + u2 / (2.0 * b) + yaw,
+            ]
         };
         let tol = 1e-9 * w2max;
         let inside = |sq: [f64; 4]| sq.iter().all(|s| *s >= -tol && *s <= w2max + tol);
-        let touches =
-            |sq: [f64; 4]| sq.iter().any(|s| s.abs() < tol || (s - w2max).abs() < tol);
-        for sq in [unclamped(f, 0.0), unclamped(-f, 0.0), unclamped(0.0, y), unclamped(0.0, -y)] {
-            assert!(inside(sq) && touches(sq), "{sq:?} in [0, {w2max}] and tight");
+        let touches = |sq: [f64; 4]| sq.iter().any(|s| s.abs() < tol || (s - w2max).abs() < tol);
+        for sq in [
+            unclamped(f, 0.0),
+            unclamped(-f, 0.0),
+            unclamped(0.0, y),
+            unclamped(0.0, -y),
+        ] {
+            assert!(
+                inside(sq) && touches(sq),
+                "{sq:?} in [0, {w2max}] and tight"
+            );
         }
         for sq in [unclamped(1.01 * f, 0.0), unclamped(0.0, 1.01 * y)] {
             assert!(!inside(sq), "beyond the limit leaves the range: {sq:?}");
@@ -445,6 +457,9 @@ mod tests {
         // And the map's own output at the limit needs no clamping: it reproduces the command.
         let w = super::super::quadrotor::rotor_speeds_from_commands(&m.frame, u1, f, 0.0, 0.0);
         let back = super::super::quadrotor::actuation_from_rotor_speeds(&m.frame, w);
-        assert!((back.u1_n - u1).abs() < 1e-9 && (back.u2_n - f).abs() < 1e-9, "{back:?}");
+        assert!(
+            (back.u1_n - u1).abs() < 1e-9 && (back.u2_n - f).abs() < 1e-9,
+            "{back:?}"
+        );
     }
 }

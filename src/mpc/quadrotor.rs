@@ -283,7 +283,10 @@ mod tests {
         let w = rotor_speeds_from_commands(&frame, hover, 0.3, -0.2, 0.01);
         let u = actuation_from_rotor_speeds(&frame, w);
         assert!((u.u1_n - hover).abs() < 1e-9 && (u.u2_n - 0.3).abs() < 1e-9);
-        assert!((u.u3_n + 0.2).abs() < 1e-9 && (u.u4_nm - 0.01).abs() < 1e-9, "{u:?}");
+        assert!(
+            (u.u3_n + 0.2).abs() < 1e-9 && (u.u4_nm - 0.01).abs() < 1e-9,
+            "{u:?}"
+        );
         // A command whose unclamped squares leave the range on both sides: rotor 4
         // (base + U2/2b) above Ω_max², rotor 2 (base − U2/2b) below zero; rotors 1 and 3 are
         // untouched. Each comes out at exactly its bound.
@@ -293,7 +296,10 @@ mod tests {
         let w = rotor_speeds_from_commands(&frame, u1, u2, 0.0, 0.0);
         assert_eq!(w[3], frame.rotor_speed_max_radps, "clamped high");
         assert_eq!(w[1], frame.rotor_speed_min_radps, "clamped low");
-        assert!((w[0] - 300.0).abs() < 1e-9 && (w[2] - 300.0).abs() < 1e-9, "{w:?}");
+        assert!(
+            (w[0] - 300.0).abs() < 1e-9 && (w[2] - 300.0).abs() < 1e-9,
+            "{w:?}"
+        );
         let w = rotor_speeds_from_commands(&frame, f64::NAN, 0.0, 0.0, 0.0);
         assert_eq!(w, [frame.rotor_speed_min_radps; 4]);
         assert!((frame.max_thrust_n() - 14.473).abs() < 1e-2);

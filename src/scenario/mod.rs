@@ -59,7 +59,10 @@ fn fault_type_error(text: &str) -> Option<ScenarioError> {
     let faults = table.get("faults")?.as_array()?;
     for (i, f) in faults.iter().enumerate() {
         let Some(t) = f.as_table() else {
-            return Some(ScenarioError::invalid(format!("faults[{i}]"), "must be a table"));
+            return Some(ScenarioError::invalid(
+                format!("faults[{i}]"),
+                "must be a table",
+            ));
         };
         for (k, v) in t {
             let key = format!("faults[{i}].{k}");

@@ -252,7 +252,11 @@ fn check_airframe(a: &Airframe) -> Result<(), ScenarioError> {
     };
     in_range("quadrotor.mass_kg", a.mass_kg, MASS_RANGE_KG)?;
     for (i, v) in a.inertia_kgm2.to_array().iter().enumerate() {
-        in_range(&format!("quadrotor.inertia_kgm2[{i}]"), *v, INERTIA_RANGE_KGM2)?;
+        in_range(
+            &format!("quadrotor.inertia_kgm2[{i}]"),
+            *v,
+            INERTIA_RANGE_KGM2,
+        )?;
     }
     in_range("quadrotor.arm_m", a.arm_m, ARM_RANGE_M)?;
     // The gyroscopic coupling Jr·Ωr/I must stay a small correction: rotors far lighter than
@@ -263,7 +267,11 @@ fn check_airframe(a: &Airframe) -> Result<(), ScenarioError> {
         a.rotor_inertia_kgm2,
         (0.0, ROTOR_TO_BODY_INERTIA_MAX * i_min),
     )?;
-    in_range("quadrotor.rotor_speed_max_radps", a.rotor_speed_max_radps, (1.0, 1e5))?;
+    in_range(
+        "quadrotor.rotor_speed_max_radps",
+        a.rotor_speed_max_radps,
+        (1.0, 1e5),
+    )?;
     let weight = a.mass_kg * GRAVITY;
     let ratio = a.max_thrust_n() / weight;
     let (lo, hi) = THRUST_TO_WEIGHT_RANGE;
@@ -297,8 +305,48 @@ fn check_airframe(a: &Airframe) -> Result<(), ScenarioError> {
     if !(hover.is_finite() && hover > a.rotor_speed_min_radps) {
         return Err(ScenarioError::invalid(
             "quadrotor.rotor_speed_min_radps",
-            format!("must be below the hover rotor speed ({hover:.3} rad/s), got {}", a.rotor_speed_min_radps),
+            format!(
+                "must be below the hover rotor speed ({hover:.3} rad/s), got {}",
+                a.rotor_speed_min_radps
+            ),
         ));
+    }
+    Ok(())
+}
+
+/// Rules across `[planner]` keys: danger zones outside the minimum distances, and no
+/// avoidance-term weight that the chosen formulation would ignore.
+fn planner_cross_rules(pl: &super::schema::PlannerSection) -> Result<(), ScenarioError> {
+    for (section, danger, margin) in [
+        ("obstacle", pl.obstacle.danger_m, pl.obstacle.margin_m),
+        ("vehicle", pl.vehicle.danger_m, pl.vehicle.margin_m),
+    ] {
+        if danger < margin {
+            return Err(ScenarioError::invalid(
+                format!("planner.{section}.danger_m"),
+                format!(
+                    "must be >= planner.{section}.margin_m ({margin}): the danger zone cannot lie inside the minimum distance, got {danger}"
+                ),
+            ));
+        }
+    }
+    // A penalty weight on an avoidance term acts only in the penalty formulation; in the
+    // constraint formulation it would be silently ignored.
+    if pl.avoidance == crate::mpc::planner::Avoidance::Constraint {
+        for (i, t) in pl.terms.iter().flatten().enumerate() {
+            let name = t.get("name").and_then(|v| v.as_str()).unwrap_or("");
+            if matches!(name, "obstacle_avoidance" | "vehicle_avoidance")
+                && t.contains_key("weight")
+            {
+                return Err(ScenarioError::invalid(
+                    format!("planner.terms[{i}].weight"),
+                    format!(
+                        "is {name}'s penalty weight, which only the penalty formulation uses; with planner.avoidance = \"constraint\" it has no effect (the rows' slack is priced by planner.slack_weight), got {}",
+                        t["weight"]
+                    ),
+                ));
+            }
+        }
     }
     Ok(())
 }
@@ -320,7 +368,10 @@ fn lower_model(
     if AxisMpc::new(&z, 1.0 / frame.mass_kg).is_none() {
         return Err(broken("position_mpc.z_state_weights", "z"));
     }
-    for (k, b) in [frame.arm_m / i.x, frame.arm_m / i.y, 1.0 / i.z].iter().enumerate() {
+    for (k, b) in [frame.arm_m / i.x, frame.arm_m / i.y, 1.0 / i.z]
+        .iter()
+        .enumerate()
+    {
         if AxisMpc::new(&att, *b).is_none() {
             return Err(broken(&format!("quadrotor.inertia_kgm2[{k}]"), "attitude"));
         }
@@ -447,35 +498,7 @@ impl Scenario {
                 segment_rows: pl.vehicle.segment_rows,
             },
         };
-        for (section, danger, margin) in [
-            ("obstacle", pl.obstacle.danger_m, pl.obstacle.margin_m),
-            ("vehicle", pl.vehicle.danger_m, pl.vehicle.margin_m),
-        ] {
-            if danger < margin {
-                return Err(ScenarioError::invalid(
-                    format!("planner.{section}.danger_m"),
-                    format!(
-                        "must be >= planner.{section}.margin_m ({margin}): the danger zone cannot lie inside the minimum distance, got {danger}"
-                    ),
-                ));
-            }
-        }
-        // A penalty weight on an avoidance term acts only in the penalty formulation; in the
-        // constraint formulation it would be silently ignored.
-        if pl.avoidance == crate::mpc::planner::Avoidance::Constraint {
-            for (i, t) in pl.terms.iter().flatten().enumerate() {
-                let name = t.get("name").and_then(|v| v.as_str()).unwrap_or("");
-                if matches!(name, "obstacle_avoidance" | "vehicle_avoidance") && t.contains_key("weight") {
-                    return Err(ScenarioError::invalid(
-                        format!("planner.terms[{i}].weight"),
-                        format!(
-                            "is {name}'s penalty weight, which only the penalty formulation uses; with planner.avoidance = \"constraint\" it has no effect (the rows' slack is priced by planner.slack_weight), got {}",
-                            t["weight"]
-                        ),
-                    ));
-                }
-            }
-        }
+        planner_cross_rules(pl)?;
         at("planner.obstacle.tie_break_rad").at_most(pl.obstacle.tie_break_rad.abs(), 1.0)?;
         at("planner.vehicle.tie_break_rad").at_most(pl.vehicle.tie_break_rad.abs(), 1.0)?;
 
@@ -700,7 +723,9 @@ fn resolve_faults(
                         turbulence_mps: tu,
                         turbulence_time_s: at(key("turbulence_time_s"))
                             .positive(*turbulence_time_s)
-                            .and_then(|v| at(key("turbulence_time_s")).at_most(v, MAX_DURATION_S))?,
+                            .and_then(|v| {
+                                at(key("turbulence_time_s")).at_most(v, MAX_DURATION_S)
+                            })?,
                         region,
                     },
                 }

@@ -134,7 +134,11 @@ pub fn measure_separation(
     mut metrics: ResMut<RunMetrics>,
     faults: Option<Res<crate::resources::ActiveFaults>>,
     vehicles: Query<
-        (&RigidBody, &crate::components::QuadParams, Option<&crate::components::Disturbance>),
+        (
+            &RigidBody,
+            &crate::components::QuadParams,
+            Option<&crate::components::Disturbance>,
+        ),
         (With<Quadrotor>, Without<crate::components::Lost>),
     >,
     mut near: Local<Vec<usize>>,

@@ -6,8 +6,8 @@ use bevy_ecs::prelude::*;
 use glam::DVec3;
 
 use crate::components::{
-    RowKind,
-    Formation, MemberOf, Plan, PlannerState, PlannerStats, PlannerTermCosts, RigidBody, VehicleId,
+    Formation, MemberOf, Plan, PlannerState, PlannerStats, PlannerTermCosts, RigidBody, RowKind,
+    VehicleId,
 };
 use crate::faults::{LinkModel, dropped};
 use crate::mpc::planner::{PlanOutcome, PlannerRole, QpBuilder, TermContext};
@@ -164,45 +164,14 @@ pub fn plan_trajectories(
                 params,
             };
             let solver = &mut solver.0;
-            let qp = solver.begin(p0, v0);
-            for (k, term) in terms.0.iter().enumerate() {
-                qp.set_tag(k as u16);
-                term.add_to(&ctx, qp);
-            }
-            let mut outcome = solver.finish(params);
-            // Optional SQP refinement (spec §3.6): re-linearise about the new plan, solve again.
-            // A failed pass keeps the last solved one; the plan is priced about the
-            // linearisation it was solved with.
-            let mut refined = false;
-            for _ in 1..params.sqp_iterations {
-                if !outcome.is_solved() {
-                    break;
-                }
-                scratch.candidate.clear();
-                let (mut p, mut v) = (p0, v0);
-                for a in &solver.accelerations {
-                    p += v * params.dt_s;
-                    v += *a * params.dt_s;
-                    scratch.candidate.push(p);
-                }
-                let ctx2 = TermContext {
-                    linearization: &scratch.candidate,
-                    ..ctx
-                };
-                let qp = solver.begin(p0, v0);
-                for (k, term) in terms.0.iter().enumerate() {
-                    qp.set_tag(k as u16);
-                    term.add_to(&ctx2, qp);
-                }
-                match solver.refine(params) {
-                    Some(o) => {
-                        outcome = o;
-                        refined = true;
-                        std::mem::swap(&mut scratch.relinearized, &mut scratch.candidate);
-                    }
-                    None => break,
-                }
-            }
+            let (outcome, refined) = solve_with_sqp(
+                solver,
+                &terms.0,
+                &ctx,
+                params,
+                &mut scratch.candidate,
+                &mut scratch.relinearized,
+            );
             write_plan(
                 &mut plan,
                 clock.tick,
@@ -312,6 +281,61 @@ fn receive_plan(
         return Some(age);
     }
     None
+}
+
+/// Adds every term to the QP, each row tagged with its term's index.
+fn add_terms(
+    qp: &mut QpBuilder,
+    terms: &[Box<dyn crate::mpc::planner::PlannerTerm>],
+    ctx: &TermContext<'_>,
+) {
+    for (k, term) in terms.iter().enumerate() {
+        qp.set_tag(k as u16);
+        term.add_to(ctx, qp);
+    }
+}
+
+/// Solves the vehicle's QP, then the optional SQP refinement passes (spec §3.6): re-linearise
+/// about the new plan, solve again. A failed pass keeps the last solved one. Returns the
+/// outcome and whether a refinement was accepted (then `relinearized` holds the
+/// linearisation it was solved about, for pricing).
+fn solve_with_sqp(
+    solver: &mut crate::mpc::planner::PlannerSolver,
+    terms: &[Box<dyn crate::mpc::planner::PlannerTerm>],
+    ctx: &TermContext<'_>,
+    params: &crate::mpc::planner::PlannerParams,
+    candidate: &mut Vec<DVec3>,
+    relinearized: &mut Vec<DVec3>,
+) -> (PlanOutcome, bool) {
+    add_terms(solver.begin(ctx.position, ctx.velocity), terms, ctx);
+    let mut outcome = solver.finish(params);
+    let mut refined = false;
+    for _ in 1..params.sqp_iterations {
+        if !outcome.is_solved() {
+            break;
+        }
+        candidate.clear();
+        let (mut p, mut v) = (ctx.position, ctx.velocity);
+        for a in &solver.accelerations {
+            p += v * params.dt_s;
+            v += *a * params.dt_s;
+            candidate.push(p);
+        }
+        let again = TermContext {
+            linearization: candidate,
+            ..*ctx
+        };
+        add_terms(solver.begin(ctx.position, ctx.velocity), terms, &again);
+        match solver.refine(params) {
+            Some(o) => {
+                outcome = o;
+                refined = true;
+                std::mem::swap(relinearized, candidate);
+            }
+            None => break,
+        }
+    }
+    (outcome, refined)
 }
 
 /// The smallest distance between `mine` and any neighbour's plan (chunks of `n`) at the

@@ -185,9 +185,8 @@ pub fn chunks_of(
 /// counts rows per entity path.
 pub fn decode_rrd(path: &std::path::Path) -> std::collections::BTreeMap<String, usize> {
     let file = std::fs::File::open(path).expect("rrd exists");
-    let decoder = rerun::external::re_log_encoding::DecoderApp::decode_eager(
-        std::io::BufReader::new(file),
-    )
-    .expect("rrd decodes");
+    let decoder =
+        rerun::external::re_log_encoding::DecoderApp::decode_eager(std::io::BufReader::new(file))
+            .expect("rrd decodes");
     chunks_of(decoder.map(|m| m.expect("message decodes")))
 }

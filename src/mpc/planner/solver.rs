@@ -464,19 +464,28 @@ mod tests {
                 &p,
                 false,
                 follower,
-                &[&SlotTracking { weight: Some(w) }, &AccelerationEffort::default()],
+                &[
+                    &SlotTracking { weight: Some(w) },
+                    &AccelerationEffort::default(),
+                ],
             )
             .1[0]
         };
         let (weak, strong) = (first_ax(0.5), first_ax(50.0));
-        assert!(weak > 0.0 && strong > weak, "a_x(k|k): weight 0.5 → {weak}, 50 → {strong}");
+        assert!(
+            weak > 0.0 && strong > weak,
+            "a_x(k|k): weight 0.5 → {weak}, 50 → {strong}"
+        );
         // Effort: a larger weight moves less.
         let effort_ax = |w: f64| {
             solve_with(
                 &p,
                 false,
                 PlannerRole::Leader,
-                &[&LeaderTracking::default(), &AccelerationEffort { weight: Some(w) }],
+                &[
+                    &LeaderTracking::default(),
+                    &AccelerationEffort { weight: Some(w) },
+                ],
             )
             .1[0]
         };

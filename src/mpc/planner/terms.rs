@@ -338,7 +338,13 @@ impl PlannerTerm for VehicleAvoidance {
                     }
                     if closing && v.terminal == Terminal::NoClosing {
                         // The shifted plan continues at the end velocity: not towards j.
-                        qp.add_lower_bound(Quantity::Velocity, qp.horizon(), last_normal, 0.0, true);
+                        qp.add_lower_bound(
+                            Quantity::Velocity,
+                            qp.horizon(),
+                            last_normal,
+                            0.0,
+                            true,
+                        );
                     }
                     any_closing |= closing;
                 }
@@ -472,15 +478,26 @@ mod tests {
     #[test]
     fn terminal_rows_only_for_a_closing_neighbour() {
         use crate::mpc::planner::BoardEntry;
-        assert_eq!(PlannerParams::default().vehicle.terminal, Terminal::NoClosing);
+        assert_eq!(
+            PlannerParams::default().vehicle.terminal,
+            Terminal::NoClosing
+        );
         let rows_with = |neighbour_plan: Vec<DVec3>, terminal: Terminal| {
             let mut params = PlannerParams::default();
             params.vehicle.terminal = terminal;
-            let lin: Vec<DVec3> = (1..=5).map(|s| DVec3::new(s as f64 * 0.35, 0.0, 3.0)).collect();
+            let lin: Vec<DVec3> = (1..=5)
+                .map(|s| DVec3::new(s as f64 * 0.35, 0.0, 3.0))
+                .collect();
             let board = PlanBoard {
                 entries: vec![
-                    BoardEntry { position: DVec3::new(0.0, 0.0, 3.0), plan: lin.clone() },
-                    BoardEntry { position: neighbour_plan[0], plan: neighbour_plan.clone() },
+                    BoardEntry {
+                        position: DVec3::new(0.0, 0.0, 3.0),
+                        plan: lin.clone(),
+                    },
+                    BoardEntry {
+                        position: neighbour_plan[0],
+                        plan: neighbour_plan.clone(),
+                    },
                 ],
             };
             let ctx = TermContext {
@@ -503,9 +520,15 @@ mod tests {
             qp.soft_rows().len()
         };
         // Alongside, 3 m to the side, same speed; head-on from 4 m (within 2.5 m soon).
-        let alongside: Vec<DVec3> = (1..=5).map(|s| DVec3::new(s as f64 * 0.35, 3.0, 3.0)).collect();
-        let head_on: Vec<DVec3> = (1..=5).map(|s| DVec3::new(4.0 - s as f64 * 0.35, 0.3, 3.0)).collect();
-        let extra = |plan: &Vec<DVec3>, t| rows_with(plan.clone(), t) - rows_with(plan.clone(), Terminal::None);
+        let alongside: Vec<DVec3> = (1..=5)
+            .map(|s| DVec3::new(s as f64 * 0.35, 3.0, 3.0))
+            .collect();
+        let head_on: Vec<DVec3> = (1..=5)
+            .map(|s| DVec3::new(4.0 - s as f64 * 0.35, 0.3, 3.0))
+            .collect();
+        let extra = |plan: &Vec<DVec3>, t| {
+            rows_with(plan.clone(), t) - rows_with(plan.clone(), Terminal::None)
+        };
         assert_eq!(extra(&alongside, Terminal::NoClosing), 0);
         assert_eq!(extra(&alongside, Terminal::Stop), 0);
         assert_eq!(extra(&head_on, Terminal::NoClosing), 1);
