@@ -74,12 +74,22 @@ pub struct ScalingRow {
 
 /// Validates a scenario's text, runs it to its end in this process, and returns its summary.
 pub fn run_to_end(toml: &str, threads: Option<usize>) -> Result<Summary, ScenarioError> {
+    run_to_end_with(toml, threads, None)
+}
+
+/// [`run_to_end`] with parallel thresholds of its own.
+pub fn run_to_end_with(
+    toml: &str,
+    threads: Option<usize>,
+    parallelism: Option<crate::resources::Parallelism>,
+) -> Result<Summary, ScenarioError> {
     let v = Scenario::from_toml(toml)?.validate()?;
     let mut sim = Simulation::new(
         &v,
         &SimOptions {
             duration_s: None,
             threads,
+            parallelism,
         },
     )?;
     sim.run(None, |_, _| {});
@@ -91,8 +101,9 @@ pub fn scaling_case(
     n: usize,
     duration_s: f64,
     threads: Option<usize>,
+    parallelism: Option<crate::resources::Parallelism>,
 ) -> Result<ScalingRow, ScenarioError> {
-    let s = run_to_end(&swarm_scenario_toml(n, duration_s), threads)?;
+    let s = run_to_end_with(&swarm_scenario_toml(n, duration_s), threads, parallelism)?;
     Ok(ScalingRow {
         vehicles: s.vehicles,
         sim_time_s: s.sim_time_s,
@@ -198,8 +209,8 @@ pub fn run(opts: &BenchOptions) -> Result<String, ScenarioError> {
     out += "| case | vehicles | sim s | real-time factor | planner us/veh-s | position MPC us/veh-s | attitude MPC us/veh-s | planner solve median / p99 us | planner QPs via clarabel |\n";
     out += "|---|---|---|---|---|---|---|---|---|\n";
     let options = SimOptions {
-        duration_s: None,
         threads: opts.threads,
+        ..Default::default()
     };
     for &n in &opts.vehicles {
         let v = lower_layer_scenario(n, opts.duration_s).validate()?;

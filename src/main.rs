@@ -85,6 +85,10 @@ enum Command {
         /// Runs of each scaling case; the table shows the median run and the RTF range.
         #[arg(long, default_value_t = 3)]
         repeat: usize,
+        /// Vehicle counts from which the cheap stages and the lower-layer MPCs run in
+        /// parallel, as CHEAP,MPC (default: the measured thresholds, 256,64).
+        #[arg(long, value_delimiter = ',', value_name = "CHEAP,MPC")]
+        parallel_min: Vec<usize>,
         /// Print the scaling scenario for this many vehicles as TOML and exit.
         #[arg(long, value_name = "N")]
         write_scenario: Option<usize>,
@@ -301,6 +305,7 @@ fn run(
         &SimOptions {
             duration_s,
             threads,
+            ..Default::default()
         },
     ) {
         Ok(sim) => sim,
@@ -405,6 +410,7 @@ fn run_scaling(
     duration_s: f64,
     threads: Option<usize>,
     repeat: usize,
+    parallel_min: &[usize],
 ) -> ExitCode {
     let Ok(exe) = std::env::current_exe() else {
         eprintln!("error: cannot find this executable to run the cases");
@@ -425,6 +431,10 @@ fn run_scaling(
             ]);
             if let Some(t) = threads {
                 cmd.args(["--threads", &t.to_string()]);
+            }
+            if !parallel_min.is_empty() {
+                let list: Vec<String> = parallel_min.iter().map(|n| n.to_string()).collect();
+                cmd.args(["--parallel-min", &list.join(",")]);
             }
             eprintln!("running {n} vehicles for {duration_s} s ...");
             let out = match cmd.output() {
@@ -510,7 +520,20 @@ fn main() -> ExitCode {
             repeat,
             write_scenario,
             dense,
+            parallel_min,
         } => {
+            let parallelism = match parallel_min[..] {
+                [] => None,
+                [cheap, mpc] if cheap >= 1 && mpc >= 1 => Some(quadswarm::resources::Parallelism {
+                    cheap_min: cheap,
+                    mpc_min: mpc,
+                }),
+                _ => {
+                    return bad_input(format!(
+                        "--parallel-min must be two vehicle counts of at least 1 (CHEAP,MPC), got {parallel_min:?}"
+                    ));
+                }
+            };
             if dense.dense {
                 if let Err(e) = check_threads(threads) {
                     return bad_input(e);
@@ -539,7 +562,7 @@ fn main() -> ExitCode {
                 ));
             }
             if let Some(n) = case {
-                return match bench::scaling_case(n, duration_s, threads) {
+                return match bench::scaling_case(n, duration_s, threads, parallelism) {
                     Ok(row) => {
                         println!("{}", serde_json::to_string(&row).expect("row serialises"));
                         ExitCode::SUCCESS
@@ -551,7 +574,7 @@ fn main() -> ExitCode {
                 if repeat == 0 || repeat > 100 {
                     return bad_input(format!("--repeat must be between 1 and 100, got {repeat}"));
                 }
-                return run_scaling(&scaling, duration_s, threads, repeat);
+                return run_scaling(&scaling, duration_s, threads, repeat, &parallel_min);
             }
             if let Some(bad) = vehicles.iter().find(|n| **n == 0 || **n > 100_000) {
                 return bad_input(format!(

@@ -10,7 +10,9 @@ use crate::plugins::{
     CollisionMonitorPlugin, DirectTrackingPlugin, DynamicsPlugin, LowerLayerPlugin, PlannerPlugin,
     ScenarioPlugin, SimSchedulePlugin,
 };
-use crate::resources::{ExtraPlannerTerms, PlannerTermRegistry, PlannerTerms, SimClock, SimRates};
+use crate::resources::{
+    ExtraPlannerTerms, Parallelism, PlannerTermRegistry, PlannerTerms, SimClock, SimRates,
+};
 use crate::scenario::{ScenarioError, ValidScenario};
 use crate::summary::Summary;
 
@@ -22,6 +24,9 @@ pub struct SimOptions {
     /// Worker threads for the per-vehicle loops (default: all cores). The pool is
     /// process-wide: the first simulation in a process fixes it.
     pub threads: Option<usize>,
+    /// Vehicle counts from which the per-vehicle stages run in parallel (default: measured
+    /// thresholds, [`Parallelism::default`]).
+    pub parallelism: Option<Parallelism>,
 }
 
 /// Creates the process-wide task pool with `threads` workers, if it does not exist yet.
@@ -93,6 +98,7 @@ impl Simulation {
         let r = scenario.rates;
         let dt = scenario.scenario.sim.dt_s;
         let mut app = App::empty();
+        app.insert_resource(options.parallelism.unwrap_or_default());
         app.add_plugins((
             SimSchedulePlugin {
                 dt_s: dt,

@@ -90,8 +90,20 @@ pub struct LayerSummary {
     pub solve_time_us: SolveTimes,
     /// Wall time of all evaluations [s].
     pub total_time_s: f64,
-    /// Wall time of the evaluations that called clarabel.
+    /// Wall time of the evaluations that needed a constrained QP.
     pub constrained_solve_time_us: SolveTimes,
+    /// Constrained QPs answered by the active-set method (each loop of an evaluation counts).
+    #[serde(default)]
+    pub qp_active_set: u64,
+    /// Constrained QPs answered by clarabel (configured, or the xy tilt cone).
+    #[serde(default)]
+    pub qp_clarabel: u64,
+    /// Constrained QPs the active-set method gave up on and clarabel answered.
+    #[serde(default)]
+    pub qp_rescued: u64,
+    /// Active-set iterations (rows added or dropped) summed over its answers.
+    #[serde(default)]
+    pub active_set_iterations: u64,
 }
 
 impl LayerSummary {
@@ -110,6 +122,10 @@ impl LayerSummary {
             solve_time_us: q(&s.time_us),
             total_time_s: s.total_s,
             constrained_solve_time_us: q(&s.constrained_time_us),
+            qp_active_set: s.qp_active_set,
+            qp_clarabel: s.qp_clarabel,
+            qp_rescued: s.qp_rescued,
+            active_set_iterations: s.active_set_iterations,
         }
     }
 }
@@ -385,10 +401,13 @@ impl Summary {
         let opt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
         let layer = |name: &str, l: &LayerSummary| {
             format!(
-                "{name:<13} solves {:>9}  closed-form {:>9}  clarabel {:>7}  failures {:>4}  fallbacks {:>4}  median {:>7.1} us  p99 {:>7.1} us\n",
+                "{name:<13} solves {:>9}  closed-form {:>9}  QP {:>7} (active-set {:>7}, clarabel {:>6}, rescued {:>4})  failures {:>4}  fallbacks {:>4}  median {:>7.1} us  p99 {:>7.1} us\n",
                 l.solves,
                 l.closed_form,
                 l.constrained,
+                l.qp_active_set,
+                l.qp_clarabel,
+                l.qp_rescued,
                 l.failures,
                 l.fallbacks,
                 l.solve_time_us.median,

@@ -322,6 +322,7 @@ pub fn run_sweep(
                             &SimOptions {
                                 duration_s: None,
                                 threads: Some(1),
+                                ..Default::default()
                             },
                         )
                         .map_err(|e| e.to_string())?;

@@ -318,6 +318,7 @@ fn check(changes: &[(usize, usize, String)]) -> Result<(), TestCaseError> {
         &SimOptions {
             duration_s: None,
             threads: Some(1),
+            ..Default::default()
         },
     ) {
         Ok(sim) => sim,

@@ -151,6 +151,7 @@ impl PySimulation {
             &SimOptions {
                 duration_s,
                 threads,
+                ..Default::default()
             },
         )
         .map_err(bad)?;

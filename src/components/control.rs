@@ -90,8 +90,16 @@ pub struct LayerStats {
     pub total_s: f64,
     /// Wall time of the last evaluation [µs].
     pub last_us: f64,
-    /// Wall time of the evaluations that called clarabel [µs].
+    /// Wall time of the evaluations that needed a constrained QP [µs].
     pub constrained_time_us: TimingHistogram,
+    /// Constrained QPs answered by the active-set method (each loop counts).
+    pub qp_active_set: u64,
+    /// Constrained QPs answered by clarabel, as the configured solver or for the tilt cone.
+    pub qp_clarabel: u64,
+    /// Constrained QPs the active-set method gave up on that clarabel then answered.
+    pub qp_rescued: u64,
+    /// Active-set iterations (rows added or dropped) summed over its answers.
+    pub active_set_iterations: u64,
 }
 
 impl LayerStats {
@@ -107,11 +115,25 @@ impl LayerStats {
     pub fn count_path(&mut self, path: SolvePath) {
         match path {
             SolvePath::ClosedForm => self.closed_form += 1,
-            SolvePath::Constrained => self.constrained += 1,
+            SolvePath::ActiveSet | SolvePath::Clarabel | SolvePath::Rescued => {
+                self.constrained += 1
+            }
             SolvePath::Fallback => {
                 self.constrained += 1;
                 self.failures += 1;
                 self.fallbacks += 1;
+            }
+        }
+    }
+
+    /// Counts which solver answered each loop's QP.
+    pub fn count_qps(&mut self, paths: &[SolvePath]) {
+        for p in paths {
+            match p {
+                SolvePath::ActiveSet => self.qp_active_set += 1,
+                SolvePath::Clarabel => self.qp_clarabel += 1,
+                SolvePath::Rescued => self.qp_rescued += 1,
+                SolvePath::ClosedForm | SolvePath::Fallback => {}
             }
         }
     }
@@ -126,5 +148,9 @@ impl LayerStats {
         self.time_us.merge(&o.time_us);
         self.total_s += o.total_s;
         self.constrained_time_us.merge(&o.constrained_time_us);
+        self.qp_active_set += o.qp_active_set;
+        self.qp_clarabel += o.qp_clarabel;
+        self.qp_rescued += o.qp_rescued;
+        self.active_set_iterations += o.active_set_iterations;
     }
 }

@@ -1,7 +1,7 @@
 //! Small dense row-major matrices: just what condensing and gain computation need.
 
 /// A dense row-major matrix of f64.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Mat {
     /// Row count.
     pub rows: usize,

@@ -9,19 +9,34 @@ use std::sync::{Arc, OnceLock};
 
 use glam::DVec3;
 
+use super::active_set;
 use super::axis::{AxisMpc, AxisWeights};
 use super::qp;
+use super::qp_capture::{self, ConeSnapshot, QpOrigin, QpSnapshot};
 use super::quadrotor::{Airframe, GRAVITY, QuadState};
+use super::tilt_cone;
 
 /// How one loop's command was obtained.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SolvePath {
     /// The unconstrained optimum satisfied every limit.
     ClosedForm,
-    /// A limit would bind: clarabel solved the constrained QP.
-    Constrained,
+    /// A limit would bind: the active-set method solved the constrained QP.
+    ActiveSet,
+    /// A limit would bind: clarabel solved the constrained QP (the configured solver, or the
+    /// xy loop's tilt cone).
+    Clarabel,
+    /// The active-set method gave no answer; clarabel solved the QP.
+    Rescued,
     /// The constrained QP failed; the closed-form move was clipped instead.
     Fallback,
+}
+
+impl SolvePath {
+    /// Whether a constrained QP was solved (by either solver).
+    pub fn is_constrained(self) -> bool {
+        !matches!(self, Self::ClosedForm)
+    }
 }
 
 /// What a loop does when its closed-form move sequence would violate a limit.
@@ -114,6 +129,9 @@ pub struct LowerLayerModel {
     pub position_limits: LimitHandling,
     /// Limit handling of the rotational loops.
     pub attitude_limits: LimitHandling,
+    /// Solver of the constrained QPs (box-limited loops, and the xy loop's tilt cone by
+    /// cutting planes, [`tilt_cone`]).
+    pub qp_solver: super::QpSolver,
 }
 
 impl LowerLayerModel {
@@ -140,6 +158,7 @@ impl LowerLayerModel {
             beta_resolution: 0.01,
             position_limits: LimitHandling::Qp,
             attitude_limits: LimitHandling::Qp,
+            qp_solver: super::QpSolver::ActiveSet,
         })
     }
 }
@@ -173,6 +192,7 @@ fn box_limited_move(
     lo: f64,
     hi: f64,
     limits: LimitHandling,
+    solver: super::QpSolver,
     buf: &mut [f64],
 ) -> (f64, SolvePath) {
     let n = mpc.horizon;
@@ -185,9 +205,40 @@ fn box_limited_move(
     }
     let first = buf[0];
     mpc.linear_term(e, &mut buf[..n]);
-    match qp::solve_box(&mpc.hessian, &buf[..n], lo, hi) {
-        Ok(x) => (x[0].clamp(lo, hi), SolvePath::Constrained),
+    let g = &buf[..n];
+    let mut rescued = false;
+    if solver == super::QpSolver::ActiveSet {
+        qp_capture::record(|| box_snapshot(&mpc.hessian, g, lo, hi));
+        match active_set::solve_box(&mpc.hessian, g, lo, hi) {
+            Ok(x) => return (x[0].clamp(lo, hi), SolvePath::ActiveSet),
+            Err(_) => rescued = true,
+        }
+    }
+    match qp::solve_box(&mpc.hessian, g, lo, hi) {
+        Ok(x) if rescued => (x[0].clamp(lo, hi), SolvePath::Rescued),
+        Ok(x) => (x[0].clamp(lo, hi), SolvePath::Clarabel),
         Err(_) => (first.clamp(lo, hi), SolvePath::Fallback),
+    }
+}
+
+/// The box QP as a recorded problem (rows as [`active_set::solve_box`] builds them).
+fn box_snapshot(hess: &super::dense::Mat, g: &[f64], lo: f64, hi: f64) -> QpSnapshot {
+    let n = g.len();
+    let mut hard = Vec::with_capacity(2 * n);
+    for k in 0..n {
+        let mut e = vec![0.0; n];
+        e[k] = 1.0;
+        hard.push((e.clone(), hi));
+        e[k] = -1.0;
+        hard.push((e, -lo));
+    }
+    QpSnapshot {
+        origin: QpOrigin::LowerBox,
+        hessian: hess.clone(),
+        linear: g.to_vec(),
+        hard,
+        soft: Vec::new(),
+        warm: Vec::new(),
     }
 }
 
@@ -218,6 +269,7 @@ pub fn translational_step(
         -ff,
         u1_max * tilt_cos - ff,
         model.position_limits,
+        model.qp_solver,
         &mut buf,
     );
     let u1 = ((ff + dz) / tilt_cos).clamp(0.0, u1_max);
@@ -251,6 +303,7 @@ pub fn translational_step(
             (ffx, ffy),
             limit,
             model.position_limits,
+            model.qp_solver,
         ),
         None => (ffx, ffy, SolvePath::Fallback),
     };
@@ -281,6 +334,7 @@ fn xy_moves(
     ff: (f64, f64),
     limit: f64,
     limits: LimitHandling,
+    solver: super::QpSolver,
 ) -> (f64, f64, SolvePath) {
     let n = xy.horizon;
     let mut mx = [0.0; 32];
@@ -295,8 +349,24 @@ fn xy_moves(
     let mut gy = [0.0; 32];
     xy.linear_term(ex, &mut gx[..n]);
     xy.linear_term(ey, &mut gy[..n]);
-    match qp::solve_pair_norm(&xy.hessian, &gx[..n], &gy[..n], ff, limit) {
-        Ok((dx, dy)) => (ff.0 + dx[0], ff.1 + dy[0], SolvePath::Constrained),
+    let (gx, gy) = (&gx[..n], &gy[..n]);
+    let mut rescued = false;
+    if solver == super::QpSolver::ActiveSet {
+        qp_capture::record_cone(|| ConeSnapshot {
+            hessian: xy.hessian.clone(),
+            gx: gx.to_vec(),
+            gy: gy.to_vec(),
+            feed_forward: ff,
+            limit,
+        });
+        match tilt_cone::solve_pair_norm(&xy.hessian, gx, gy, ff, limit) {
+            Ok((dx, dy, _)) => return (ff.0 + dx[0], ff.1 + dy[0], SolvePath::ActiveSet),
+            Err(_) => rescued = true,
+        }
+    }
+    match qp::solve_pair_norm(&xy.hessian, gx, gy, ff, limit) {
+        Ok((dx, dy)) if rescued => (ff.0 + dx[0], ff.1 + dy[0], SolvePath::Rescued),
+        Ok((dx, dy)) => (ff.0 + dx[0], ff.1 + dy[0], SolvePath::Clarabel),
         Err(_) => (ff.0 + mx[0], ff.1 + my[0], SolvePath::Fallback),
     }
 }
@@ -345,6 +415,7 @@ pub fn rotational_step(
             -lim,
             lim,
             model.attitude_limits,
+            model.qp_solver,
             &mut buf,
         );
         out[axis] = u;
@@ -411,7 +482,13 @@ mod tests {
         assert!(t.thrust_n <= m.frame.max_thrust_n() + 1e-9);
         let tilt = (t.attitude_rad.x.cos() * t.attitude_rad.y.cos()).acos();
         assert!(tilt <= 30f64.to_radians() + 1e-6, "tilt {tilt}");
-        assert_eq!(paths[1], SolvePath::Constrained);
+        assert_eq!(paths[1], SolvePath::ActiveSet);
+        // The reference path agrees: clarabel's cone.
+        let mut c = m.clone();
+        c.qp_solver = crate::mpc::QpSolver::Clarabel;
+        let (tc, pc) = translational_step(&c, &mut TranslationalState::default(), &s, &r);
+        assert_eq!(pc[1], SolvePath::Clarabel);
+        assert!((tc.attitude_rad - t.attitude_rad).abs().max_element() < 1e-5);
         // Heading for +x,+y: pitch forward (+θ) and roll towards +y (−φ).
         assert!(t.attitude_rad.y > 0.0 && t.attitude_rad.x < 0.0);
     }

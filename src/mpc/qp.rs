@@ -78,10 +78,22 @@ pub fn solve_dense(
     b: &[f64],
     cones: &[SupportedConeT<f64>],
 ) -> Result<Vec<f64>, QpFailure> {
+    solve_dense_with(p, q, a, b, cones, settings())
+}
+
+/// [`solve_dense`] with other settings (the reference tests tighten the tolerances).
+pub fn solve_dense_with(
+    p: &Mat,
+    q: &[f64],
+    a: &Mat,
+    b: &[f64],
+    cones: &[SupportedConeT<f64>],
+    settings: DefaultSettings<f64>,
+) -> Result<Vec<f64>, QpFailure> {
     let pm = upper_csc(p);
     let am = dense_csc(a);
     let mut solver =
-        DefaultSolver::new(&pm, q, &am, b, cones, settings()).map_err(|_| QpFailure::Setup)?;
+        DefaultSolver::new(&pm, q, &am, b, cones, settings).map_err(|_| QpFailure::Setup)?;
     solver.solve();
     let status = solver.solution.status;
     if !accepted(status) {
@@ -119,6 +131,18 @@ pub fn solve_pair_norm(
     feed_forward: (f64, f64),
     limit: f64,
 ) -> Result<(Vec<f64>, Vec<f64>), QpFailure> {
+    solve_pair_norm_with(hess, gx, gy, feed_forward, limit, settings())
+}
+
+/// [`solve_pair_norm`] with other settings (the reference tests tighten the tolerances).
+pub fn solve_pair_norm_with(
+    hess: &Mat,
+    gx: &[f64],
+    gy: &[f64],
+    feed_forward: (f64, f64),
+    limit: f64,
+    settings: DefaultSettings<f64>,
+) -> Result<(Vec<f64>, Vec<f64>), QpFailure> {
     let n = hess.rows;
     let mut p = Mat::zeros(2 * n, 2 * n);
     for r in 0..n {
@@ -140,7 +164,7 @@ pub fn solve_pair_norm(
         b[3 * k + 2] = feed_forward.1;
         cones.push(SupportedConeT::SecondOrderConeT(3));
     }
-    let x = solve_dense(&p, &q, &a, &b, &cones)?;
+    let x = solve_dense_with(&p, &q, &a, &b, &cones, settings)?;
     Ok((x[..n].to_vec(), x[n..].to_vec()))
 }
 

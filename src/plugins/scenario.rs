@@ -21,6 +21,7 @@ impl Plugin for ScenarioPlugin {
         let mut model = v.lower_model.clone();
         model.position_limits = v.scenario.position_mpc.limits;
         model.attitude_limits = v.scenario.attitude_mpc.limits;
+        model.qp_solver = v.scenario.sim.qp_solver;
         let world = app.world_mut();
         world.insert_resource(LowerLayer(model));
         world.insert_resource(PlannerConfig(v.planner));

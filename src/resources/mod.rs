@@ -5,9 +5,11 @@ mod config;
 mod exchange;
 mod faults;
 mod metrics;
+mod parallelism;
 
 pub use clock::*;
 pub use config::*;
 pub use exchange::*;
 pub use faults::*;
 pub use metrics::*;
+pub use parallelism::*;

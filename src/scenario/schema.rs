@@ -145,6 +145,9 @@ pub struct SimSection {
     /// Each vehicle starts displaced by a seeded uniform offset in ±this on every axis [m].
     /// Default 0.
     pub perturbation_m: f64,
+    /// Solver of the constrained QPs (planner and lower layer): `active_set` (clarabel as its
+    /// fallback) or `clarabel`. Default active_set.
+    pub qp_solver: crate::mpc::QpSolver,
 }
 
 impl Default for SimSection {
@@ -154,6 +157,7 @@ impl Default for SimSection {
             duration_s: 80.0,
             seed: 0,
             perturbation_m: 0.0,
+            qp_solver: crate::mpc::QpSolver::ActiveSet,
         }
     }
 }

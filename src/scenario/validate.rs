@@ -478,6 +478,7 @@ impl Scenario {
             slack_weight: at("planner.slack_weight").positive(pl.slack_weight)?,
             avoidance: pl.avoidance,
             sqp_iterations: at("planner.sqp_iterations").count(pl.sqp_iterations, 1, 10)?,
+            qp_solver: self.sim.qp_solver,
             obstacle: ObstacleParams {
                 weight: at("planner.obstacle.weight").non_negative(pl.obstacle.weight)?,
                 danger_m: at("planner.obstacle.danger_m").positive(pl.obstacle.danger_m)?,

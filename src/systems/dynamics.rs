@@ -6,14 +6,15 @@ use crate::components::{
     Disturbance, QuadParams, RigidBody, RotorCommand, RotorLimits, RotorSpeeds,
 };
 use crate::mpc::quadrotor::{actuation_from_rotor_speeds, rk4_step, rotor_speeds_from_commands};
-use crate::resources::SimClock;
+use crate::resources::{Parallelism, SimClock};
 
 /// Inverse rotor map with clamping (spec §1.2): commanded U1..U4 → rotor speeds → the
 /// actuation the rotors really produce (U recomputed, Ωr derived).
 pub fn map_rotor_commands(
+    par: Res<Parallelism>,
     mut vehicles: Query<(&QuadParams, &RotorCommand, &RotorLimits, &mut RotorSpeeds)>,
 ) {
-    super::for_each_vehicle!(vehicles, super::PARALLEL_CHEAP, |(
+    super::for_each_vehicle!(vehicles, par.cheap_min, |(
         params,
         cmd,
         limits,
@@ -34,10 +35,11 @@ pub fn map_rotor_commands(
 /// One RK4 step of the nonlinear plant per vehicle, inputs held over the step.
 pub fn integrate_rigid_bodies(
     clock: Res<SimClock>,
+    par: Res<Parallelism>,
     mut vehicles: Query<(&QuadParams, &RotorSpeeds, &Disturbance, &mut RigidBody)>,
 ) {
     let h = clock.dt_s;
-    super::for_each_vehicle!(vehicles, super::PARALLEL_CHEAP, |(
+    super::for_each_vehicle!(vehicles, par.cheap_min, |(
         params,
         speeds,
         dist,

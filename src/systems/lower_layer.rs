@@ -9,21 +9,29 @@ use crate::components::{
     RigidBody, RotorCommand, TrackingReference,
 };
 use crate::mpc::lower::{SolvePath, rotational_step, translational_step};
-use crate::resources::LowerLayer;
+use crate::resources::{LowerLayer, Parallelism};
 
+/// The evaluation's path: a fallback if any loop fell back, else a solved QP if any loop
+/// needed one.
 fn slowest(paths: &[SolvePath]) -> SolvePath {
-    if paths.contains(&SolvePath::Fallback) {
-        SolvePath::Fallback
-    } else if paths.contains(&SolvePath::Constrained) {
-        SolvePath::Constrained
-    } else {
-        SolvePath::ClosedForm
-    }
+    let rank = |p: &SolvePath| match p {
+        SolvePath::ClosedForm => 0,
+        SolvePath::ActiveSet => 1,
+        SolvePath::Clarabel => 2,
+        SolvePath::Rescued => 3,
+        SolvePath::Fallback => 4,
+    };
+    paths
+        .iter()
+        .copied()
+        .max_by_key(rank)
+        .unwrap_or(SolvePath::ClosedForm)
 }
 
 /// Translational MPC (z then xy) → thrust and roll/pitch references.
 pub fn solve_position_mpc(
     model: Res<LowerLayer>,
+    par: Res<Parallelism>,
     mut vehicles: Query<(
         &RigidBody,
         &TrackingReference,
@@ -33,7 +41,7 @@ pub fn solve_position_mpc(
     )>,
 ) {
     let model = &model.0;
-    super::for_each_vehicle!(vehicles, super::PARALLEL_MPC, |(
+    super::for_each_vehicle!(vehicles, par.mpc_min, |(
         body,
         reference,
         mut ctrl,
@@ -48,7 +56,8 @@ pub fn solve_position_mpc(
         st.record_time(us);
         let path = slowest(&paths);
         st.count_path(path);
-        if path != SolvePath::ClosedForm {
+        st.count_qps(&paths);
+        if path.is_constrained() {
             st.constrained_time_us.record(us);
         }
     });
@@ -57,6 +66,7 @@ pub fn solve_position_mpc(
 /// Rotational MPC → U2..U4, with U1 passed through from the position MPC.
 pub fn solve_attitude_mpc(
     model: Res<LowerLayer>,
+    par: Res<Parallelism>,
     mut vehicles: Query<(
         &RigidBody,
         &AttitudeSetpoint,
@@ -67,7 +77,7 @@ pub fn solve_attitude_mpc(
 ) {
     let model = &model.0;
     let dt = model.attitude[0].dt_s;
-    super::for_each_vehicle!(vehicles, super::PARALLEL_MPC, |(
+    super::for_each_vehicle!(vehicles, par.mpc_min, |(
         body,
         setpoint,
         mut ctrl,
@@ -87,7 +97,8 @@ pub fn solve_attitude_mpc(
         st.record_time(us);
         let path = slowest(&paths);
         st.count_path(path);
-        if path != SolvePath::ClosedForm {
+        st.count_qps(&paths);
+        if path.is_constrained() {
             st.constrained_time_us.record(us);
         }
     });

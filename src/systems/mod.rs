@@ -2,7 +2,8 @@
 
 /// Runs `f` over every item of `query`, in parallel on the compute pool once the query holds
 /// at least `min_parallel` items; below that, dispatching tasks costs more than the work, and
-/// the loop runs on the calling thread. The results are the same either way.
+/// the loop runs on the calling thread (thresholds: [`crate::resources::Parallelism`]). The
+/// results are the same either way.
 macro_rules! for_each_vehicle {
     ($query:expr, $min_parallel:expr, $f:expr) => {{
         if $query.iter().len() < $min_parallel {
@@ -13,12 +14,6 @@ macro_rules! for_each_vehicle {
     }};
 }
 pub(crate) use for_each_vehicle;
-
-/// Below this many vehicles, cheap per-vehicle stages (rotor map, integration, references) run
-/// on one thread.
-pub(crate) const PARALLEL_CHEAP: usize = 256;
-/// The same for the lower-layer MPCs.
-pub(crate) const PARALLEL_MPC: usize = 64;
 
 pub mod clock;
 pub mod dynamics;

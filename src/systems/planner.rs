@@ -210,6 +210,11 @@ pub fn plan_trajectories(
             }
             let st = &mut stats.0;
             st.record_time(us);
+            let counts = solver.counts;
+            st.qp_active_set = counts.active_set;
+            st.qp_clarabel = counts.clarabel;
+            st.qp_rescued = counts.rescued;
+            st.active_set_iterations = counts.active_set_iterations;
             match outcome {
                 PlanOutcome::ClosedForm => st.closed_form += 1,
                 PlanOutcome::Solved => {

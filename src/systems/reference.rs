@@ -5,17 +5,18 @@ use bevy_ecs::prelude::*;
 
 use crate::components::{Formation, MemberOf, Plan, TrackingReference};
 use crate::mpc::lower::TranslationalReference;
-use crate::resources::{PlannerConfig, SimClock};
+use crate::resources::{Parallelism, PlannerConfig, SimClock};
 
 /// Integrates the planned accelerations exactly from the plan's measured start state
 /// (spec §3.10), segment by segment; past the horizon the acceleration is zero.
 pub fn reference_from_plan(
     clock: Res<SimClock>,
     config: Res<PlannerConfig>,
+    par: Res<Parallelism>,
     mut vehicles: Query<(&Plan, &mut TrackingReference)>,
 ) {
     let dt_h = config.0.dt_s;
-    super::for_each_vehicle!(vehicles, super::PARALLEL_CHEAP, |(plan, mut reference)| {
+    super::for_each_vehicle!(vehicles, par.cheap_min, |(plan, mut reference)| {
         let Some(tick) = plan.tick else { return };
         let mut tau = clock.tick.saturating_sub(tick) as f64 * clock.dt_s;
         let (mut p, mut v) = (plan.start_position, plan.start_velocity);
@@ -45,14 +46,12 @@ pub fn reference_from_plan(
 /// Without a planner: each vehicle tracks its formation's reference plus its slot offset.
 pub fn reference_from_path(
     clock: Res<SimClock>,
+    par: Res<Parallelism>,
     formations: Query<&Formation>,
     mut vehicles: Query<(&MemberOf, &mut TrackingReference)>,
 ) {
     let t = clock.time_s();
-    super::for_each_vehicle!(vehicles, super::PARALLEL_CHEAP, |(
-        member,
-        mut reference,
-    )| {
+    super::for_each_vehicle!(vehicles, par.cheap_min, |(member, mut reference)| {
         let Ok(f) = formations.get(member.formation) else {
             return;
         };

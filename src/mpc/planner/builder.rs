@@ -26,6 +26,10 @@ pub struct Row {
     /// ‖dir‖ of the row `dirᵀq ≥ bound`: a violation gᵀx − h divided by it is in the
     /// quantity's unit (metres for position rows).
     pub dir_norm: f64,
+    /// The row's place in this tick's sequence of requested rows (rows left out as redundant
+    /// count too): the same term loop over the same neighbours gives the same numbers, so a
+    /// row keeps its number from tick to tick (the active-set warm start relies on it).
+    pub seq: u32,
 }
 
 /// The tag of the common rows of §3.8 (acceleration box, velocity bound, soft ground).
@@ -62,6 +66,8 @@ pub struct QpBuilder {
     scratch: Vec<f64>,
     /// Tag of the rows being added.
     tag: u16,
+    /// Rows requested since `reset` (see [`Row::seq`]).
+    requested: u32,
     /// When set (the box |xᵢ| ≤ a_max will be enforced), rows that clearly hold for every x
     /// in the box are not stored (see [`QpBuilder::skip_redundant_rows`]).
     skip_a_max: Option<f64>,
@@ -86,6 +92,7 @@ impl QpBuilder {
             soft_len: 0,
             scratch: vec![0.0; n],
             tag: 0,
+            requested: 0,
             skip_a_max: None,
             row_l1: Vec::new(),
         }
@@ -140,6 +147,7 @@ impl QpBuilder {
         self.constant = 0.0;
         self.hard_len = 0;
         self.soft_len = 0;
+        self.requested = 0;
     }
 
     /// The prediction model.
@@ -298,6 +306,8 @@ impl QpBuilder {
         soft: bool,
         price: Option<f64>,
     ) {
+        let seq = self.requested;
+        self.requested += 1;
         if self.surely_redundant(quantity, s, dir, bound) {
             return;
         }
@@ -317,6 +327,7 @@ impl QpBuilder {
                 price: None,
                 tag: 0,
                 dir_norm: 1.0,
+                seq: 0,
             });
         }
         let row = &mut rows[*len];
@@ -327,6 +338,7 @@ impl QpBuilder {
         row.price = price;
         row.tag = self.tag;
         row.dir_norm = dir.length();
+        row.seq = seq;
         *len += 1;
         self.scratch = g;
     }

@@ -104,6 +104,8 @@ pub struct PlannerParams {
     /// SQP iterations per planner tick: 1 = one linearisation about the previous plan (the
     /// spec's default); 2 re-linearises about the new plan and solves again. Default 1.
     pub sqp_iterations: usize,
+    /// Solver of the constrained QPs. Default active set.
+    pub qp_solver: crate::mpc::QpSolver,
     /// Obstacle terms.
     pub obstacle: ObstacleParams,
     /// Inter-vehicle terms.
@@ -123,6 +125,7 @@ impl Default for PlannerParams {
             slack_weight: 1e4,
             avoidance: Avoidance::Constraint,
             sqp_iterations: 1,
+            qp_solver: crate::mpc::QpSolver::ActiveSet,
             obstacle: ObstacleParams {
                 weight: 1e3,
                 danger_m: 4.0,

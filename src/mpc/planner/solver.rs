@@ -1,6 +1,7 @@
-//! Solving one vehicle's planner QP: closed form when no row binds, clarabel otherwise (one
-//! solver per vehicle, built once per row layout and updated in place), and the fallback of
-//! spec §3.11 when a solve fails.
+//! Solving one vehicle's planner QP: closed form when no row binds; otherwise the dense
+//! active-set method warm-started from this vehicle's previous active set, with clarabel (one
+//! solver per vehicle, built once per row layout and updated in place) when it gives no
+//! answer or is configured instead; and the fallback of spec §3.11 when a solve fails.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, SupportedConeT};
@@ -8,14 +9,17 @@ use glam::DVec3;
 
 use super::builder::{QpBuilder, Quantity};
 use super::{PlannerParams, Prediction};
+use crate::mpc::QpSolver;
+use crate::mpc::active_set::{ActiveSet, ActiveSetFailure};
 use crate::mpc::qp::{self, QpFailure};
+use crate::mpc::qp_capture::{self, QpOrigin, QpSnapshot};
 
 /// How this tick's accelerations were obtained.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PlanOutcome {
     /// The unconstrained optimum satisfied every row: it is the exact answer.
     ClosedForm,
-    /// Clarabel solved the QP (Solved or AlmostSolved).
+    /// A QP solver answered (see [`PlannerSolver::counts`] for which).
     Solved,
     /// The solve failed; the previous plan, shifted, was used (§3.11 step 1).
     ShiftedPrevious,
@@ -51,9 +55,37 @@ struct CachedSolver {
     solver: DefaultSolver<f64>,
 }
 
+/// Which solver answered this vehicle's constrained QPs, summed over its ticks.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct QpCounts {
+    /// Answered by the active-set method.
+    pub active_set: u64,
+    /// Answered by clarabel as the configured solver.
+    pub clarabel: u64,
+    /// The active-set method gave no answer; clarabel answered.
+    pub rescued: u64,
+    /// Active-set iterations (rows added or dropped after the warm start).
+    pub active_set_iterations: u64,
+    /// Rows of the warm-start guess that were kept.
+    pub warm_rows_kept: u64,
+}
+
+/// Warm-start key of a row: its kind (0 hard, 1 soft, 2 a soft row's slack) and [`Row::seq`].
+///
+/// [`Row::seq`]: super::Row::seq
+fn row_key(kind: u64, seq: u32) -> u64 {
+    (kind << 32) | seq as u64
+}
+
 /// The planner solver state of one vehicle.
 pub struct PlannerSolver {
     builder: QpBuilder,
+    active_set: ActiveSet,
+    /// Keys of the rows tight at the last active-set answer (sorted).
+    warm_keys: Vec<u64>,
+    warm: Vec<usize>,
+    /// Which solver answered, summed.
+    pub counts: QpCounts,
     cached: Option<CachedSolver>,
     p_nz: Vec<f64>,
     a_nz: Vec<f64>,
@@ -90,6 +122,10 @@ impl PlannerSolver {
         builder.skip_redundant_rows(params.max_accel_mps2);
         Self {
             builder,
+            active_set: ActiveSet::default(),
+            warm_keys: Vec::new(),
+            warm: Vec::new(),
+            counts: QpCounts::default(),
             cached: None,
             p_nz: Vec::new(),
             a_nz: Vec::new(),
@@ -131,7 +167,7 @@ impl PlannerSolver {
         let n = self.builder.prediction().vars();
         let outcome = match self.closed_form() {
             true => PlanOutcome::ClosedForm,
-            false => match self.solve_clarabel(params) {
+            false => match self.solve_qp(params) {
                 Ok(()) => PlanOutcome::Solved,
                 Err(_) => self.fallback(params),
             },
@@ -208,10 +244,89 @@ impl PlannerSolver {
         b.hard_rows().iter().all(holds) && b.soft_rows().iter().all(holds)
     }
 
-    fn solve_clarabel(&mut self, params: &PlannerParams) -> Result<(), QpFailure> {
+    /// The constrained QP: the active-set method first (unless clarabel is configured), then
+    /// clarabel. The test hook `inject_failure` fails both.
+    fn solve_qp(&mut self, params: &PlannerParams) -> Result<(), QpFailure> {
         if self.inject_failure {
             return Err(QpFailure::Setup);
         }
+        if params.qp_solver == QpSolver::Clarabel {
+            self.solve_clarabel(params)?;
+            self.counts.clarabel += 1;
+            return Ok(());
+        }
+        match self.solve_active_set(params) {
+            Ok(()) => {
+                self.counts.active_set += 1;
+                Ok(())
+            }
+            Err(_) => {
+                self.warm_keys.clear();
+                self.solve_clarabel(params)?;
+                self.counts.rescued += 1;
+                Ok(())
+            }
+        }
+    }
+
+    /// The active-set method on the slack formulation, warm-started from the rows (by
+    /// [`row_key`]) that were tight at this vehicle's last answer.
+    fn solve_active_set(&mut self, params: &PlannerParams) -> Result<(), ActiveSetFailure> {
+        let b = &self.builder;
+        let nv = b.prediction().vars();
+        let (hard, soft) = (b.hard_rows(), b.soft_rows());
+        let (nh, ns) = (hard.len(), soft.len());
+        let price = |r: &super::Row| r.price.unwrap_or(params.slack_weight);
+        let s = &mut self.active_set;
+        s.reset(&b.hessian, &b.linear)?;
+        for r in hard {
+            s.push_hard(&r.g, r.h);
+        }
+        for r in soft {
+            s.push_soft(&r.g, r.h, price(r));
+        }
+        self.warm.clear();
+        let was_tight =
+            |kind, r: &super::Row| self.warm_keys.binary_search(&row_key(kind, r.seq)).is_ok();
+        for (i, r) in hard.iter().enumerate() {
+            if was_tight(0, r) {
+                self.warm.push(i);
+            }
+        }
+        for (j, r) in soft.iter().enumerate() {
+            if was_tight(1, r) {
+                self.warm.push(nh + j);
+            }
+            if was_tight(2, r) {
+                self.warm.push(nh + ns + j);
+            }
+        }
+        qp_capture::record(|| QpSnapshot {
+            origin: QpOrigin::Planner,
+            hessian: b.hessian.clone(),
+            linear: b.linear[..nv].to_vec(),
+            hard: hard.iter().map(|r| (r.g.clone(), r.h)).collect(),
+            soft: soft.iter().map(|r| (r.g.clone(), r.h, price(r))).collect(),
+            warm: self.warm.clone(),
+        });
+        let stats = s.solve(&self.warm)?;
+        self.x.copy_from_slice(s.x());
+        self.warm_keys.clear();
+        for &i in s.active() {
+            let key = match i {
+                i if i < nh => row_key(0, hard[i].seq),
+                i if i < nh + ns => row_key(1, soft[i - nh].seq),
+                i => row_key(2, soft[i - nh - ns].seq),
+            };
+            self.warm_keys.push(key);
+        }
+        self.warm_keys.sort_unstable();
+        self.counts.active_set_iterations += stats.iterations as u64;
+        self.counts.warm_rows_kept += stats.warm_kept as u64;
+        Ok(())
+    }
+
+    fn solve_clarabel(&mut self, params: &PlannerParams) -> Result<(), QpFailure> {
         let b = &self.builder;
         let nv = b.prediction().vars();
         let (hard, soft) = (b.hard_rows(), b.soft_rows());
