@@ -166,17 +166,32 @@ impl Simulation {
 
     /// Runs one base tick.
     pub fn step(&mut self) {
-        self.ensure_ready();
-        let started = Instant::now();
-        self.app.update();
-        self.wall += started.elapsed();
+        self.step_n(1);
     }
 
     /// Runs `n` ticks.
     pub fn step_n(&mut self, n: u64) {
-        for _ in 0..n {
-            self.step();
-        }
+        self.run_ticks(n, None);
+    }
+
+    /// Runs up to `n` ticks of [`SimStep`] with the schedule taken out of the world once (what
+    /// `App::update` does per tick: run the schedule, clear change trackers — the app has no
+    /// sub-apps), stopping early once `stop` is set (checked every tick). Returns the ticks run.
+    fn run_ticks(&mut self, n: u64, stop: Option<&AtomicBool>) -> u64 {
+        self.ensure_ready();
+        let started = Instant::now();
+        let mut done = 0;
+        self.app
+            .world_mut()
+            .schedule_scope(crate::plugins::SimStep, |world, schedule| {
+                while done < n && !stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+                    schedule.run(world);
+                    world.clear_trackers();
+                    done += 1;
+                }
+            });
+        self.wall += started.elapsed();
+        done
     }
 
     /// Runs to the end, or until `stop` is set (checked every tick); `progress` is called
@@ -186,7 +201,10 @@ impl Simulation {
             if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
                 return true;
             }
-            self.step();
+            // Up to the next multiple of 500 ticks (the progress callback's period).
+            let t = self.tick();
+            let chunk = (500 - t % 500).min(self.total_ticks - t);
+            self.run_ticks(chunk, stop);
             let t = self.tick();
             if t % 500 == 0 {
                 progress(t, self.total_ticks);

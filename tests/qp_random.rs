@@ -112,5 +112,8 @@ fn random_problems_match_clarabel() {
     }
     eprintln!("{cases} random QPs ({infeasible} infeasible for both), worst difference {worst:e}");
     // The generator makes both kinds; both must have been exercised.
-    assert!(infeasible >= 50 && cases - infeasible >= 3000, "{infeasible} of {cases}");
+    assert!(
+        infeasible >= 50 && cases - infeasible >= 3000,
+        "{infeasible} of {cases}"
+    );
 }

@@ -101,6 +101,9 @@ pub struct ActiveSet {
     w: Vec<f64>,
     r: Vec<f64>,
     tmp: Vec<f64>,
+    grad: Vec<f64>,
+    /// Rows already scaled (see [`ActiveSet::finish_rows`]).
+    scaled: usize,
 }
 
 impl ActiveSet {
@@ -112,14 +115,25 @@ impl ActiveSet {
         self.soft = 0;
         self.h.clear();
         self.h.extend_from_slice(&hessian.data);
-        self.chol = hessian
-            .cholesky()
-            .ok_or(ActiveSetFailure::NotPositiveDefinite)?;
+        if !hessian.cholesky_into(&mut self.chol) {
+            return Err(ActiveSetFailure::NotPositiveDefinite);
+        }
         self.q.clear();
         self.q.extend_from_slice(&linear[..n]);
         self.g_hat.clear();
         self.g_hat.extend_from_slice(&linear[..n]);
         forward(&self.chol, &mut self.g_hat[..n]);
+        self.clear_rows();
+        Ok(())
+    }
+
+    /// Drops every row (and slack) but keeps H, q and the factor of H: the next rows form a
+    /// new problem with the same cost (the tilt cone's rounds of cuts).
+    pub fn clear_rows(&mut self) {
+        let n = self.n;
+        self.hard = 0;
+        self.soft = 0;
+        self.g_hat.truncate(n);
         for buf in [&mut self.orig_c, &mut self.a] {
             buf.clear();
         }
@@ -134,10 +148,11 @@ impl ActiveSet {
         self.slack_of.clear();
         self.trivial.clear();
         self.trivially_infeasible = false;
-        Ok(())
+        self.scaled = 0;
     }
 
-    /// Adds the hard row `cᵀx ≤ d`. Every hard row must come before the first soft row.
+    /// Adds the hard row `cᵀx ≤ d`. Every hard row must come before the first soft row. A
+    /// problem without soft rows may get more hard rows after a solve and be solved again.
     pub fn push_hard(&mut self, c: &[f64], d: f64) {
         debug_assert_eq!(self.soft, 0, "hard rows come first");
         self.push_row(c, d, None);
@@ -225,8 +240,14 @@ impl ActiveSet {
     }
 
     /// Appends the slack rows, scales every row to unit norm and sizes the buffers.
+    /// Rows of a problem without soft rows stay scaled between solves, so a solve after more
+    /// `push_hard` calls scales only the new ones (the tilt cone's rounds of cuts).
     fn finish_rows(&mut self) {
         let (n, soft) = (self.n, self.soft);
+        debug_assert!(
+            soft == 0 || self.scaled == 0,
+            "soft problems are solved once"
+        );
         for j in 0..soft {
             self.orig_c.extend(std::iter::repeat_n(0.0, n));
             self.orig_d.push(0.0);
@@ -236,9 +257,9 @@ impl ActiveSet {
             self.b.push(0.0);
         }
         let m = self.rows();
-        self.trivial.clear();
-        self.scale.clear();
-        for i in 0..m {
+        self.trivial.truncate(self.scaled);
+        self.scale.truncate(self.scaled);
+        for i in self.scaled..m {
             let row = &mut self.a[i * n..(i + 1) * n];
             let norm =
                 (row.iter().map(|v| v * v).sum::<f64>() + self.coef[i] * self.coef[i]).sqrt();
@@ -257,6 +278,7 @@ impl ActiveSet {
             self.trivial.push(false);
             self.scale.push(s);
         }
+        self.scaled = if soft == 0 { m } else { 0 };
         self.cap = n + soft;
         self.gram.clear();
         self.gram.resize(self.cap * self.cap, 0.0);
@@ -617,7 +639,9 @@ impl ActiveSet {
             }
             self.tmp[i] = ui * self.scale[i];
         }
-        let mut grad = vec![0.0; n + self.soft];
+        let mut grad = std::mem::take(&mut self.grad);
+        grad.clear();
+        grad.resize(n + self.soft, 0.0);
         let mut mag = 1.0f64;
         for r in 0..n {
             let hx: f64 = (0..n).map(|c| self.h[r * n + c] * self.x[c]).sum();
@@ -655,6 +679,7 @@ impl ActiveSet {
             }
         }
         let worst_grad = grad.iter().map(|g| g.abs()).fold(0.0, f64::max) / mag;
+        self.grad = grad;
         if worst_grad <= KKT_TOL && worst_primal <= KKT_TOL && worst_comp <= KKT_TOL {
             Ok(())
         } else {
@@ -663,12 +688,14 @@ impl ActiveSet {
     }
 }
 
-/// Solves L z = b in place.
+/// Solves L z = b in place (z keeps b's leading zeros, which are skipped: box rows and
+/// one-axis rows start with many).
 fn forward(l: &Mat, b: &mut [f64]) {
     let n = l.rows;
-    for i in 0..n {
-        let row = &l.data[i * n..i * n + i];
-        let s: f64 = row.iter().zip(&b[..i]).map(|(l, b)| l * b).sum();
+    let first = b[..n].iter().position(|v| *v != 0.0).unwrap_or(n);
+    for i in first..n {
+        let row = &l.data[i * n + first..i * n + i];
+        let s: f64 = row.iter().zip(&b[first..i]).map(|(l, b)| l * b).sum();
         b[i] = (b[i] - s) / l.data[i * n + i];
     }
 }
@@ -685,19 +712,42 @@ fn backward(l: &Mat, b: &mut [f64]) {
     }
 }
 
-/// `min ½uᵀHu + gᵀu` with `lo ≤ u_k ≤ hi` for every k, cold-started.
-pub fn solve_box(hess: &Mat, g: &[f64], lo: f64, hi: f64) -> Result<Vec<f64>, ActiveSetFailure> {
-    let n = hess.rows;
-    let mut s = ActiveSet::default();
-    s.reset(hess, g)?;
-    let mut e = vec![0.0; n];
-    for k in 0..n {
-        e[k] = 1.0;
-        s.push_hard(&e, hi);
-        e[k] = -1.0;
-        s.push_hard(&e, -lo);
-        e[k] = 0.0;
-    }
-    s.solve(&[])?;
-    Ok(s.x().to_vec())
+thread_local! {
+    /// One workspace per thread for [`solve_box`]: the lower layer calls it per vehicle and
+    /// loop, from the compute pool.
+    static BOX_WORKSPACE: std::cell::RefCell<(ActiveSet, Vec<f64>, Vec<usize>)> =
+        std::cell::RefCell::new((ActiveSet::default(), Vec::new(), Vec::new()));
+}
+
+/// `min ½uᵀHu + gᵀu` with `lo ≤ u_k ≤ hi` for every k; returns u₀ (the move the receding
+/// horizon applies). Warm-started from the bounds the unconstrained optimum crosses.
+pub fn solve_box(hess: &Mat, g: &[f64], lo: f64, hi: f64) -> Result<f64, ActiveSetFailure> {
+    BOX_WORKSPACE.with(|w| {
+        let (s, e, warm) = &mut *w.borrow_mut();
+        let n = hess.rows;
+        s.reset(hess, g)?;
+        // The unconstrained optimum x* = −L⁻ᵀĝ; rows 2k (upper) and 2k+1 (lower).
+        e.clear();
+        e.extend(s.g_hat[..n].iter().map(|v| -v));
+        backward(&s.chol, e);
+        warm.clear();
+        for (k, x) in e.iter().enumerate() {
+            if *x > hi {
+                warm.push(2 * k);
+            } else if *x < lo {
+                warm.push(2 * k + 1);
+            }
+        }
+        e.clear();
+        e.resize(n, 0.0);
+        for k in 0..n {
+            e[k] = 1.0;
+            s.push_hard(e, hi);
+            e[k] = -1.0;
+            s.push_hard(e, -lo);
+            e[k] = 0.0;
+        }
+        s.solve(warm)?;
+        Ok(s.x()[0])
+    })
 }

@@ -87,15 +87,24 @@ impl Mat {
 
     /// Cholesky factor L (lower) of a symmetric positive-definite matrix, or `None`.
     pub fn cholesky(&self) -> Option<Mat> {
+        let mut l = Mat::default();
+        self.cholesky_into(&mut l).then_some(l)
+    }
+
+    /// [`Mat::cholesky`] into `l`'s storage (reused); false when not positive definite.
+    pub fn cholesky_into(&self, l: &mut Mat) -> bool {
         let n = self.rows;
-        let mut l = Mat::zeros(n, n);
+        l.rows = n;
+        l.cols = n;
+        l.data.clear();
+        l.data.resize(n * n, 0.0);
         for j in 0..n {
             let mut d = self[(j, j)];
             for k in 0..j {
                 d -= l[(j, k)] * l[(j, k)];
             }
             if !(d > 0.0) {
-                return None;
+                return false;
             }
             let d = d.sqrt();
             l[(j, j)] = d;
@@ -107,7 +116,7 @@ impl Mat {
                 l[(i, j)] = s / d;
             }
         }
-        Some(l)
+        true
     }
 
     /// Solves `L Lᵀ x = b` in place, with `self` the Cholesky factor L.

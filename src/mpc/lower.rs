@@ -210,7 +210,7 @@ fn box_limited_move(
     if solver == super::QpSolver::ActiveSet {
         qp_capture::record(|| box_snapshot(&mpc.hessian, g, lo, hi));
         match active_set::solve_box(&mpc.hessian, g, lo, hi) {
-            Ok(x) => return (x[0].clamp(lo, hi), SolvePath::ActiveSet),
+            Ok(u0) => return (u0.clamp(lo, hi), SolvePath::ActiveSet),
             Err(_) => rescued = true,
         }
     }

@@ -46,8 +46,10 @@ pub fn solve_pair_norm(
         .ok_or(ActiveSetFailure::NotPositiveDefinite)?;
     let mut cuts: Vec<(usize, f64, f64)> = Vec::new();
     let mut solver = ActiveSet::default();
+    solver.reset(&p, &q)?;
     let mut row = vec![0.0; 2 * n];
     let mut warm: Vec<usize> = Vec::new();
+    let mut pushed = 0;
     for round in 0..MAX_ROUNDS {
         let mut added = false;
         for k in 0..n {
@@ -61,14 +63,15 @@ pub fn solve_pair_norm(
         if !added {
             return Ok((x[..n].to_vec(), x[n..].to_vec(), round));
         }
-        // Cut (dx, dy) at step k: dx·ux_k + dy·uy_k ≤ limit − dx·fx − dy·fy.
-        solver.reset(&p, &q)?;
-        for &(k, dx, dy) in &cuts {
+        // Cut (dx, dy) at step k: dx·ux_k + dy·uy_k ≤ limit − dx·fx − dy·fy; the earlier
+        // cuts stay in the solver.
+        for &(k, dx, dy) in &cuts[pushed..] {
             row.fill(0.0);
             row[k] = dx;
             row[n + k] = dy;
             solver.push_hard(&row, limit - dx * fx - dy * fy);
         }
+        pushed = cuts.len();
         solver.solve(&warm)?;
         x.copy_from_slice(solver.x());
         warm.clear();
