@@ -91,6 +91,10 @@ pub struct ActiveSet {
     /// stride `cap`).
     active: Vec<usize>,
     in_active: Vec<bool>,
+    /// Slacks held at zero (their row −σⱼ ≤ 0 tight). They are not in the factor: a pinned
+    /// coordinate is simply left out of every inner product, and its multiplier follows from
+    /// stationarity, μⱼ = ρⱼ + u_j·c_j (see [`ActiveSet::slack_multiplier`]).
+    pinned: Vec<bool>,
     u: Vec<f64>,
     gram: Vec<f64>,
     cap: usize,
@@ -195,7 +199,8 @@ impl ActiveSet {
         &self.sigma
     }
 
-    /// The rows tight at the last answer, in the numbering of [`slack_row`].
+    /// The hard and soft rows tight at the last answer (in the numbering of [`slack_row`]);
+    /// slacks at zero are not listed (see [`ActiveSet::slacks`]).
     pub fn active(&self) -> &[usize] {
         &self.active
     }
@@ -217,7 +222,9 @@ impl ActiveSet {
             return Err(ActiveSetFailure::Infeasible);
         }
         let warm_kept = self.warm_start(warm);
-        let cap = 4 * (self.rows() + self.n + self.soft) + 20;
+        // Each row of the final set is added at least once; more than a few passes over the
+        // dimension means cycling or slow progress, which clarabel then answers.
+        let cap = 3 * (self.n + self.soft) + 30;
         let mut iterations = 0u32;
         loop {
             self.primal();
@@ -280,10 +287,16 @@ impl ActiveSet {
         }
         self.scaled = if soft == 0 { m } else { 0 };
         self.cap = n + soft;
-        self.gram.clear();
-        self.gram.resize(self.cap * self.cap, 0.0);
+        // Only entries written since are read: no need to clear (a swap QP's is 230² wide).
+        if self.gram.len() < self.cap * self.cap {
+            self.gram.resize(self.cap * self.cap, 0.0);
+        }
         self.in_active.clear();
         self.in_active.resize(m, false);
+        // Every slack starts at zero: with ρ > 0 that point is dual feasible (μ = ρ), and the
+        // hundreds of soft rows a dense swap has never enter the factor unless they bind.
+        self.pinned.clear();
+        self.pinned.resize(soft, true);
         self.active.clear();
         self.u.clear();
         self.y.resize(n, 0.0);
@@ -291,15 +304,28 @@ impl ActiveSet {
         self.x.resize(n, 0.0);
     }
 
-    /// ñᵢᵀñⱼ.
+    /// ñᵢᵀñⱼ over the free coordinates (pinned slacks left out).
     fn dot(&self, i: usize, j: usize) -> f64 {
         let n = self.n;
         let (ai, aj) = (&self.a[i * n..(i + 1) * n], &self.a[j * n..(j + 1) * n]);
         let mut s: f64 = ai.iter().zip(aj).map(|(a, b)| a * b).sum();
-        if self.slack_of[i] != NO_SLACK && self.slack_of[i] == self.slack_of[j] {
+        let k = self.slack_of[i];
+        if k != NO_SLACK && k == self.slack_of[j] && !self.pinned[k as usize] {
             s += self.coef[i] * self.coef[j];
         }
         s
+    }
+
+    /// Row i's soft row index and pinned slack, when it is a soft row whose slack is pinned.
+    fn pinned_slack_of(&self, i: usize) -> Option<usize> {
+        let j = self.slack_of[i];
+        (i >= self.hard && i < self.hard + self.soft && self.pinned[j as usize])
+            .then_some(j as usize)
+    }
+
+    /// μⱼ of a pinned slack j, whose soft row has multiplier `u` (0 when not in A).
+    fn slack_multiplier(&self, j: usize, u: f64) -> f64 {
+        self.g_hat[self.n + j] + u * self.coef[self.hard + j]
     }
 
     /// ñᵢᵀ(y, σ) − bᵢ at the current primal point.
@@ -341,6 +367,11 @@ impl ActiveSet {
                 self.sigma[j as usize] -= ui * self.coef[i];
             }
         }
+        for (s, pinned) in self.sigma.iter_mut().zip(&self.pinned) {
+            if *pinned {
+                *s = 0.0;
+            }
+        }
     }
 
     fn primal(&mut self) {
@@ -353,6 +384,9 @@ impl ActiveSet {
             if self.trivial[i] || self.in_active[i] {
                 continue;
             }
+            if i >= self.hard + self.soft && self.pinned[self.slack_of[i] as usize] {
+                continue;
+            }
             let r = self.residual(i);
             if r > best.0 {
                 best = (r, Some(i));
@@ -361,7 +395,7 @@ impl ActiveSet {
         best.1
     }
 
-    /// v = Ñ_Aᵀñ_p, w = L_G⁻¹v; returns 1 − wᵀw (= ‖(I − P_A)ñ_p‖²).
+    /// v = Ñ_Aᵀñ_p, w = L_G⁻¹v; returns ‖ñ_p‖² − wᵀw (= ‖(I − P_A)ñ_p‖², free coordinates).
     fn project(&mut self, p: usize) -> f64 {
         let k = self.active.len();
         self.v.clear();
@@ -371,33 +405,20 @@ impl ActiveSet {
         }
         self.w.clear();
         self.w.extend_from_slice(&self.v);
-        let (gram, cap) = (&self.gram, self.cap);
-        for i in 0..k {
-            let mut s = self.w[i];
-            for j in 0..i {
-                s -= gram[i * cap + j] * self.w[j];
-            }
-            self.w[i] = s / gram[i * cap + i];
-        }
-        if k >= self.cap {
+        lower_solve(&self.gram, self.cap, &mut self.w);
+        // A full set spans every free coordinate (the slacks' only when freed): p depends on it.
+        let free = self.n + self.pinned.iter().filter(|p| !**p).count();
+        if k >= free.min(self.cap) {
             return 0.0;
         }
-        1.0 - self.w.iter().map(|v| v * v).sum::<f64>()
+        self.dot(p, p) - self.w.iter().map(|v| v * v).sum::<f64>()
     }
 
     /// r = G⁻¹v = L_G⁻ᵀw.
     fn dual_direction(&mut self) {
-        let k = self.active.len();
-        let (gram, cap) = (&self.gram, self.cap);
         self.r.clear();
         self.r.extend_from_slice(&self.w);
-        for i in (0..k).rev() {
-            let mut s = self.r[i];
-            for j in i + 1..k {
-                s -= gram[j * cap + i] * self.r[j];
-            }
-            self.r[i] = s / gram[i * cap + i];
-        }
+        upper_solve(&self.gram, self.cap, &mut self.r);
     }
 
     /// Appends p to A with the factor row w and pivot √zz (from [`ActiveSet::project`]).
@@ -413,12 +434,41 @@ impl ActiveSet {
         self.u.push(up);
     }
 
-    /// Removes A's entry `idx` and refactors the Gram matrix.
+    /// Removes A's entry `idx` and downdates the Gram matrix's factor in O(|A|²): with row
+    /// `idx` of L removed, the rows below it reach one column past the diagonal; Givens
+    /// rotations of neighbouring columns (orthogonal, so L Lᵀ is kept) clear that entry row by
+    /// row.
     fn drop_active(&mut self, idx: usize) {
         let p = self.active.remove(idx);
         self.in_active[p] = false;
         self.u.remove(idx);
-        self.refactor();
+        let (k, cap) = (self.active.len(), self.cap);
+        let g = &mut self.gram;
+        for r in idx..k {
+            for c in 0..=r + 1 {
+                g[r * cap + c] = g[(r + 1) * cap + c];
+            }
+        }
+        for r in idx..k {
+            let (a, b) = (g[r * cap + r], g[r * cap + r + 1]);
+            let h = a.hypot(b);
+            if h == 0.0 {
+                continue;
+            }
+            let (c, s) = (a / h, b / h);
+            for i in r..k {
+                let (x, y) = (g[i * cap + r], g[i * cap + r + 1]);
+                g[i * cap + r] = c * x + s * y;
+                g[i * cap + r + 1] = c * y - s * x;
+            }
+        }
+        for r in 0..k {
+            if !(g[r * cap + r] > 0.0) {
+                // A dependent set slipped in (rounding): rebuild from the rows.
+                self.refactor();
+                return;
+            }
+        }
     }
 
     fn refactor(&mut self) {
@@ -439,11 +489,13 @@ impl ActiveSet {
         }
     }
 
-    /// Makes the independent rows of `warm` tight, then drops negative multipliers until the
-    /// point is dual feasible. Returns how many rows stayed.
+    /// Makes the independent rows of `warm` tight, then restores dual feasibility — a
+    /// negative multiplier leaves A, a pinned slack whose μ would be negative is freed — one
+    /// at a time. Returns how many rows stayed.
     fn warm_start(&mut self, warm: &[usize]) -> u32 {
+        let explicit = self.hard + self.soft;
         for &p in warm {
-            if p >= self.rows() || self.trivial[p] || self.in_active[p] {
+            if p >= explicit || self.trivial[p] || self.in_active[p] {
                 continue;
             }
             if self.active.len() == self.cap {
@@ -458,59 +510,66 @@ impl ActiveSet {
             if self.active.is_empty() {
                 return 0;
             }
-            // G u = −(b_A + Ñ_Aᵀĝ).
+            // G u = −(b_A + Ñ_Aᵀĝ) over the free coordinates.
             let k = self.active.len();
+            let n = self.n;
             self.tmp.clear();
             for idx in 0..k {
                 let i = self.active[idx];
-                let n = self.n;
                 let a = &self.a[i * n..(i + 1) * n];
                 let mut s: f64 = a.iter().zip(&self.g_hat[..n]).map(|(a, g)| a * g).sum();
                 let j = self.slack_of[i];
-                if j != NO_SLACK {
+                if j != NO_SLACK && !self.pinned[j as usize] {
                     s += self.coef[i] * self.g_hat[n + j as usize];
                 }
                 self.tmp.push(-(self.b[i] + s));
             }
             self.w.clear();
             self.w.extend_from_slice(&self.tmp);
-            let cap = self.cap;
-            for i in 0..k {
-                let mut s = self.w[i];
-                for j in 0..i {
-                    s -= self.gram[i * cap + j] * self.w[j];
-                }
-                self.w[i] = s / self.gram[i * cap + i];
-            }
+            lower_solve(&self.gram, self.cap, &mut self.w);
             self.dual_direction();
-            let (worst, value) =
-                self.r
-                    .iter()
-                    .enumerate()
-                    .fold(
-                        (0, f64::INFINITY),
-                        |acc, (i, v)| if *v < acc.1 { (i, *v) } else { acc },
-                    );
-            if value >= 0.0 && value.is_finite() {
-                self.u.clear();
-                self.u.extend_from_slice(&self.r);
-                return k as u32;
-            }
-            if !value.is_finite() {
+            if !self.r.iter().all(|v| v.is_finite()) {
                 while !self.active.is_empty() {
                     let last = self.active.len() - 1;
                     self.drop_active(last);
                 }
                 return 0;
             }
-            self.drop_active(worst);
+            // The most negative of the multipliers and the pinned slacks' μ.
+            let mut worst: (f64, Option<usize>, Option<usize>) = (0.0, None, None);
+            for idx in 0..k {
+                let ui = self.r[idx];
+                if ui < worst.0 {
+                    worst = (ui, Some(idx), None);
+                }
+                if let Some(j) = self.pinned_slack_of(self.active[idx]) {
+                    let mu = self.slack_multiplier(j, ui);
+                    if mu < worst.0 {
+                        worst = (mu, None, Some(j));
+                    }
+                }
+            }
+            match worst {
+                (_, Some(idx), _) => self.drop_active(idx),
+                (_, _, Some(j)) => {
+                    self.pinned[j] = false;
+                    self.refactor();
+                }
+                _ => {
+                    self.u.clear();
+                    self.u.extend_from_slice(&self.r);
+                    return k as u32;
+                }
+            }
         }
     }
 
-    /// Brings row p into A (dropping blocking rows on the way); returns the steps taken.
+    /// Brings row p into A (dropping blocking rows and freeing blocking slacks on the way);
+    /// a slack's own row, once reached, pins that slack instead. Returns the steps taken.
     fn add_row(&mut self, p: usize, budget: u32) -> Result<u32, ActiveSetFailure> {
         let mut up = 0.0;
         let mut steps = 0u32;
+        let slack_row = p >= self.hard + self.soft;
         loop {
             steps += 1;
             if steps > budget {
@@ -523,6 +582,10 @@ impl ActiveSet {
             if s <= FEAS_TOL {
                 // Dropping a row already brought p within tolerance: it is not needed.
                 if up > 0.0 {
+                    if slack_row {
+                        self.pin(p);
+                        return Ok(steps);
+                    }
                     let zz = self.project(p);
                     if zz > DEPENDENT {
                         self.append(p, zz, up);
@@ -537,22 +600,32 @@ impl ActiveSet {
             } else {
                 f64::INFINITY
             };
-            if std::env::var_os("AS_DEBUG").is_some() {
-                eprintln!(
-                    "add {p} zz {zz:e} s {s:e} up {up:e} r {:?} u {:?}",
-                    self.r, self.u
-                );
-            }
-            let mut partial = (f64::INFINITY, usize::MAX);
+            // Blocking: a multiplier of A reaching zero, or a pinned slack's μ reaching zero
+            // (its soft row in A, or p itself).
+            let mut partial = (f64::INFINITY, Blocking::None);
             // A dual direction entry at rounding level is zero (else a dependent, infeasible
             // row would take a step of ~1e15 instead of being reported).
             let r_floor = 1e-11 * self.r.iter().fold(1.0f64, |a, v| a.max(v.abs()));
-            for (idx, (&ri, &ui)) in self.r.iter().zip(&self.u).enumerate() {
-                if ri > r_floor {
-                    let t = ui / ri;
-                    if t < partial.0 {
-                        partial = (t, idx);
+            for idx in 0..self.active.len() {
+                let (ri, ui) = (self.r[idx], self.u[idx]);
+                if ri > r_floor && ui / ri < partial.0 {
+                    partial = (ui / ri, Blocking::Row(idx));
+                }
+                if let Some(j) = self.pinned_slack_of(self.active[idx]) {
+                    let rate = ri * self.coef[self.active[idx]];
+                    if rate > r_floor {
+                        let t = self.slack_multiplier(j, ui).max(0.0) / rate;
+                        if t < partial.0 {
+                            partial = (t, Blocking::Slack(j));
+                        }
                     }
+                }
+            }
+            if let Some(j) = self.pinned_slack_of(p) {
+                let rate = -self.coef[p];
+                let mu = self.g_hat[self.n + j] + up * self.coef[p];
+                if rate > 0.0 && mu.max(0.0) / rate < partial.0 {
+                    partial = (mu.max(0.0) / rate, Blocking::Slack(j));
                 }
             }
             if !full.is_finite() && !partial.0.is_finite() {
@@ -564,11 +637,28 @@ impl ActiveSet {
             }
             up += t;
             if full <= partial.0 {
-                self.append(p, zz, up);
+                if slack_row {
+                    self.pin(p);
+                } else {
+                    self.append(p, zz, up);
+                }
                 return Ok(steps);
             }
-            self.drop_active(partial.1);
+            match partial.1 {
+                Blocking::Row(idx) => self.drop_active(idx),
+                Blocking::Slack(j) => {
+                    self.pinned[j] = false;
+                    self.refactor();
+                }
+                Blocking::None => unreachable!("a finite partial step has a blocking row"),
+            }
         }
+    }
+
+    /// Pins the slack of slack row p (its multiplier is then μ from stationarity).
+    fn pin(&mut self, p: usize) {
+        self.pinned[self.slack_of[p] as usize] = true;
+        self.refactor();
     }
 
     /// p's multiplier was positive but p turned out dependent and satisfied: express it
@@ -591,7 +681,6 @@ impl ActiveSet {
         if self.active.is_empty() {
             return;
         }
-        self.refactor();
         for _ in 0..3 {
             self.primal();
             self.w.clear();
@@ -602,14 +691,7 @@ impl ActiveSet {
             if self.w.iter().all(|r| r.abs() <= 1e-15) {
                 break;
             }
-            let (k, cap) = (self.active.len(), self.cap);
-            for i in 0..k {
-                let mut s = self.w[i];
-                for j in 0..i {
-                    s -= self.gram[i * cap + j] * self.w[j];
-                }
-                self.w[i] = s / self.gram[i * cap + i];
-            }
+            lower_solve(&self.gram, self.cap, &mut self.w);
             self.dual_direction();
             for (u, d) in self.u.iter_mut().zip(&self.r) {
                 *u += d;
@@ -633,11 +715,30 @@ impl ActiveSet {
         // λᵢ = uᵢ·scaleᵢ in the original row's units.
         self.tmp.clear();
         self.tmp.resize(m, 0.0);
+        // Dual feasibility to the same tolerance: refinement may leave a multiplier that
+        // belongs at zero a rounding error below it.
+        let u_floor = -KKT_TOL * self.u.iter().fold(1.0f64, |a, u| a.max(u.abs()));
         for (&i, &ui) in self.active.iter().zip(&self.u) {
-            if ui < 0.0 {
+            if ui < u_floor {
                 return Err(ActiveSetFailure::Kkt);
             }
             self.tmp[i] = ui * self.scale[i];
+        }
+        for j in 0..self.soft {
+            if self.pinned[j] {
+                let soft_row = self.hard + j;
+                let u = self
+                    .active
+                    .iter()
+                    .position(|&i| i == soft_row)
+                    .map_or(0.0, |idx| self.u[idx]);
+                let mu = self.slack_multiplier(j, u);
+                if mu < u_floor {
+                    return Err(ActiveSetFailure::Kkt);
+                }
+                // The slack row −σⱼ ≤ 0 has unit norm: μ is already in its units.
+                self.tmp[self.hard + self.soft + j] = mu;
+            }
         }
         let mut grad = std::mem::take(&mut self.grad);
         grad.clear();
@@ -684,6 +785,38 @@ impl ActiveSet {
             Ok(())
         } else {
             Err(ActiveSetFailure::Kkt)
+        }
+    }
+}
+
+/// What limits a partial step of the dual method.
+#[derive(Debug, Clone, Copy)]
+enum Blocking {
+    None,
+    /// The multiplier of A's entry reaches zero.
+    Row(usize),
+    /// The multiplier of pinned slack j reaches zero: the slack is freed.
+    Slack(usize),
+}
+
+/// Solves L z = b in place for the Gram factor (row-major, stride `cap`, size `b.len()`).
+fn lower_solve(l: &[f64], cap: usize, b: &mut [f64]) {
+    for i in 0..b.len() {
+        let row = &l[i * cap..i * cap + i + 1];
+        let s: f64 = row[..i].iter().zip(&b[..i]).map(|(l, b)| l * b).sum();
+        b[i] = (b[i] - s) / row[i];
+    }
+}
+
+/// Solves Lᵀ z = b in place for the Gram factor, by rows of L (contiguous): once z_i is known
+/// it is removed from every earlier entry.
+fn upper_solve(l: &[f64], cap: usize, b: &mut [f64]) {
+    for i in (0..b.len()).rev() {
+        let row = &l[i * cap..i * cap + i + 1];
+        let zi = b[i] / row[i];
+        b[i] = zi;
+        for (bj, lij) in b[..i].iter_mut().zip(&row[..i]) {
+            *bj -= lij * zi;
         }
     }
 }
