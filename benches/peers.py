@@ -64,18 +64,24 @@ CRAZYFLOW = textwrap.dedent(
     n, seconds = {n}, {seconds}
     sim = Sim(n_worlds=1, n_drones=n, control="state", freq=500, device="cpu")
     sim.reset()
-    cmd = np.zeros((1, n, 13))
-    cmd[..., 2] = 0.5
-    per = sim.freq // sim.control_freq
-    sim.state_control(cmd); sim.step(per)  # JIT compilation, not timed
-    steps = int(seconds * sim.control_freq)
+    rate = getattr(sim, "control_freq", None) or getattr(sim, "state_freq", 100)
+    per = sim.freq // rate
+    for width in (16, 13):  # the state command's length differs between releases
+        cmd = np.zeros((1, n, width))
+        cmd[..., 2] = 0.5
+        try:
+            sim.state_control(cmd); sim.step(per)  # JIT compilation, not timed
+            break
+        except AssertionError:
+            continue
+    steps = int(seconds * rate)
     start = time.perf_counter()
     for _ in range(steps):
         sim.state_control(cmd)
         sim.step(per)
     np.asarray(sim.data.states.pos)  # wait for the device
     wall = time.perf_counter() - start
-    print(json.dumps({{"sim_s": steps / sim.control_freq, "wall_s": wall}}))
+    print(json.dumps({{"sim_s": steps / rate, "wall_s": wall}}))
     """
 )
 
@@ -106,6 +112,7 @@ def main():
     ap.add_argument("--counts", default="3,50,1000")
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--timeout", type=float, default=1800.0)
+    ap.add_argument("--skip-gym", action="store_true", help="run only quadswarm and crazyflow")
     a = ap.parse_args()
     counts = [int(c) for c in a.counts.split(",")]
     print("| vehicles | quadswarm (plant + MPC lower layer + MPC planner with avoidance) "
@@ -114,8 +121,8 @@ def main():
     for n in counts:
         t0 = time.time()
         q = ours(a.quadswarm, n, a.seconds)
-        g = peer(GPD.format(src=a.gpd, n=n, seconds=a.seconds), a.timeout) if a.gpd \
-            else "not run (no --gym-pybullet-drones)"
+        g = peer(GPD.format(src=a.gpd, n=n, seconds=a.seconds), a.timeout) \
+            if a.gpd and not a.skip_gym else "not run"
         c = peer(CRAZYFLOW.format(n=n, seconds=a.seconds), a.timeout)
         print(f"| {n} | {q} | {g} | {c} |", flush=True)
         print(f"  ({time.time() - t0:.0f} s for this row)", file=sys.stderr)

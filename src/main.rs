@@ -86,7 +86,7 @@ enum Command {
         #[arg(long, default_value_t = 3)]
         repeat: usize,
         /// Vehicle counts from which the cheap stages and the lower-layer MPCs run in
-        /// parallel, as CHEAP,MPC (default: the measured thresholds, 256,64).
+        /// parallel, as CHEAP,MPC (default: the measured thresholds, 2048,2048).
         #[arg(long, value_delimiter = ',', value_name = "CHEAP,MPC")]
         parallel_min: Vec<usize>,
         /// Print the scaling scenario for this many vehicles as TOML and exit.

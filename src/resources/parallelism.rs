@@ -7,9 +7,13 @@ use bevy_ecs::prelude::*;
 /// same either way (each vehicle's update reads and writes only its own components).
 ///
 /// The defaults are measured (`quadswarm bench --scaling N --parallel-min CHEAP,MPC`, table in
-/// BENCHMARKS.md): the cheap stages (rotor map, integration, references) and the lower-layer
-/// MPCs, whose closed-form answers take ~0.1-0.3 µs a vehicle, pay for a dispatch only at
-/// larger counts than the planner, which is always parallel.
+/// BENCHMARKS.md): on the project's 2-core machine no per-tick stage ran faster in parallel
+/// at any measured size (16 to 1000 vehicles) — at 16 to 256 the cheap stages ran about
+/// twice as fast on one thread, because a dispatch on the compute pool every 2 ms tick costs
+/// more than the rotor map or an RK4 step of a few hundred vehicles, and the lower-layer
+/// MPCs (closed form ~0.1-0.3 µs a vehicle) were even within noise at 1000. So both stay on
+/// one thread below 2048 vehicles; the planner (tens of µs a vehicle, every 175 ticks) is
+/// always parallel. Machines with more cores may gain: measure with `--parallel-min`.
 #[derive(Resource, Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Parallelism {
     /// Rotor map, rigid-body integration and tracking references.
@@ -21,8 +25,8 @@ pub struct Parallelism {
 impl Default for Parallelism {
     fn default() -> Self {
         Self {
-            cheap_min: 256,
-            mpc_min: 64,
+            cheap_min: 2048,
+            mpc_min: 2048,
         }
     }
 }

@@ -64,7 +64,8 @@ pub fn summary_without_timing(
     v
 }
 
-fn strip_timing(v: &mut serde_json::Value) {
+/// Removes the measured timings (wall clock, solve times) from a summary's JSON.
+pub fn strip_timing(v: &mut serde_json::Value) {
     if let Some(map) = v.as_object_mut() {
         map.retain(|k, _| {
             !(k.starts_with("wall_time")
