@@ -6,7 +6,7 @@
 //! `cargo run --release --example custom_cost_term -- [scenarios/paper_constraint.toml] [ceiling_m] [duration_s]`
 
 use bevy_app::{App, Plugin};
-use glam::DVec3;
+use quadswarm::glam::DVec3;
 use quadswarm::mpc::planner::TermParams;
 use quadswarm::prelude::*;
 

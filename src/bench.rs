@@ -64,7 +64,7 @@ pub struct ScalingRow {
     pub planner_median_us: f64,
     /// Planner solve time p99 [µs].
     pub planner_p99_us: f64,
-    /// Share of planner QPs that needed clarabel [%].
+    /// Share of planner ticks that needed a constrained QP (any solver) [%].
     pub planner_clarabel_pct: f64,
     /// Contacts.
     pub contacts: u64,
@@ -125,7 +125,7 @@ pub fn scaling_case(
 /// Formats scaling rows as a Markdown table.
 pub fn scaling_table(rows: &[ScalingRow]) -> String {
     let mut out = String::from(
-        "| vehicles | sim s | wall s | real-time factor | wall us per vehicle-second | planner solve median / p99 us | planner QPs via clarabel | contacts | peak RSS MB |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| vehicles | sim s | wall s | real-time factor | wall us per vehicle-second | planner solve median / p99 us | planner ticks with a constrained QP | contacts | peak RSS MB |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         out += &format!(
@@ -206,7 +206,7 @@ fn row(label: &str, s: &Summary) -> String {
 /// Runs every case and returns a Markdown table.
 pub fn run(opts: &BenchOptions) -> Result<String, ScenarioError> {
     let mut out = String::new();
-    out += "| case | vehicles | sim s | real-time factor | planner us/veh-s | position MPC us/veh-s | attitude MPC us/veh-s | planner solve median / p99 us | planner QPs via clarabel |\n";
+    out += "| case | vehicles | sim s | real-time factor | planner us/veh-s | position MPC us/veh-s | attitude MPC us/veh-s | planner solve median / p99 us | planner ticks with a constrained QP |\n";
     out += "|---|---|---|---|---|---|---|---|---|\n";
     let options = SimOptions {
         threads: opts.threads,

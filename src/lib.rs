@@ -1,5 +1,11 @@
 #![doc = include_str!("../README.md")]
-#![warn(missing_docs)]
+
+// The versions the engine's API is written against, re-exported (as bevy re-exports its
+// math): a plugin crate outside this repository uses `quadswarm::glam::DVec3` and
+// `quadswarm::bevy_app::Plugin` and cannot end up with a second, incompatible copy.
+pub use bevy_app;
+pub use bevy_ecs;
+pub use glam;
 
 pub mod bench;
 pub mod components;
@@ -21,7 +27,7 @@ pub mod summary;
 pub mod sweep;
 pub mod systems;
 
-/// The types most users need.
+/// The types most users need, the math types of the planner-term API among them.
 pub mod prelude {
     pub use crate::components::*;
     pub use crate::mpc::planner::{
@@ -32,4 +38,5 @@ pub mod prelude {
     pub use crate::scenario::{Scenario, ScenarioError, ValidScenario};
     pub use crate::sim::{SimOptions, Simulation};
     pub use crate::summary::Summary;
+    pub use glam::DVec3;
 }

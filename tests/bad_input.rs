@@ -37,6 +37,7 @@ fn a_bad_value_in_each_section_exits_2_naming_the_key() {
     let cases: &[(&str, &str)] = &[
         ("[sim]\ndt_s = -0.002\n", "sim.dt_s"),
         ("[sim]\nduration_s = nan\n", "sim.duration_s"),
+        ("[sim]\nqp_solver = \"fast\"\n", "qp_solver = \"fast\""),
         ("[quadrotor]\nmass_kg = 0.0\n", "quadrotor.mass_kg"),
         (
             "[quadrotor]\ninertia_kgm2 = [0.004, -1.0, 0.0084]\n",
