@@ -1,0 +1,45 @@
+//! The lower layer's box-limited QPs on a per-thread workspace.
+
+use super::factor::backward;
+use super::{ActiveSet, ActiveSetFailure};
+use crate::mpc::dense::Mat;
+
+thread_local! {
+    /// One workspace per thread for [`solve_box`]: the lower layer calls it per vehicle and
+    /// loop, from the compute pool.
+    static BOX_WORKSPACE: std::cell::RefCell<(ActiveSet, Vec<f64>, Vec<usize>)> =
+        std::cell::RefCell::new((ActiveSet::default(), Vec::new(), Vec::new()));
+}
+
+/// `min ½uᵀHu + gᵀu` with `lo ≤ u_k ≤ hi` for every k; returns u₀ (the move the receding
+/// horizon applies). Warm-started from the bounds the unconstrained optimum crosses.
+pub fn solve_box(hess: &Mat, g: &[f64], lo: f64, hi: f64) -> Result<f64, ActiveSetFailure> {
+    BOX_WORKSPACE.with(|w| {
+        let (s, e, warm) = &mut *w.borrow_mut();
+        let n = hess.rows;
+        s.reset(hess, g)?;
+        // The unconstrained optimum x* = −L⁻ᵀĝ; rows 2k (upper) and 2k+1 (lower).
+        e.clear();
+        e.extend(s.g_hat[..n].iter().map(|v| -v));
+        backward(&s.chol, e);
+        warm.clear();
+        for (k, x) in e.iter().enumerate() {
+            if *x > hi {
+                warm.push(2 * k);
+            } else if *x < lo {
+                warm.push(2 * k + 1);
+            }
+        }
+        e.clear();
+        e.resize(n, 0.0);
+        for k in 0..n {
+            e[k] = 1.0;
+            s.push_hard(e, hi);
+            e[k] = -1.0;
+            s.push_hard(e, -lo);
+            e[k] = 0.0;
+        }
+        s.solve(warm)?;
+        Ok(s.x()[0])
+    })
+}

@@ -1,0 +1,147 @@
+//! The Cholesky factor of the active rows' Gram matrix: projection of a new row, the dual
+//! direction, appending, Givens downdate on a drop, rebuild; and the triangular solves.
+
+use super::{ActiveSet, DEPENDENT};
+use crate::mpc::dense::Mat;
+
+impl ActiveSet {
+    /// v = Ñ_Aᵀñ_p, w = L_G⁻¹v; returns ‖ñ_p‖² − wᵀw (= ‖(I − P_A)ñ_p‖², free coordinates).
+    pub(super) fn project(&mut self, p: usize) -> f64 {
+        let k = self.active.len();
+        self.v.clear();
+        for idx in 0..k {
+            let d = self.dot(self.active[idx], p);
+            self.v.push(d);
+        }
+        self.w.clear();
+        self.w.extend_from_slice(&self.v);
+        lower_solve(&self.gram, self.cap, &mut self.w);
+        // A full set spans every free coordinate (the slacks' only when freed): p depends on it.
+        let free = self.n + self.pinned.iter().filter(|p| !**p).count();
+        if k >= free.min(self.cap) {
+            return 0.0;
+        }
+        self.dot(p, p) - self.w.iter().map(|v| v * v).sum::<f64>()
+    }
+
+    /// r = G⁻¹v = L_G⁻ᵀw.
+    pub(super) fn dual_direction(&mut self) {
+        self.r.clear();
+        self.r.extend_from_slice(&self.w);
+        upper_solve(&self.gram, self.cap, &mut self.r);
+    }
+
+    /// Appends p to A with the factor row w and pivot √zz (from [`ActiveSet::project`]).
+    pub(super) fn append(&mut self, p: usize, zz: f64, up: f64) {
+        let k = self.active.len();
+        let cap = self.cap;
+        for j in 0..k {
+            self.gram[k * cap + j] = self.w[j];
+        }
+        self.gram[k * cap + k] = zz.sqrt();
+        self.active.push(p);
+        self.in_active[p] = true;
+        self.u.push(up);
+    }
+
+    /// Removes A's entry `idx` and downdates the Gram matrix's factor in O(|A|²): with row
+    /// `idx` of L removed, the rows below it reach one column past the diagonal; Givens
+    /// rotations of neighbouring columns (orthogonal, so L Lᵀ is kept) clear that entry row by
+    /// row.
+    pub(super) fn drop_active(&mut self, idx: usize) {
+        let p = self.active.remove(idx);
+        self.in_active[p] = false;
+        self.u.remove(idx);
+        let (k, cap) = (self.active.len(), self.cap);
+        let g = &mut self.gram;
+        for r in idx..k {
+            for c in 0..=r + 1 {
+                g[r * cap + c] = g[(r + 1) * cap + c];
+            }
+        }
+        for r in idx..k {
+            let (a, b) = (g[r * cap + r], g[r * cap + r + 1]);
+            let h = a.hypot(b);
+            if h == 0.0 {
+                continue;
+            }
+            let (c, s) = (a / h, b / h);
+            for i in r..k {
+                let (x, y) = (g[i * cap + r], g[i * cap + r + 1]);
+                g[i * cap + r] = c * x + s * y;
+                g[i * cap + r + 1] = c * y - s * x;
+            }
+        }
+        for r in 0..k {
+            if !(g[r * cap + r] > 0.0) {
+                // A dependent set slipped in (rounding): rebuild from the rows.
+                self.refactor();
+                return;
+            }
+        }
+    }
+
+    pub(super) fn refactor(&mut self) {
+        let k = self.active.len();
+        let cap = self.cap;
+        for i in 0..k {
+            for j in 0..=i {
+                let mut s = self.dot(self.active[i], self.active[j]);
+                for l in 0..j {
+                    s -= self.gram[i * cap + l] * self.gram[j * cap + l];
+                }
+                self.gram[i * cap + j] = if i == j {
+                    s.max(DEPENDENT).sqrt()
+                } else {
+                    s / self.gram[j * cap + j]
+                };
+            }
+        }
+    }
+}
+
+/// Solves L z = b in place for the Gram factor (row-major, stride `cap`, size `b.len()`).
+pub(super) fn lower_solve(l: &[f64], cap: usize, b: &mut [f64]) {
+    for i in 0..b.len() {
+        let row = &l[i * cap..i * cap + i + 1];
+        let s: f64 = row[..i].iter().zip(&b[..i]).map(|(l, b)| l * b).sum();
+        b[i] = (b[i] - s) / row[i];
+    }
+}
+
+/// Solves Lᵀ z = b in place for the Gram factor, by rows of L (contiguous): once z_i is known
+/// it is removed from every earlier entry.
+pub(super) fn upper_solve(l: &[f64], cap: usize, b: &mut [f64]) {
+    for i in (0..b.len()).rev() {
+        let row = &l[i * cap..i * cap + i + 1];
+        let zi = b[i] / row[i];
+        b[i] = zi;
+        for (bj, lij) in b[..i].iter_mut().zip(&row[..i]) {
+            *bj -= lij * zi;
+        }
+    }
+}
+
+/// Solves L z = b in place (z keeps b's leading zeros, which are skipped: box rows and
+/// one-axis rows start with many).
+pub(super) fn forward(l: &Mat, b: &mut [f64]) {
+    let n = l.rows;
+    let first = b[..n].iter().position(|v| *v != 0.0).unwrap_or(n);
+    for i in first..n {
+        let row = &l.data[i * n + first..i * n + i];
+        let s: f64 = row.iter().zip(&b[first..i]).map(|(l, b)| l * b).sum();
+        b[i] = (b[i] - s) / l.data[i * n + i];
+    }
+}
+
+/// Solves Lᵀ z = b in place.
+pub(super) fn backward(l: &Mat, b: &mut [f64]) {
+    let n = l.rows;
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= l.data[k * n + i] * b[k];
+        }
+        b[i] = s / l.data[i * n + i];
+    }
+}

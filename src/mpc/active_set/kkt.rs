@@ -1,0 +1,121 @@
+//! After the last step: iterative refinement of the multipliers, x from y, and the KKT check
+//! every answer passes before it is used.
+
+use super::factor::{backward, lower_solve};
+use super::{ActiveSet, ActiveSetFailure, KKT_TOL, NO_SLACK};
+
+impl ActiveSet {
+    /// Iterative refinement on the final active set: the Gram factor is rebuilt and the
+    /// multipliers corrected until the active rows are tight to rounding (G δ = Ñ_Aᵀy − b_A,
+    /// u += δ), which removes the drift that rank-one appends and large slack prices leave.
+    pub(super) fn refine(&mut self) {
+        if self.active.is_empty() {
+            return;
+        }
+        for _ in 0..3 {
+            self.primal();
+            self.w.clear();
+            for idx in 0..self.active.len() {
+                let r = self.residual(self.active[idx]);
+                self.w.push(r);
+            }
+            if self.w.iter().all(|r| r.abs() <= 1e-15) {
+                break;
+            }
+            lower_solve(&self.gram, self.cap, &mut self.w);
+            self.dual_direction();
+            for (u, d) in self.u.iter_mut().zip(&self.r) {
+                *u += d;
+            }
+        }
+        self.primal();
+    }
+
+    /// x = L⁻ᵀy.
+    pub(super) fn recover_x(&mut self) {
+        self.x.copy_from_slice(&self.y);
+        backward(&self.chol, &mut self.x);
+    }
+
+    /// Stationarity, primal and dual feasibility and complementarity in the original units.
+    pub(super) fn kkt_check(&mut self) -> Result<(), ActiveSetFailure> {
+        let (n, m) = (self.n, self.rows());
+        if !self.x.iter().chain(&self.sigma).all(|v| v.is_finite()) {
+            return Err(ActiveSetFailure::Kkt);
+        }
+        // λᵢ = uᵢ·scaleᵢ in the original row's units.
+        self.tmp.clear();
+        self.tmp.resize(m, 0.0);
+        // Dual feasibility to the same tolerance: refinement may leave a multiplier that
+        // belongs at zero a rounding error below it.
+        let u_floor = -KKT_TOL * self.u.iter().fold(1.0f64, |a, u| a.max(u.abs()));
+        for (&i, &ui) in self.active.iter().zip(&self.u) {
+            if ui < u_floor {
+                return Err(ActiveSetFailure::Kkt);
+            }
+            self.tmp[i] = ui * self.scale[i];
+        }
+        for j in 0..self.soft {
+            if self.pinned[j] {
+                let soft_row = self.hard + j;
+                let u = self
+                    .active
+                    .iter()
+                    .position(|&i| i == soft_row)
+                    .map_or(0.0, |idx| self.u[idx]);
+                let mu = self.slack_multiplier(j, u);
+                if mu < u_floor {
+                    return Err(ActiveSetFailure::Kkt);
+                }
+                // The slack row −σⱼ ≤ 0 has unit norm: μ is already in its units.
+                self.tmp[self.hard + self.soft + j] = mu;
+            }
+        }
+        let mut grad = std::mem::take(&mut self.grad);
+        grad.clear();
+        grad.resize(n + self.soft, 0.0);
+        let mut mag = 1.0f64;
+        for r in 0..n {
+            let hx: f64 = (0..n).map(|c| self.h[r * n + c] * self.x[c]).sum();
+            grad[r] = hx + self.q[r];
+            mag = mag.max(hx.abs()).max(self.q[r].abs());
+        }
+        for j in 0..self.soft {
+            grad[n + j] = self.sigma[j] + self.g_hat[n + j];
+            mag = mag.max(self.g_hat[n + j].abs()).max(self.sigma[j].abs());
+        }
+        let mut worst_primal = 0.0f64;
+        let mut worst_comp = 0.0f64;
+        for i in 0..m {
+            let c = &self.orig_c[i * n..(i + 1) * n];
+            let lhs: f64 = c.iter().zip(&self.x).map(|(c, x)| c * x).sum();
+            let j = self.slack_of[i];
+            let slack = if j == NO_SLACK {
+                0.0
+            } else {
+                -self.sigma[j as usize]
+            };
+            let row_mag = 1.0 + self.orig_d[i].abs() + lhs.abs();
+            let res = lhs + slack - self.orig_d[i];
+            worst_primal = worst_primal.max(res / row_mag);
+            let lambda = self.tmp[i];
+            if lambda != 0.0 {
+                worst_comp = worst_comp.max((lambda * res).abs() / (row_mag * mag));
+                for (g, c) in grad[..n].iter_mut().zip(c) {
+                    *g += lambda * c;
+                }
+                if j != NO_SLACK {
+                    grad[n + j as usize] -= lambda;
+                }
+                mag = mag.max(lambda * c.iter().map(|v| v.abs()).fold(0.0, f64::max));
+            }
+        }
+        let worst_grad = grad.iter().map(|g| g.abs()).fold(0.0, f64::max) / mag;
+        self.grad = grad;
+        if worst_grad <= KKT_TOL && worst_primal <= KKT_TOL && worst_comp <= KKT_TOL {
+            Ok(())
+        } else {
+            Err(ActiveSetFailure::Kkt)
+        }
+    }
+}

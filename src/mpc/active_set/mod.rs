@@ -1,0 +1,318 @@
+//! A dense dual active-set solver (Goldfarb & Idnani, Math. Programming 27, 1983) for the
+//! small strictly convex QPs of the planner and the lower layer, warm-started from a guessed
+//! active set, with a KKT check on every answer.
+//!
+//! The problem, over x ∈ ℝⁿ and one slack σⱼ per soft row:
+//!
+//! ```text
+//! min ½xᵀHx + qᵀx + Σⱼ (ρⱼσⱼ + ½σⱼ²)
+//! s.t. cᵢᵀx ≤ dᵢ                    hard rows
+//!      cⱼᵀx − σⱼ ≤ dⱼ,  −σⱼ ≤ 0      soft rows and their slacks
+//! ```
+//!
+//! With H = LLᵀ and y = Lᵀx it is a least-distance problem, `min ½‖y + ĝ‖²` over rows
+//! ñᵀ(y, σ) ≤ b scaled to unit norm, where every row touches the dense part y and at most one
+//! slack coordinate. The method keeps a dual-feasible set A of tight rows with multipliers
+//! u ≥ 0 and the primal point y = −ĝ − Σ_A uᵢñᵢ, adds the most violated row, and drops a row
+//! whose multiplier would turn negative. Only the Gram matrix of A (via its Cholesky factor)
+//! is needed: ‖(I − P_A)ñ‖² = ‖ñ‖² − vᵀG⁻¹v, v = Ñ_Aᵀñ. Slacks held at zero are left out of
+//! every inner product (their multipliers follow from stationarity), so a step costs
+//! O(n·|A| + |A|²) plus one pass over the rows however many soft rows there are.
+//!
+//! Files: this one holds the problem and the solve loop; `steps.rs` the dual method's steps,
+//! `factor.rs` the Gram factor, `kkt.rs` refinement and the KKT check, `box_qp.rs` the box QPs
+//! of the lower layer.
+//!
+//! Warm start: the rows of a guess that are linearly independent are made tight, rows with a
+//! negative multiplier leave one at a time, and the dual method continues from that
+//! dual-feasible point — a wrong guess costs iterations, never the answer.
+
+mod box_qp;
+mod factor;
+mod kkt;
+mod steps;
+
+pub use box_qp::solve_box;
+use factor::forward;
+
+use super::dense::Mat;
+
+/// Why the active-set method gave no answer (then the caller asks clarabel).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActiveSetFailure {
+    /// H is not positive definite (its Cholesky factor does not exist).
+    NotPositiveDefinite,
+    /// The dual became unbounded: no x satisfies the rows.
+    Infeasible,
+    /// More add/drop steps than the cap (cycling or slow progress).
+    IterationCap,
+    /// The answer failed the KKT check (loss of conditioning) or was not finite.
+    Kkt,
+}
+
+/// The answer of one solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActiveSetStats {
+    /// Rows added or dropped after the warm start.
+    pub iterations: u32,
+    /// Rows of the guess kept tight by the warm start.
+    pub warm_kept: u32,
+    /// Size of the final active set.
+    pub active: u32,
+}
+
+/// Index of a slack's non-negativity row `−σⱼ ≤ 0`, for a problem with `hard` hard rows and
+/// `soft` soft rows: rows are numbered hard rows, then soft rows, then these.
+pub fn slack_row(hard: usize, soft: usize, j: usize) -> usize {
+    hard + soft + j
+}
+
+const NO_SLACK: u32 = u32::MAX;
+/// A step shorter than this relative to the row norm counts as linearly dependent.
+const DEPENDENT: f64 = 1e-12;
+/// Row violation (unit rows, in y units) that counts as satisfied.
+const FEAS_TOL: f64 = 1e-10;
+/// KKT check tolerances, relative to the problem's scale.
+const KKT_TOL: f64 = 1e-8;
+
+/// Reusable workspace: build a problem with [`ActiveSet::reset`] and the `push_*` methods,
+/// then [`ActiveSet::solve`]. Buffers are kept between solves.
+#[derive(Debug, Clone, Default)]
+pub struct ActiveSet {
+    n: usize,
+    hard: usize,
+    soft: usize,
+    h: Vec<f64>,
+    chol: Mat,
+    q: Vec<f64>,
+    /// ĝ: dense part L⁻¹q, then the slack prices ρ.
+    g_hat: Vec<f64>,
+    /// Original rows (dense part) and right-hand sides, for the KKT check.
+    orig_c: Vec<f64>,
+    orig_d: Vec<f64>,
+    /// Scaled rows in y: dense part, slack index and coefficient, right-hand side, 1/‖ñ‖.
+    a: Vec<f64>,
+    slack_of: Vec<u32>,
+    coef: Vec<f64>,
+    b: Vec<f64>,
+    scale: Vec<f64>,
+    /// Rows that hold for every x (zero rows with d ≥ 0) are never candidates.
+    trivial: Vec<bool>,
+    trivially_infeasible: bool,
+    /// Active set, its multipliers and the Cholesky factor of its Gram matrix (row-major,
+    /// stride `cap`).
+    active: Vec<usize>,
+    in_active: Vec<bool>,
+    /// Slacks held at zero (their row −σⱼ ≤ 0 tight). They are not in the factor: a pinned
+    /// coordinate is simply left out of every inner product, and its multiplier follows from
+    /// stationarity, μⱼ = ρⱼ + u_j·c_j (see [`ActiveSet::slack_multiplier`]).
+    pinned: Vec<bool>,
+    u: Vec<f64>,
+    gram: Vec<f64>,
+    cap: usize,
+    y: Vec<f64>,
+    sigma: Vec<f64>,
+    x: Vec<f64>,
+    v: Vec<f64>,
+    w: Vec<f64>,
+    r: Vec<f64>,
+    tmp: Vec<f64>,
+    grad: Vec<f64>,
+    /// Rows already scaled (see [`ActiveSet::finish_rows`]).
+    scaled: usize,
+}
+
+impl ActiveSet {
+    /// Starts a problem `min ½xᵀHx + qᵀx`; `Err` when H is not positive definite.
+    pub fn reset(&mut self, hessian: &Mat, linear: &[f64]) -> Result<(), ActiveSetFailure> {
+        let n = hessian.rows;
+        self.n = n;
+        self.hard = 0;
+        self.soft = 0;
+        self.h.clear();
+        self.h.extend_from_slice(&hessian.data);
+        if !hessian.cholesky_into(&mut self.chol) {
+            return Err(ActiveSetFailure::NotPositiveDefinite);
+        }
+        self.q.clear();
+        self.q.extend_from_slice(&linear[..n]);
+        self.g_hat.clear();
+        self.g_hat.extend_from_slice(&linear[..n]);
+        forward(&self.chol, &mut self.g_hat[..n]);
+        self.clear_rows();
+        Ok(())
+    }
+
+    /// Drops every row (and slack) but keeps H, q and the factor of H: the next rows form a
+    /// new problem with the same cost (the tilt cone's rounds of cuts).
+    pub fn clear_rows(&mut self) {
+        let n = self.n;
+        self.hard = 0;
+        self.soft = 0;
+        self.g_hat.truncate(n);
+        for buf in [&mut self.orig_c, &mut self.a] {
+            buf.clear();
+        }
+        for buf in [
+            &mut self.orig_d,
+            &mut self.coef,
+            &mut self.b,
+            &mut self.scale,
+        ] {
+            buf.clear();
+        }
+        self.slack_of.clear();
+        self.trivial.clear();
+        self.trivially_infeasible = false;
+        self.scaled = 0;
+    }
+
+    /// Adds the hard row `cᵀx ≤ d`. Every hard row must come before the first soft row. A
+    /// problem without soft rows may get more hard rows after a solve and be solved again.
+    pub fn push_hard(&mut self, c: &[f64], d: f64) {
+        debug_assert_eq!(self.soft, 0, "hard rows come first");
+        self.push_row(c, d, None);
+        self.hard += 1;
+    }
+
+    /// Adds the soft row `cᵀx − σ ≤ d` with a new slack σ ≥ 0 priced `ρσ + ½σ²`.
+    pub fn push_soft(&mut self, c: &[f64], d: f64, price: f64) {
+        let j = self.soft;
+        self.push_row(c, d, Some((j as u32, -1.0)));
+        self.g_hat.push(price);
+        self.soft += 1;
+    }
+
+    fn push_row(&mut self, c: &[f64], d: f64, slack: Option<(u32, f64)>) {
+        let n = self.n;
+        self.orig_c.extend_from_slice(&c[..n]);
+        self.orig_d.push(d);
+        let start = self.a.len();
+        self.a.extend_from_slice(&c[..n]);
+        forward(&self.chol, &mut self.a[start..]);
+        let (j, coef) = slack.unwrap_or((NO_SLACK, 0.0));
+        self.slack_of.push(j);
+        self.coef.push(coef);
+        self.b.push(d);
+    }
+
+    /// Number of rows so far, slack rows included.
+    pub fn rows(&self) -> usize {
+        self.hard + 2 * self.soft
+    }
+
+    /// The dense part of the minimiser of the last successful solve.
+    pub fn x(&self) -> &[f64] {
+        &self.x
+    }
+
+    /// The slacks of the last successful solve.
+    pub fn slacks(&self) -> &[f64] {
+        &self.sigma
+    }
+
+    /// The hard and soft rows tight at the last answer (in the numbering of [`slack_row`]);
+    /// slacks at zero are not listed (see [`ActiveSet::slacks`]).
+    pub fn active(&self) -> &[usize] {
+        &self.active
+    }
+
+    /// Multipliers of [`ActiveSet::active`]'s rows, in the original rows' units.
+    pub fn multipliers(&self) -> Vec<f64> {
+        self.active
+            .iter()
+            .zip(&self.u)
+            .map(|(&i, u)| u * self.scale[i])
+            .collect()
+    }
+
+    /// Solves, starting from the rows of `warm` (indices as in [`slack_row`]; out-of-range and
+    /// repeated indices are ignored). On success [`ActiveSet::x`] holds the minimiser.
+    pub fn solve(&mut self, warm: &[usize]) -> Result<ActiveSetStats, ActiveSetFailure> {
+        self.finish_rows();
+        if self.trivially_infeasible {
+            return Err(ActiveSetFailure::Infeasible);
+        }
+        let warm_kept = self.warm_start(warm);
+        // Each row of the final set is added at least once; more than a few passes over the
+        // dimension means cycling or slow progress, which clarabel then answers.
+        let cap = 3 * (self.n + self.soft) + 30;
+        let mut iterations = 0u32;
+        loop {
+            self.primal();
+            let Some(p) = self.most_violated() else {
+                break;
+            };
+            iterations += self.add_row(p, cap as u32 - iterations.min(cap as u32))?;
+            if iterations as usize >= cap {
+                return Err(ActiveSetFailure::IterationCap);
+            }
+        }
+        self.refine();
+        self.recover_x();
+        self.kkt_check()?;
+        Ok(ActiveSetStats {
+            iterations,
+            warm_kept,
+            active: self.active.len() as u32,
+        })
+    }
+
+    /// Appends the slack rows, scales every row to unit norm and sizes the buffers.
+    /// Rows of a problem without soft rows stay scaled between solves, so a solve after more
+    /// `push_hard` calls scales only the new ones (the tilt cone's rounds of cuts).
+    fn finish_rows(&mut self) {
+        let (n, soft) = (self.n, self.soft);
+        debug_assert!(
+            soft == 0 || self.scaled == 0,
+            "soft problems are solved once"
+        );
+        for j in 0..soft {
+            self.orig_c.extend(std::iter::repeat_n(0.0, n));
+            self.orig_d.push(0.0);
+            self.a.extend(std::iter::repeat_n(0.0, n));
+            self.slack_of.push(j as u32);
+            self.coef.push(-1.0);
+            self.b.push(0.0);
+        }
+        let m = self.rows();
+        self.trivial.truncate(self.scaled);
+        self.scale.truncate(self.scaled);
+        for i in self.scaled..m {
+            let row = &mut self.a[i * n..(i + 1) * n];
+            let norm =
+                (row.iter().map(|v| v * v).sum::<f64>() + self.coef[i] * self.coef[i]).sqrt();
+            if !(norm > 1e-300) || !norm.is_finite() {
+                self.trivial.push(true);
+                self.scale.push(0.0);
+                if !(self.b[i] >= 0.0) {
+                    self.trivially_infeasible = true;
+                }
+                continue;
+            }
+            let s = 1.0 / norm;
+            row.iter_mut().for_each(|v| *v *= s);
+            self.coef[i] *= s;
+            self.b[i] *= s;
+            self.trivial.push(false);
+            self.scale.push(s);
+        }
+        self.scaled = if soft == 0 { m } else { 0 };
+        self.cap = n + soft;
+        // Only entries written since are read: no need to clear (a swap QP's is 230² wide).
+        if self.gram.len() < self.cap * self.cap {
+            self.gram.resize(self.cap * self.cap, 0.0);
+        }
+        self.in_active.clear();
+        self.in_active.resize(m, false);
+        // Every slack starts at zero: with ρ > 0 that point is dual feasible (μ = ρ), and the
+        // hundreds of soft rows a dense swap has never enter the factor unless they bind.
+        self.pinned.clear();
+        self.pinned.resize(soft, true);
+        self.active.clear();
+        self.u.clear();
+        self.y.resize(n, 0.0);
+        self.sigma.resize(soft, 0.0);
+        self.x.resize(n, 0.0);
+    }
+}

@@ -1,0 +1,299 @@
+//! The steps of the dual method: inner products over the free coordinates, the primal point
+//! from the multipliers, the most violated row, the warm start, adding a row (with partial
+//! steps that drop rows or free slacks) and pinning a slack.
+
+use super::factor::lower_solve;
+use super::{ActiveSet, ActiveSetFailure, DEPENDENT, FEAS_TOL, NO_SLACK};
+
+impl ActiveSet {
+    /// ñᵢᵀñⱼ over the free coordinates (pinned slacks left out).
+    pub(super) fn dot(&self, i: usize, j: usize) -> f64 {
+        let n = self.n;
+        let (ai, aj) = (&self.a[i * n..(i + 1) * n], &self.a[j * n..(j + 1) * n]);
+        let mut s: f64 = ai.iter().zip(aj).map(|(a, b)| a * b).sum();
+        let k = self.slack_of[i];
+        if k != NO_SLACK && k == self.slack_of[j] && !self.pinned[k as usize] {
+            s += self.coef[i] * self.coef[j];
+        }
+        s
+    }
+
+    /// Row i's soft row index and pinned slack, when it is a soft row whose slack is pinned.
+    pub(super) fn pinned_slack_of(&self, i: usize) -> Option<usize> {
+        let j = self.slack_of[i];
+        (i >= self.hard && i < self.hard + self.soft && self.pinned[j as usize])
+            .then_some(j as usize)
+    }
+
+    /// μⱼ of a pinned slack j, whose soft row has multiplier `u` (0 when not in A).
+    pub(super) fn slack_multiplier(&self, j: usize, u: f64) -> f64 {
+        self.g_hat[self.n + j] + u * self.coef[self.hard + j]
+    }
+
+    /// ñᵢᵀ(y, σ) − bᵢ at the current primal point.
+    pub(super) fn residual(&self, i: usize) -> f64 {
+        let n = self.n;
+        if i >= self.hard + self.soft {
+            // A slack's own row −σⱼ ≤ 0 (scaled): no dense part.
+            return self.coef[i] * self.sigma[self.slack_of[i] as usize] - self.b[i];
+        }
+        let a = &self.a[i * n..(i + 1) * n];
+        let mut s: f64 = a.iter().zip(&self.y).map(|(a, b)| a * b).sum();
+        let j = self.slack_of[i];
+        if j != NO_SLACK {
+            s += self.coef[i] * self.sigma[j as usize];
+        }
+        s - self.b[i]
+    }
+
+    /// (y, σ) = −ĝ − Σ_A uᵢñᵢ, plus `extra`·ñ_p for the row being added.
+    pub(super) fn primal_with(&mut self, extra: Option<(usize, f64)>) {
+        let n = self.n;
+        for k in 0..n {
+            self.y[k] = -self.g_hat[k];
+        }
+        for j in 0..self.soft {
+            self.sigma[j] = -self.g_hat[n + j];
+        }
+        let terms = self.active.iter().copied().zip(self.u.iter().copied());
+        for (i, ui) in terms.chain(extra) {
+            if ui == 0.0 {
+                continue;
+            }
+            let a = &self.a[i * n..(i + 1) * n];
+            for (y, a) in self.y.iter_mut().zip(a) {
+                *y -= ui * a;
+            }
+            let j = self.slack_of[i];
+            if j != NO_SLACK {
+                self.sigma[j as usize] -= ui * self.coef[i];
+            }
+        }
+        for (s, pinned) in self.sigma.iter_mut().zip(&self.pinned) {
+            if *pinned {
+                *s = 0.0;
+            }
+        }
+    }
+
+    pub(super) fn primal(&mut self) {
+        self.primal_with(None);
+    }
+
+    pub(super) fn most_violated(&self) -> Option<usize> {
+        let mut best = (FEAS_TOL, None);
+        for i in 0..self.rows() {
+            if self.trivial[i] || self.in_active[i] {
+                continue;
+            }
+            if i >= self.hard + self.soft && self.pinned[self.slack_of[i] as usize] {
+                continue;
+            }
+            let r = self.residual(i);
+            if r > best.0 {
+                best = (r, Some(i));
+            }
+        }
+        best.1
+    }
+
+    /// Makes the independent rows of `warm` tight, then restores dual feasibility — a
+    /// negative multiplier leaves A, a pinned slack whose μ would be negative is freed — one
+    /// at a time. Returns how many rows stayed.
+    pub(super) fn warm_start(&mut self, warm: &[usize]) -> u32 {
+        let explicit = self.hard + self.soft;
+        for &p in warm {
+            if p >= explicit || self.trivial[p] || self.in_active[p] {
+                continue;
+            }
+            if self.active.len() == self.cap {
+                break;
+            }
+            let zz = self.project(p);
+            if zz > DEPENDENT {
+                self.append(p, zz, 0.0);
+            }
+        }
+        loop {
+            if self.active.is_empty() {
+                return 0;
+            }
+            // G u = −(b_A + Ñ_Aᵀĝ) over the free coordinates.
+            let k = self.active.len();
+            let n = self.n;
+            self.tmp.clear();
+            for idx in 0..k {
+                let i = self.active[idx];
+                let a = &self.a[i * n..(i + 1) * n];
+                let mut s: f64 = a.iter().zip(&self.g_hat[..n]).map(|(a, g)| a * g).sum();
+                let j = self.slack_of[i];
+                if j != NO_SLACK && !self.pinned[j as usize] {
+                    s += self.coef[i] * self.g_hat[n + j as usize];
+                }
+                self.tmp.push(-(self.b[i] + s));
+            }
+            self.w.clear();
+            self.w.extend_from_slice(&self.tmp);
+            lower_solve(&self.gram, self.cap, &mut self.w);
+            self.dual_direction();
+            if !self.r.iter().all(|v| v.is_finite()) {
+                while !self.active.is_empty() {
+                    let last = self.active.len() - 1;
+                    self.drop_active(last);
+                }
+                return 0;
+            }
+            // The most negative of the multipliers and the pinned slacks' μ.
+            let mut worst: (f64, Option<usize>, Option<usize>) = (0.0, None, None);
+            for idx in 0..k {
+                let ui = self.r[idx];
+                if ui < worst.0 {
+                    worst = (ui, Some(idx), None);
+                }
+                if let Some(j) = self.pinned_slack_of(self.active[idx]) {
+                    let mu = self.slack_multiplier(j, ui);
+                    if mu < worst.0 {
+                        worst = (mu, None, Some(j));
+                    }
+                }
+            }
+            match worst {
+                (_, Some(idx), _) => self.drop_active(idx),
+                (_, _, Some(j)) => {
+                    self.pinned[j] = false;
+                    self.refactor();
+                }
+                _ => {
+                    self.u.clear();
+                    self.u.extend_from_slice(&self.r);
+                    return k as u32;
+                }
+            }
+        }
+    }
+
+    /// Brings row p into A (dropping blocking rows and freeing blocking slacks on the way);
+    /// a slack's own row, once reached, pins that slack instead. Returns the steps taken.
+    pub(super) fn add_row(&mut self, p: usize, budget: u32) -> Result<u32, ActiveSetFailure> {
+        let mut up = 0.0;
+        let mut steps = 0u32;
+        let slack_row = p >= self.hard + self.soft;
+        loop {
+            steps += 1;
+            if steps > budget {
+                return Err(ActiveSetFailure::IterationCap);
+            }
+            let zz = self.project(p);
+            self.dual_direction();
+            self.primal_with(Some((p, up)));
+            let s = self.residual(p);
+            if s <= FEAS_TOL {
+                // Dropping a row already brought p within tolerance: it is not needed.
+                if up > 0.0 {
+                    if slack_row {
+                        self.pin(p);
+                        return Ok(steps);
+                    }
+                    let zz = self.project(p);
+                    if zz > DEPENDENT {
+                        self.append(p, zz, up);
+                        return Ok(steps);
+                    }
+                }
+                self.fold_into_active(p, up);
+                return Ok(steps);
+            }
+            let full = if zz > DEPENDENT {
+                s / zz
+            } else {
+                f64::INFINITY
+            };
+            let partial = self.partial_step(p, up);
+            if !full.is_finite() && !partial.0.is_finite() {
+                return Err(ActiveSetFailure::Infeasible);
+            }
+            let t = full.min(partial.0).max(0.0);
+            for (u, r) in self.u.iter_mut().zip(&self.r) {
+                *u = (*u - t * r).max(0.0);
+            }
+            up += t;
+            if full <= partial.0 {
+                if slack_row {
+                    self.pin(p);
+                } else {
+                    self.append(p, zz, up);
+                }
+                return Ok(steps);
+            }
+            match partial.1 {
+                Blocking::Row(idx) => self.drop_active(idx),
+                Blocking::Slack(j) => {
+                    self.pinned[j] = false;
+                    self.refactor();
+                }
+                Blocking::None => unreachable!("a finite partial step has a blocking row"),
+            }
+        }
+    }
+
+    /// The longest step before something blocks: a multiplier of A reaching zero, or a pinned
+    /// slack's μ reaching zero (its soft row in A, or p itself).
+    pub(super) fn partial_step(&self, p: usize, up: f64) -> (f64, Blocking) {
+        let mut partial = (f64::INFINITY, Blocking::None);
+        // A dual direction entry at rounding level is zero (else a dependent, infeasible
+        // row would take a step of ~1e15 instead of being reported).
+        let r_floor = 1e-11 * self.r.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+        for idx in 0..self.active.len() {
+            let (ri, ui) = (self.r[idx], self.u[idx]);
+            if ri > r_floor && ui / ri < partial.0 {
+                partial = (ui / ri, Blocking::Row(idx));
+            }
+            if let Some(j) = self.pinned_slack_of(self.active[idx]) {
+                let rate = ri * self.coef[self.active[idx]];
+                if rate > r_floor {
+                    let t = self.slack_multiplier(j, ui).max(0.0) / rate;
+                    if t < partial.0 {
+                        partial = (t, Blocking::Slack(j));
+                    }
+                }
+            }
+        }
+        if let Some(j) = self.pinned_slack_of(p) {
+            let rate = -self.coef[p];
+            let mu = self.g_hat[self.n + j] + up * self.coef[p];
+            if rate > 0.0 && mu.max(0.0) / rate < partial.0 {
+                partial = (mu.max(0.0) / rate, Blocking::Slack(j));
+            }
+        }
+        partial
+    }
+
+    /// Pins the slack of slack row p (its multiplier is then μ from stationarity).
+    pub(super) fn pin(&mut self, p: usize) {
+        self.pinned[self.slack_of[p] as usize] = true;
+        self.refactor();
+    }
+
+    /// p's multiplier was positive but p turned out dependent and satisfied: express it
+    /// through the active rows (u_A += up·r) so stationarity still holds.
+    pub(super) fn fold_into_active(&mut self, p: usize, up: f64) {
+        if up == 0.0 {
+            return;
+        }
+        let _ = self.project(p);
+        self.dual_direction();
+        for (u, r) in self.u.iter_mut().zip(&self.r) {
+            *u += up * r;
+        }
+    }
+}
+
+/// What limits a partial step of the dual method.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Blocking {
+    None,
+    /// The multiplier of A's entry reaches zero.
+    Row(usize),
+    /// The multiplier of pinned slack j reaches zero: the slack is freed.
+    Slack(usize),
+}
