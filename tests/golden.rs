@@ -17,12 +17,7 @@ fn duration(name: &str) -> Option<f64> {
 #[test]
 fn every_ready_scenario_matches_its_golden_summary() {
     let root = env!("CARGO_MANIFEST_DIR");
-    let mut names: Vec<String> = std::fs::read_dir(format!("{root}/scenarios"))
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n.ends_with(".toml"))
-        .collect();
-    names.sort();
+    let names = common::ready_scenarios();
     assert!(names.len() >= 9, "{names:?}");
     let bless = std::env::var_os("QUADSWARM_BLESS").is_some();
     let mut differ = Vec::new();

@@ -1,42 +1,37 @@
 //! The active-set QP path against clarabel on random and degenerate problems: the same
 //! minimiser within 1e-6, or both infeasible.
 
+mod common;
+
+use common::Rng;
 use quadswarm::mpc::active_set::ActiveSetFailure;
 use quadswarm::mpc::dense::Mat;
 use quadswarm::mpc::qp_capture::{QpOrigin, QpSnapshot, reference_settings};
 
-/// A small deterministic generator (SplitMix64).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    }
+/// Uniform in [−1, 1).
+fn signed(rng: &mut Rng) -> f64 {
+    rng.range(-1.0, 1.0)
 }
 
 fn random_qp(rng: &mut Rng, n: usize, hard: usize, soft: usize, degenerate: bool) -> QpSnapshot {
     let mut m = Mat::zeros(n, n);
     for v in &mut m.data {
-        *v = rng.next();
+        *v = signed(rng);
     }
     let mut h = m.t().mul(&m);
     for i in 0..n {
-        h[(i, i)] += 0.1 + rng.next().abs();
+        h[(i, i)] += 0.1 + signed(rng).abs();
     }
-    let linear: Vec<f64> = (0..n).map(|_| 5.0 * rng.next()).collect();
+    let linear: Vec<f64> = (0..n).map(|_| 5.0 * signed(rng)).collect();
     let row = |rng: &mut Rng| -> (Vec<f64>, f64) {
-        let c: Vec<f64> = (0..n).map(|_| rng.next()).collect();
-        (c, 0.5 * rng.next())
+        let c: Vec<f64> = (0..n).map(|_| signed(rng)).collect();
+        (c, 0.5 * signed(rng))
     };
     let mut hard_rows: Vec<(Vec<f64>, f64)> = (0..hard).map(|_| row(rng)).collect();
     let mut soft_rows: Vec<(Vec<f64>, f64, f64)> = (0..soft)
         .map(|_| {
             let (c, d) = row(rng);
-            (c, d, 1.0 + 10.0 * rng.next().abs())
+            (c, d, 1.0 + 10.0 * signed(rng).abs())
         })
         .collect();
     if degenerate && hard > 2 {

@@ -33,13 +33,7 @@ fn close(name: &str, what: &str, a: f64, b: f64, tol: f64) {
 
 #[test]
 fn active_set_and_clarabel_fly_every_scenario_alike() {
-    let root = env!("CARGO_MANIFEST_DIR");
-    let mut names: Vec<String> = std::fs::read_dir(format!("{root}/scenarios"))
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n.ends_with(".toml"))
-        .collect();
-    names.sort();
+    let names = common::ready_scenarios();
     for name in &names {
         let a = flown(name, QpSolver::ActiveSet);
         let c = flown(name, QpSolver::Clarabel);

@@ -134,6 +134,19 @@ pub fn solve_pair_norm(
     solve_pair_norm_with(hess, gx, gy, feed_forward, limit, settings())
 }
 
+/// The two axes' joint cost: block-diagonal `(H, H)` and `(gx, gy)` over `(ux, uy)`.
+pub fn pair_problem(hess: &Mat, gx: &[f64], gy: &[f64]) -> (Mat, Vec<f64>) {
+    let n = hess.rows;
+    let mut p = Mat::zeros(2 * n, 2 * n);
+    for r in 0..n {
+        for c in 0..n {
+            p[(r, c)] = hess[(r, c)];
+            p[(n + r, n + c)] = hess[(r, c)];
+        }
+    }
+    (p, gx.iter().chain(gy).copied().collect())
+}
+
 /// [`solve_pair_norm`] with other settings (the reference tests tighten the tolerances).
 pub fn solve_pair_norm_with(
     hess: &Mat,
@@ -144,14 +157,7 @@ pub fn solve_pair_norm_with(
     settings: DefaultSettings<f64>,
 ) -> Result<(Vec<f64>, Vec<f64>), QpFailure> {
     let n = hess.rows;
-    let mut p = Mat::zeros(2 * n, 2 * n);
-    for r in 0..n {
-        for c in 0..n {
-            p[(r, c)] = hess[(r, c)];
-            p[(n + r, n + c)] = hess[(r, c)];
-        }
-    }
-    let q: Vec<f64> = gx.iter().chain(gy).copied().collect();
+    let (p, q) = pair_problem(hess, gx, gy);
     // s = b − A x ∈ SOC(3): (limit, fx + ux_k, fy + uy_k).
     let mut a = Mat::zeros(3 * n, 2 * n);
     let mut b = vec![0.0; 3 * n];

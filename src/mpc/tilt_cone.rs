@@ -26,14 +26,7 @@ pub fn solve_pair_norm(
     limit: f64,
 ) -> Result<(Vec<f64>, Vec<f64>, usize), ActiveSetFailure> {
     let n = hess.rows;
-    let mut p = Mat::zeros(2 * n, 2 * n);
-    for r in 0..n {
-        for c in 0..n {
-            p[(r, c)] = hess[(r, c)];
-            p[(n + r, n + c)] = hess[(r, c)];
-        }
-    }
-    let q: Vec<f64> = gx.iter().chain(gy).copied().collect();
+    let (p, q) = super::qp::pair_problem(hess, gx, gy);
     let (fx, fy) = feed_forward;
     // Start from the unconstrained moves' directions.
     let mut x = p

@@ -3,6 +3,38 @@
 
 use quadswarm::prelude::*;
 
+/// SplitMix64: a tiny seeded generator, so the tests need no extra crate. `next` is uniform
+/// in [0, 1).
+pub struct Rng(pub u64);
+
+impl Rng {
+    /// The next number in [0, 1).
+    pub fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform in [lo, hi).
+    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.next()
+    }
+}
+
+/// The file names of every ready scenario in `scenarios/`, sorted.
+pub fn ready_scenarios() -> Vec<String> {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let mut names: Vec<String> = std::fs::read_dir(format!("{root}/scenarios"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".toml"))
+        .collect();
+    names.sort();
+    names
+}
+
 /// Parses and validates a scenario written inline.
 pub fn scenario(toml: &str) -> ValidScenario {
     Scenario::from_toml(toml)
