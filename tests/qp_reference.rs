@@ -27,6 +27,16 @@ fn generated(g: &generate::Generated) -> ValidScenario {
     common::scenario(&g.toml)
 }
 
+/// The antipodal circle swap of n vehicles, 3 m apart on the circle.
+fn swap(n: usize, c: &BenchCommon) -> ValidScenario {
+    generated(&generate::circle_swap(
+        n,
+        generate::swap_radius(n, 3.0),
+        0.0,
+        c,
+    ))
+}
+
 /// How the two answers compare.
 enum Agreement {
     /// Same minimiser within 1e-6 relative to max(1, ‖x‖∞) (or both infeasible).
@@ -137,26 +147,8 @@ fn recorded_qps_of_real_runs_match_clarabel() {
             common::scenario_file("crossing.toml"),
             Some(40.0),
         ),
-        (
-            "swap16",
-            generated(&generate::circle_swap(
-                16,
-                generate::swap_radius(16, 3.0),
-                0.0,
-                &common,
-            )),
-            None,
-        ),
-        (
-            "swap64",
-            generated(&generate::circle_swap(
-                64,
-                generate::swap_radius(64, 3.0),
-                0.0,
-                &common,
-            )),
-            Some(15.0),
-        ),
+        ("swap16", swap(16, &common), None),
+        ("swap64", swap(64, &common), Some(15.0)),
         (
             "transitions30",
             generated(

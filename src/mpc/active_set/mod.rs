@@ -107,6 +107,8 @@ pub struct ActiveSet {
     /// coordinate is simply left out of every inner product, and its multiplier follows from
     /// stationarity, μⱼ = ρⱼ + u_j·c_j (see [`ActiveSet::slack_multiplier`]).
     pinned: Vec<bool>,
+    /// How many slacks are not pinned.
+    freed: usize,
     u: Vec<f64>,
     gram: Vec<f64>,
     cap: usize,
@@ -143,9 +145,8 @@ impl ActiveSet {
         Ok(())
     }
 
-    /// Drops every row (and slack) but keeps H, q and the factor of H: the next rows form a
-    /// new problem with the same cost (the tilt cone's rounds of cuts).
-    pub fn clear_rows(&mut self) {
+    /// Drops every row (and slack) but keeps H, q and the factor of H.
+    fn clear_rows(&mut self) {
         let n = self.n;
         self.hard = 0;
         self.soft = 0;
@@ -309,6 +310,7 @@ impl ActiveSet {
         // hundreds of soft rows a dense swap has never enter the factor unless they bind.
         self.pinned.clear();
         self.pinned.resize(soft, true);
+        self.freed = 0;
         self.active.clear();
         self.u.clear();
         self.y.resize(n, 0.0);

@@ -159,10 +159,7 @@ impl ActiveSet {
             }
             match worst {
                 (_, Some(idx), _) => self.drop_active(idx),
-                (_, _, Some(j)) => {
-                    self.pinned[j] = false;
-                    self.refactor();
-                }
+                (_, _, Some(j)) => self.set_pinned(j, false),
                 _ => {
                     self.u.clear();
                     self.u.extend_from_slice(&self.r);
@@ -227,10 +224,7 @@ impl ActiveSet {
             }
             match partial.1 {
                 Blocking::Row(idx) => self.drop_active(idx),
-                Blocking::Slack(j) => {
-                    self.pinned[j] = false;
-                    self.refactor();
-                }
+                Blocking::Slack(j) => self.set_pinned(j, false),
                 Blocking::None => unreachable!("a finite partial step has a blocking row"),
             }
         }
@@ -270,7 +264,20 @@ impl ActiveSet {
 
     /// Pins the slack of slack row p (its multiplier is then μ from stationarity).
     pub(super) fn pin(&mut self, p: usize) {
-        self.pinned[self.slack_of[p] as usize] = true;
+        self.set_pinned(self.slack_of[p] as usize, true);
+    }
+
+    /// Pins or frees slack j. Its coordinate enters or leaves the inner products of its soft
+    /// row, so the factor is rebuilt.
+    pub(super) fn set_pinned(&mut self, j: usize, pinned: bool) {
+        if self.pinned[j] != pinned {
+            self.pinned[j] = pinned;
+            if pinned {
+                self.freed -= 1;
+            } else {
+                self.freed += 1;
+            }
+        }
         self.refactor();
     }
 

@@ -70,7 +70,8 @@ pub struct QpCounts {
     pub warm_rows_kept: u64,
 }
 
-/// Warm-start key of a row: its kind (0 hard, 1 soft, 2 a soft row's slack) and [`Row::seq`].
+/// Warm-start key of a row: its kind (0 hard, 1 soft) and [`Row::seq`]. (Slacks at zero are
+/// the active-set method's starting point, so they need no key.)
 ///
 /// [`Row::seq`]: super::Row::seq
 fn row_key(kind: u64, seq: u32) -> u64 {
@@ -275,7 +276,7 @@ impl PlannerSolver {
         let b = &self.builder;
         let nv = b.prediction().vars();
         let (hard, soft) = (b.hard_rows(), b.soft_rows());
-        let (nh, ns) = (hard.len(), soft.len());
+        let nh = hard.len();
         let price = |r: &super::Row| r.price.unwrap_or(params.slack_weight);
         let s = &mut self.active_set;
         s.reset(&b.hessian, &b.linear)?;
@@ -297,9 +298,6 @@ impl PlannerSolver {
             if was_tight(1, r) {
                 self.warm.push(nh + j);
             }
-            if was_tight(2, r) {
-                self.warm.push(nh + ns + j);
-            }
         }
         qp_capture::record(|| QpSnapshot {
             origin: QpOrigin::Planner,
@@ -312,11 +310,11 @@ impl PlannerSolver {
         let stats = s.solve(&self.warm)?;
         self.x.copy_from_slice(s.x());
         self.warm_keys.clear();
+        // `active()` lists hard and soft rows only.
         for &i in s.active() {
             let key = match i {
                 i if i < nh => row_key(0, hard[i].seq),
-                i if i < nh + ns => row_key(1, soft[i - nh].seq),
-                i => row_key(2, soft[i - nh - ns].seq),
+                i => row_key(1, soft[i - nh].seq),
             };
             self.warm_keys.push(key);
         }
