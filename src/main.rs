@@ -78,9 +78,21 @@ struct RecordArgs {
     /// Stream to a running rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
     #[arg(long, value_name = "ADDR")]
     connect: Option<String>,
-    /// Write an MCAP file (Foxglove schemas) to PATH.
+    /// Write an MCAP file (protobuf, Foxglove schemas for the scene) to PATH.
     #[arg(long, value_name = "PATH")]
     mcap: Option<PathBuf>,
+    /// Serve the run live to the Foxglove app (WebSocket) on ADDR [default: 127.0.0.1:8765;
+    /// port 0: any free port]. Put it after the scenario, or write --foxglove=ADDR.
+    #[arg(
+        long,
+        value_name = "ADDR",
+        num_args = 0..=1,
+        default_missing_value = quadswarm::recording::FOXGLOVE_DEFAULT_ADDR
+    )]
+    foxglove: Option<std::net::SocketAddr>,
+    /// Pace the run to real time (for a live view); default: as fast as possible.
+    #[arg(long)]
+    realtime: bool,
     /// Samples per simulated second for the recordings.
     #[arg(
         long,
@@ -108,6 +120,8 @@ impl RecordArgs {
             spawn: self.spawn,
             connect: self.connect.clone(),
             mcap: self.mcap.clone(),
+            foxglove: self.foxglove,
+            realtime: self.realtime,
             hz: self.record_hz,
             danger_shells: !self.no_danger_shells,
             figures: self.figures.clone(),
@@ -284,12 +298,19 @@ fn run(
     };
     if let Err(e) = sim.record(&options) {
         return match e {
-            quadswarm::recording::RecordError::Option(_) => bad_input(e),
+            quadswarm::recording::RecordError::Option(_)
+            | quadswarm::recording::RecordError::Live { .. } => bad_input(e),
             other => {
                 eprintln!("error: {other}");
                 ExitCode::from(1)
             }
         };
+    }
+    if let Some(addr) = sim.live_addr() {
+        // Always printed: with port 0 it is how a client learns the port.
+        eprintln!(
+            "foxglove: live view on ws://{addr} (Foxglove app: Open connection, Foxglove WebSocket)"
+        );
     }
     let show_bar = !quiet && std::io::stderr().is_terminal();
     let bar = indicatif::ProgressBar::new(sim.total_ticks());

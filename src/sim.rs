@@ -46,6 +46,7 @@ pub struct Simulation {
     scenario: ValidScenario,
     total_ticks: u64,
     wall: Duration,
+    live_addr: Option<std::net::SocketAddr>,
 }
 
 impl Simulation {
@@ -128,6 +129,7 @@ impl Simulation {
             scenario: scenario.clone(),
             total_ticks,
             wall: Duration::ZERO,
+            live_addr: None,
         }
     }
 
@@ -240,19 +242,27 @@ impl Simulation {
             ));
         }
         #[cfg(feature = "mcap")]
-        if let Some(path) = &opts.mcap {
+        if opts.mcap.is_some() || opts.foxglove.is_some() {
             let danger = if opts.danger_shells {
                 self.scenario.planner.obstacle.danger_m
             } else {
                 0.0
             };
-            let sink = crate::systems::record_mcap::McapSink::create(
-                path,
+            let targets = crate::recording::foxglove::Targets {
+                mcap: opts.mcap.clone(),
+                live: opts.foxglove,
+            };
+            let sink = crate::systems::record_foxglove::FoxgloveSink::create(
+                &targets,
                 &crate::recording::RunContext::from_scenario(&self.scenario),
                 danger,
             )?;
+            self.live_addr = sink.live_addr();
             self.app
-                .add_plugins(crate::plugins::McapPlugin::new(sink, rate));
+                .add_plugins(crate::plugins::FoxglovePlugin::new(sink, rate));
+        }
+        if opts.realtime {
+            self.pace_realtime();
         }
         #[cfg(feature = "figures")]
         if let Some(dir) = &opts.figures {
@@ -282,12 +292,33 @@ impl Simulation {
             ));
         }
         #[cfg(not(feature = "mcap"))]
-        if opts.mcap.is_some() {
+        if opts.mcap.is_some() || opts.foxglove.is_some() {
             return Err(crate::recording::RecordError::Option(
-                "this build has no MCAP support (built without the `mcap` feature)".into(),
+                "this build has no MCAP or live view (built without the `mcap` feature)".into(),
             ));
         }
         Ok(())
+    }
+
+    /// Paces the run to the wall clock from the next tick on (`run --realtime`).
+    pub fn pace_realtime(&mut self) {
+        use crate::systems::pace::{RealtimePace, pace_realtime};
+        use bevy_ecs::schedule::IntoScheduleConfigs;
+        if self.app.world().contains_resource::<RealtimePace>() {
+            return;
+        }
+        self.app
+            .insert_resource(RealtimePace::default())
+            .add_systems(
+                crate::plugins::SimStep,
+                pace_realtime.in_set(crate::plugins::SimSystems::Record),
+            );
+    }
+
+    /// The live view's address (the bound port when 0 was asked for), once
+    /// [`Simulation::record`] has started it.
+    pub fn live_addr(&self) -> Option<std::net::SocketAddr> {
+        self.live_addr
     }
 
     /// Records to an already created rerun stream (a file, a viewer, or `memory()` in tests):
@@ -333,7 +364,7 @@ impl Simulation {
         if let Some(sink) = self
             .app
             .world_mut()
-            .remove_resource::<crate::systems::record_mcap::McapSink>()
+            .remove_resource::<crate::systems::record_foxglove::FoxgloveSink>()
         {
             if let Err(e) = sink.finish(&summary) {
                 errors.push(e);

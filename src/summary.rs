@@ -1,4 +1,5 @@
-//! The run summary: what a run measured, as JSON or a short table.
+//! The run summary: what a run measured, as JSON or a short table (and as the `/summary`
+//! message of a Foxglove recording, with a schema derived from these types).
 
 use std::time::Duration;
 
@@ -17,6 +18,7 @@ pub const GOAL_TOLERANCE_M: f64 = 0.5;
 
 /// Contacts counted on entry.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[cfg_attr(feature = "mcap", derive(foxglove::Encode))]
 pub struct Collisions {
     /// Vehicle pairs closer than two body radii.
     pub vehicle_vehicle: u64,
@@ -26,6 +28,7 @@ pub struct Collisions {
 
 /// Solve-time quantiles [µs].
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[cfg_attr(feature = "mcap", derive(foxglove::Encode))]
 pub struct SolveTimes {
     /// Median.
     pub median: f64,
@@ -37,6 +40,7 @@ pub struct SolveTimes {
 
 /// Planner ticks that needed slack on one kind of row, and the largest violation.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[cfg_attr(feature = "mcap", derive(foxglove::Encode))]
 pub struct SlackUse {
     /// Vehicle planner ticks with this kind of row violated (> 1 µm).
     pub ticks: u64,
@@ -46,6 +50,7 @@ pub struct SlackUse {
 
 /// Slack use of the planners over the run: how often, how much, on which kind of row.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[cfg_attr(feature = "mcap", derive(foxglove::Encode))]
 pub struct SlackSummary {
     /// Vehicle planner ticks with any soft row violated.
     pub ticks: u64,
@@ -63,6 +68,7 @@ pub struct SlackSummary {
 
 /// What the planners heard of their neighbours' plans, summed over vehicles.
 #[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[cfg_attr(feature = "mcap", derive(foxglove::Encode))]
 pub struct PlanExchangeSummary {
     /// Neighbour plans used.
     pub received: u64,
@@ -75,6 +81,7 @@ pub struct PlanExchangeSummary {
 
 /// One layer's counts and timings, summed over vehicles.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[cfg_attr(feature = "mcap", derive(foxglove::Encode))]
 pub struct LayerSummary {
     /// Evaluations (vehicle-ticks).
     pub solves: u64,
@@ -132,6 +139,7 @@ impl LayerSummary {
 
 /// One planner term's cost.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[cfg_attr(feature = "mcap", derive(foxglove::Encode))]
 pub struct TermCost {
     /// Term name.
     pub name: String,
@@ -143,6 +151,7 @@ pub struct TermCost {
 
 /// Everything a run measured. Definitions are in `docs/scenario.md`.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[cfg_attr(feature = "mcap", derive(foxglove::Encode))]
 pub struct Summary {
     /// Scenario name.
     pub scenario: String,

@@ -387,13 +387,32 @@ fn formation_error_follows_a_leader_hand_over() {
     assert!(labels.contains(&"leader_failover"), "{labels:?}");
     let read = figures::read_mcap(&mcap).expect("recording reads");
     assert!(read.truncated.is_none());
-    // Compared through Debug, which prints NaN (the lost vehicle's padding) equal to itself.
     assert_eq!(read.data.events, d.events);
     assert_eq!(read.data.times, d.times);
     assert_eq!(read.data.solves, d.solves);
     assert_eq!(read.data.vehicles.len(), d.vehicles.len());
+    // Values compare as numbers, NaN (the lost vehicle's padding) equal to itself; protobuf
+    // leaves zeros out, so -0.0 reads back as 0.0 (equal as numbers, drawn the same).
+    let same_f = |x: f64, y: f64| x == y || (x.is_nan() && y.is_nan());
+    let same_v = |x: &[DVec3], y: &[DVec3]| {
+        x.len() == y.len()
+            && x.iter()
+                .zip(y)
+                .all(|(p, q)| same_f(p.x, q.x) && same_f(p.y, q.y) && same_f(p.z, q.z))
+    };
     for (a, b) in read.data.vehicles.iter().zip(&d.vehicles) {
-        assert_eq!(format!("{a:?}"), format!("{b:?}"), "vehicle {}", a.id);
+        assert_eq!(a.id, b.id);
+        assert_eq!(a.formation, b.formation, "vehicle {}", a.id);
+        assert_eq!(a.slot, b.slot, "vehicle {}", a.id);
+        assert!(same_v(&a.slot_offset, &b.slot_offset), "vehicle {}", a.id);
+        assert!(same_v(&a.position, &b.position), "vehicle {}", a.id);
+        assert!(same_v(&a.attitude, &b.attitude), "vehicle {}", a.id);
+        assert!(
+            same_v(&a.attitude_setpoint, &b.attitude_setpoint),
+            "vehicle {}",
+            a.id
+        );
+        assert!(same_v(&a.reference, &b.reference), "vehicle {}", a.id);
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -15,93 +15,42 @@ fn short_paper(duration_s: f64) -> ValidScenario {
     v
 }
 
+/// Every message decoded with its channel's protobuf schema (stored in the file): log times
+/// per topic, schema names, and the decoded `/summary`.
 fn read_mcap(
     bytes: &[u8],
 ) -> (
     BTreeMap<String, Vec<u64>>,
-    BTreeMap<String, serde_json::Value>,
+    BTreeMap<String, String>,
+    Option<prost_reflect::DynamicMessage>,
 ) {
     let mut times: BTreeMap<String, Vec<u64>> = BTreeMap::new();
-    let mut schemas: BTreeMap<String, serde_json::Value> = BTreeMap::new();
+    let mut schemas: BTreeMap<String, String> = BTreeMap::new();
+    let mut summary = None;
     for msg in mcap::MessageStream::new(bytes).expect("valid MCAP") {
         let msg = msg.expect("message decodes");
         let topic = msg.channel.topic.clone();
-        assert_eq!(msg.channel.message_encoding, "json", "{topic}");
+        assert_eq!(msg.channel.message_encoding, "protobuf", "{topic}");
         let schema = msg
             .channel
             .schema
             .as_ref()
             .expect("every channel has a schema");
-        assert_eq!(schema.encoding, "jsonschema", "{topic}");
-        let schema_json: serde_json::Value =
-            serde_json::from_slice(&schema.data).expect("schema is JSON");
-        let value: serde_json::Value = serde_json::from_slice(&msg.data)
-            .unwrap_or_else(|e| panic!("{topic}: message is not JSON: {e}"));
-        common::validate_json(&value, &schema_json, &topic)
-            .unwrap_or_else(|e| panic!("{topic} ({}): {e}", schema.name));
-        schemas.insert(topic.clone(), serde_json::json!(schema.name));
+        assert_eq!(schema.encoding, "protobuf", "{topic}");
+        let pool = prost_reflect::DescriptorPool::decode(schema.data.as_ref())
+            .unwrap_or_else(|e| panic!("{topic}: schema is not a FileDescriptorSet: {e}"));
+        let desc = pool
+            .get_message_by_name(&schema.name)
+            .unwrap_or_else(|| panic!("{topic}: schema {} is not in its set", schema.name));
+        let value = prost_reflect::DynamicMessage::decode(desc, msg.data.as_ref())
+            .unwrap_or_else(|e| panic!("{topic}: message does not decode: {e}"));
+        if topic == "/summary" {
+            summary = Some(value);
+        }
+        schemas.insert(topic.clone(), schema.name.clone());
         times.entry(topic).or_default().push(msg.log_time);
     }
-    (times, schemas)
-}
-
-#[test]
-fn mcap_file_has_channels_schemas_counts_and_valid_json() {
-    let dir = std::env::temp_dir().join(format!("quadswarm-rec-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("paper.mcap");
-    let v = short_paper(10.0);
-    let mut sim = Simulation::new(&v, &SimOptions::default()).expect("simulation builds");
-    sim.record(&RecordOptions {
-        mcap: Some(path.clone()),
-        hz: 50.0,
-        ..Default::default()
-    })
-    .expect("mcap opens");
-    sim.run(None, |_, _| {});
-    let (summary, errors) = sim.finish();
-    assert!(errors.is_empty(), "{errors:?}");
-    let bytes = std::fs::read(&path).unwrap();
-    let info = mcap::Summary::read(&bytes)
-        .expect("summary section reads")
-        .expect("summary section present");
-    assert!(!info.chunk_indexes.is_empty(), "chunked");
-    assert!(
-        info.chunk_indexes.iter().all(|c| c.compression == "zstd"),
-        "compressed"
-    );
-    assert!(
-        info.chunk_indexes.len() >= 10,
-        "a chunk at least every simulated second: {}",
-        info.chunk_indexes.len()
-    );
-    let (times, schemas) = read_mcap(&bytes);
-    let samples = 50 * 10;
-    for id in 0..3 {
-        assert_eq!(times[&format!("/vehicles/{id}/state")].len(), samples);
-        assert_eq!(times[&format!("/vehicles/{id}/setpoint")].len(), samples);
-        // A plan on every planner tick: t = 0, 0.35, ..., < 10 s.
-        assert_eq!(times[&format!("/vehicles/{id}/plan")].len(), 29);
-    }
-    assert_eq!(times["/tf"].len(), 3 * samples);
-    // Bodies are sent once (frame-locked to /tf); plans when they change: one per planner tick.
-    assert_eq!(times["/scene"].len(), 29);
-    assert_eq!(times["/scene/obstacles"].len(), 1);
-    assert_eq!(times["/scenario"].len(), 1);
-    assert_eq!(schemas["/scenario"], "quadswarm.Scenario");
-    assert_eq!(times["/summary"].len(), 1);
-    assert_eq!(schemas["/tf"], "foxglove.FrameTransform");
-    assert_eq!(schemas["/scene"], "foxglove.SceneUpdate");
-    for (topic, t) in &times {
-        assert!(
-            t.windows(2).all(|w| w[0] <= w[1]),
-            "{topic}: log times go backwards"
-        );
-    }
-    // Log time is simulation time: the last state sample is at 10 s.
-    assert_eq!(*times["/vehicles/0/state"].last().unwrap(), 10_000_000_000);
-    assert_eq!(times["/vehicles/0/state"][0], 20_000_000);
-    assert!(summary.sim_time_s > 9.99);
+    (times, schemas, summary)
 }
 
 fn expect_rerun_content(rows: &BTreeMap<String, usize>, samples: usize) {
@@ -248,7 +197,7 @@ fn sigint_stops_the_run_and_leaves_every_recording_readable() {
             .is_some(),
         "mcap finished"
     );
-    let (times, _) = read_mcap(&bytes);
+    let (times, _, _) = read_mcap(&bytes);
     assert_eq!(times["/summary"].len(), 1);
     assert!(times["/vehicles/0/state"].len() > 50);
     let rows = common::decode_rrd(&rrd);

@@ -1,15 +1,14 @@
 //! [`FigureData`] from an MCAP recording written by quadswarm: `/scenario` for the context,
 //! `/vehicles/N/state` and `/setpoint` for the samples, `/vehicles/N/plan` for the solves.
-//! A file cut short (a killed run) is read up to where it ends.
+//! Messages are protobuf, decoded with the schemas stored in the file. A file cut short (a
+//! killed run) is read up to where it ends.
 
 use std::path::Path;
 
-use glam::DVec3;
-use serde::Deserialize;
-
-use super::data::{FigureData, NO_SLOT, SolveSample, VehicleSample};
-use crate::mpc::planner::PlanOutcome;
-use crate::recording::RunContext;
+use super::data::{FigureData, Marker, SolveSample, VehicleSample};
+use super::proto::{Msg, Schemas};
+use crate::recording::foxglove::messages::Outcome;
+use crate::recording::{FormationInfo, ObstacleInfo, RunContext};
 
 /// What reading a recording gave.
 #[derive(Debug)]
@@ -33,54 +32,6 @@ pub enum McapReadError {
     },
 }
 
-#[derive(Deserialize)]
-struct State {
-    t_s: f64,
-    vehicle: u32,
-    position_m: DVec3,
-    attitude_rad: DVec3,
-    formation: Option<u32>,
-    slot: Option<u32>,
-    slot_offset_m: Option<DVec3>,
-}
-
-#[derive(Deserialize)]
-struct Setpoint {
-    vehicle: u32,
-    reference_position_m: DVec3,
-    attitude_setpoint_rad: DVec3,
-}
-
-#[derive(Deserialize)]
-struct PlanMsg {
-    t_s: f64,
-    vehicle: u32,
-    outcome: String,
-    solve_time_us: Option<f64>,
-}
-
-fn outcome(s: &str) -> Option<PlanOutcome> {
-    Some(match s {
-        "closed_form" => PlanOutcome::ClosedForm,
-        "solved" => PlanOutcome::Solved,
-        "shifted_previous" => PlanOutcome::ShiftedPrevious,
-        "brake" => PlanOutcome::Brake,
-        _ => return None,
-    })
-}
-
-#[derive(Deserialize)]
-struct EventMsg {
-    time_s: f64,
-    what: String,
-}
-
-#[derive(Deserialize)]
-struct SummaryMsg {
-    #[serde(default)]
-    events: Vec<EventMsg>,
-}
-
 enum Topic {
     State,
     Setpoint,
@@ -100,6 +51,80 @@ fn topic(t: &str) -> Topic {
     }
 }
 
+fn context(m: &Msg) -> Result<RunContext, String> {
+    let obstacles = m.messages("obstacles")?;
+    let formations = m.messages("formations")?;
+    Ok(RunContext {
+        name: m.string("name")?,
+        obstacles: obstacles
+            .iter()
+            .map(|o| {
+                Ok(ObstacleInfo {
+                    center_m: o.vec3("center_m")?,
+                    radius_m: o.f64("radius_m")?,
+                })
+            })
+            .collect::<Result<_, String>>()?,
+        obstacle_min_m: m.f64("obstacle_min_m")?,
+        obstacle_danger_m: m.f64("obstacle_danger_m")?,
+        vehicle_min_m: m.f64("vehicle_min_m")?,
+        vehicle_danger_m: m.f64("vehicle_danger_m")?,
+        formations: formations
+            .iter()
+            .map(|f| {
+                Ok(FormationInfo {
+                    offsets_m: f.vec3s("offsets_m")?,
+                    path_m: f.vec3s("path_m")?,
+                })
+            })
+            .collect::<Result<_, String>>()?,
+    })
+}
+
+/// The run's events (faults, hand-overs), which come with the summary at the end.
+fn events(m: &Msg) -> Result<Vec<Marker>, String> {
+    m.messages("events")?
+        .iter()
+        .map(|e| {
+            Ok(Marker {
+                t_s: e.f64("time_s")?,
+                label: e.string("what")?,
+            })
+        })
+        .collect()
+}
+
+fn push_state(d: &mut FigureData, m: &Msg, new_sample: bool) -> Result<(), String> {
+    if new_sample {
+        d.begin_sample(m.f64("t_s")?);
+    }
+    let (formation, slot) = (m.u32("formation")?, m.u32("slot")?);
+    d.push_vehicle(VehicleSample {
+        id: m.u32("vehicle")?,
+        formation,
+        slot,
+        slot_offset: m.vec3("slot_offset_m")?,
+        position: m.vec3("position_m")?,
+        attitude: m.vec3("attitude_rad")?,
+    });
+    Ok(())
+}
+
+fn push_plan(d: &mut FigureData, m: &Msg) -> Result<(), String> {
+    let outcome = usize::try_from(m.enum_number("outcome")?)
+        .ok()
+        .and_then(|k| Outcome::ALL.get(k));
+    if let (Some(o), Some(us)) = (outcome, m.opt_f64("solve_time_us")?) {
+        d.push_solve(SolveSample {
+            t_s: m.f64("t_s")?,
+            vehicle: m.u32("vehicle")?,
+            time_us: us,
+            outcome: o.outcome(),
+        });
+    }
+    Ok(())
+}
+
 /// Reads the figure series from a quadswarm MCAP file.
 pub fn read_mcap(path: &Path) -> Result<McapRead, McapReadError> {
     let input = |message: String| McapReadError::Input {
@@ -115,10 +140,10 @@ pub fn read_mcap(path: &Path) -> Result<McapRead, McapReadError> {
     let stream =
         mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
             .map_err(|e| input(format!("not a readable MCAP file: {e}")))?;
+    let mut schemas = Schemas::default();
     let mut data: Option<FigureData> = None;
     let mut truncated = None;
     let mut current_ns = None;
-    let bad = |topic: &str, e: serde_json::Error| format!("bad message on {topic}: {e}");
     for m in stream {
         let m = match m {
             Ok(m) => m,
@@ -128,28 +153,14 @@ pub fn read_mcap(path: &Path) -> Result<McapRead, McapReadError> {
             }
         };
         let t = m.channel.topic.as_str();
-        if t == "/scenario" {
-            let ctx: RunContext = serde_json::from_slice(&m.data).map_err(|e| input(bad(t, e)))?;
-            data.get_or_insert_with(|| FigureData::new(ctx));
-            continue;
-        }
-        if t == "/summary" {
-            // The run's events (faults, hand-overs) come with the summary at the end.
-            if let (Some(d), Ok(s)) = (data.as_mut(), serde_json::from_slice::<SummaryMsg>(&m.data))
-            {
-                d.events = s
-                    .events
-                    .into_iter()
-                    .map(|e| super::data::Marker {
-                        t_s: e.time_s,
-                        label: e.what,
-                    })
-                    .collect();
-            }
-            continue;
-        }
         let kind = topic(t);
-        if matches!(kind, Topic::Other) {
+        if matches!(kind, Topic::Other) && t != "/scenario" && t != "/summary" {
+            continue;
+        }
+        let msg = schemas.decode(&m.channel, &m.data).map_err(input)?;
+        if t == "/scenario" {
+            let ctx = context(&msg).map_err(|e| input(format!("/scenario: {e}")))?;
+            data.get_or_insert_with(|| FigureData::new(ctx));
             continue;
         }
         let Some(d) = data.as_mut() else {
@@ -157,47 +168,22 @@ pub fn read_mcap(path: &Path) -> Result<McapRead, McapReadError> {
                 "no /scenario message before the samples: not written by this version of quadswarm (re-record the run)".into(),
             ));
         };
-        match kind {
+        let r = match kind {
             Topic::State => {
-                let s: State = serde_json::from_slice(&m.data).map_err(|e| input(bad(t, e)))?;
-                if current_ns != Some(m.log_time) {
-                    current_ns = Some(m.log_time);
-                    d.begin_sample(s.t_s);
-                }
-                let (formation, slot) = (s.formation.unwrap_or(NO_SLOT), s.slot.unwrap_or(NO_SLOT));
-                let slot_offset = s.slot_offset_m.unwrap_or_else(|| {
-                    d.context
-                        .formations
-                        .get(formation as usize)
-                        .and_then(|f| f.offsets_m.get(slot as usize).copied())
-                        .unwrap_or(DVec3::NAN)
-                });
-                d.push_vehicle(VehicleSample {
-                    id: s.vehicle,
-                    formation,
-                    slot,
-                    slot_offset,
-                    position: s.position_m,
-                    attitude: s.attitude_rad,
-                });
+                let new_sample = current_ns != Some(m.log_time);
+                current_ns = Some(m.log_time);
+                push_state(d, &msg, new_sample)
             }
-            Topic::Setpoint => {
-                let s: Setpoint = serde_json::from_slice(&m.data).map_err(|e| input(bad(t, e)))?;
-                d.set_setpoint(s.vehicle, s.attitude_setpoint_rad, s.reference_position_m);
-            }
-            Topic::Plan => {
-                let p: PlanMsg = serde_json::from_slice(&m.data).map_err(|e| input(bad(t, e)))?;
-                if let (Some(o), Some(us)) = (outcome(&p.outcome), p.solve_time_us) {
-                    d.push_solve(SolveSample {
-                        t_s: p.t_s,
-                        vehicle: p.vehicle,
-                        time_us: us,
-                        outcome: o,
-                    });
-                }
-            }
-            Topic::Other => {}
-        }
+            Topic::Setpoint => (|| {
+                let v = msg.u32("vehicle")?;
+                let att = msg.vec3("attitude_setpoint_rad")?;
+                d.set_setpoint(v, att, msg.vec3("reference_position_m")?);
+                Ok(())
+            })(),
+            Topic::Plan => push_plan(d, &msg),
+            Topic::Other => events(&msg).map(|e| d.events = e),
+        };
+        r.map_err(|e| input(format!("{t}: {e}")))?;
     }
     let Some(mut data) = data else {
         return Err(input(

@@ -7,6 +7,8 @@ pub mod data;
 pub mod derive;
 #[cfg(feature = "mcap")]
 mod from_mcap;
+#[cfg(feature = "mcap")]
+mod proto;
 mod series;
 mod solve_time;
 mod sweep;

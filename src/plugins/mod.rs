@@ -19,7 +19,7 @@ pub use planner::{DirectTrackingPlugin, PlannerPlugin, builtin_terms};
 #[cfg(feature = "figures")]
 pub use recording::FiguresPlugin;
 #[cfg(feature = "mcap")]
-pub use recording::McapPlugin;
+pub use recording::FoxglovePlugin;
 #[cfg(feature = "rerun")]
 pub use recording::RerunPlugin;
 pub use scenario::ScenarioPlugin;

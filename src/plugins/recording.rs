@@ -9,17 +9,17 @@ use bevy_ecs::prelude::*;
 use super::schedule::{SimStep, SimSystems};
 use crate::recording::{RecordRate, on_record_tick};
 
-/// Records to MCAP (Foxglove schemas) at the record rate.
+/// Records to MCAP and serves the live view (Foxglove SDK) at the record rate.
 #[cfg(feature = "mcap")]
-pub struct McapPlugin {
-    sink: Mutex<Option<crate::systems::record_mcap::McapSink>>,
+pub struct FoxglovePlugin {
+    sink: Mutex<Option<crate::systems::record_foxglove::FoxgloveSink>>,
     rate: RecordRate,
 }
 
 #[cfg(feature = "mcap")]
-impl McapPlugin {
+impl FoxglovePlugin {
     /// A plugin that will own `sink` and sample every `rate.every` ticks.
-    pub fn new(sink: crate::systems::record_mcap::McapSink, rate: RecordRate) -> Self {
+    pub fn new(sink: crate::systems::record_foxglove::FoxgloveSink, rate: RecordRate) -> Self {
         Self {
             sink: Mutex::new(Some(sink)),
             rate,
@@ -28,16 +28,16 @@ impl McapPlugin {
 }
 
 #[cfg(feature = "mcap")]
-impl Plugin for McapPlugin {
+impl Plugin for FoxglovePlugin {
     fn build(&self, app: &mut App) {
         if let Some(sink) = self.sink.lock().unwrap_or_else(|p| p.into_inner()).take() {
             app.insert_resource(sink);
         }
         app.insert_resource(self.rate).add_systems(
             SimStep,
-            crate::systems::record_mcap::record_mcap
+            crate::systems::record_foxglove::record_foxglove
                 .run_if(
-                    resource_exists::<crate::systems::record_mcap::McapSink>
+                    resource_exists::<crate::systems::record_foxglove::FoxgloveSink>
                         .and_then(on_record_tick),
                 )
                 .in_set(SimSystems::Record),

@@ -1,12 +1,12 @@
-//! Recording options shared by the rerun and MCAP sinks.
+//! Recording options shared by the sinks (rerun; MCAP and the live view through the Foxglove
+//! SDK; figures), the sample they are handed, and the scenario facts a recording carries.
 
 mod context;
 #[cfg(feature = "mcap")]
-pub mod mcap_writer;
+pub mod foxglove;
 #[cfg(feature = "rerun")]
 pub mod rerun_logger;
-#[cfg(feature = "mcap")]
-pub mod schemas;
+pub mod sample;
 
 pub use context::{FormationInfo, ObstacleInfo, RunContext};
 
@@ -16,8 +16,11 @@ use bevy_ecs::prelude::*;
 
 use crate::resources::SimClock;
 
-/// What to record and where. The CLI's `--rrd`, `--spawn`, `--connect`, `--mcap` and
-/// `--record-hz` map onto these fields.
+/// Default address of the live view (`--foxglove` without a value): Foxglove's own default.
+pub const FOXGLOVE_DEFAULT_ADDR: &str = "127.0.0.1:8765";
+
+/// What to record and where. The CLI's `--rrd`, `--spawn`, `--connect`, `--mcap`,
+/// `--foxglove`, `--realtime` and `--record-hz` map onto these fields.
 #[derive(Debug, Clone)]
 pub struct RecordOptions {
     /// Write a rerun recording (.rrd) here.
@@ -28,6 +31,11 @@ pub struct RecordOptions {
     pub connect: Option<String>,
     /// Write an MCAP file here.
     pub mcap: Option<PathBuf>,
+    /// Serve the live view (Foxglove WebSocket protocol) on this address (port 0: any free
+    /// port; [`crate::sim::Simulation::live_addr`] tells which).
+    pub foxglove: Option<std::net::SocketAddr>,
+    /// Pace the run to real time (simulated time never ahead of wall time).
+    pub realtime: bool,
     /// Samples per simulated second. Default 50.
     pub hz: f64,
     /// Draw the obstacles' danger shells (l_D) in rerun. Default true.
@@ -45,6 +53,8 @@ impl Default for RecordOptions {
             spawn: false,
             connect: None,
             mcap: None,
+            foxglove: None,
+            realtime: false,
             hz: 50.0,
             danger_shells: true,
             figures: None,
@@ -60,6 +70,7 @@ impl RecordOptions {
             || self.spawn
             || self.connect.is_some()
             || self.mcap.is_some()
+            || self.foxglove.is_some()
             || self.figures.is_some()
     }
 
@@ -97,6 +108,14 @@ pub enum RecordError {
     Figures {
         /// The folder.
         dir: String,
+        /// What failed.
+        message: String,
+    },
+    /// The live view's server could not listen on its address (exit code 2).
+    #[error("--foxglove {addr}: cannot serve the live view: {message}")]
+    Live {
+        /// The address asked for.
+        addr: String,
         /// What failed.
         message: String,
     },

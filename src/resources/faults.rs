@@ -31,6 +31,7 @@ pub struct ActiveFaults {
 
 /// Something that happened during the run.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[cfg_attr(feature = "mcap", derive(foxglove::Encode))]
 pub struct Event {
     /// When [s].
     pub time_s: f64,

@@ -21,11 +21,12 @@ pub mod exchange;
 pub mod faults;
 pub mod lower_layer;
 pub mod monitor;
+pub mod pace;
 pub mod planner;
 #[cfg(feature = "figures")]
 pub mod record_figures;
 #[cfg(feature = "mcap")]
-pub mod record_mcap;
+pub mod record_foxglove;
 #[cfg(feature = "rerun")]
 pub mod record_rerun;
 pub mod reference;

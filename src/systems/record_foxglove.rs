@@ -1,5 +1,5 @@
-//! The MCAP sink: snapshots every vehicle at the record rate and hands the snapshot to the
-//! writer thread (`recording::mcap_writer`), which formats and compresses it.
+//! The Foxglove sink (MCAP file, live view): snapshots every vehicle at the record rate and
+//! hands the snapshot to the writer thread (`recording::foxglove`), which encodes and logs it.
 
 use std::sync::{Arc, Mutex};
 
@@ -10,34 +10,47 @@ use crate::components::{
     AttitudeSetpoint, Formation, MemberOf, Plan, PlannerStats, PlannerTermCosts, RigidBody,
     RotorCommand, RotorSpeeds, TrackingReference, VehicleId,
 };
-use crate::recording::mcap_writer::{PlanSnapshot, Sample, VehicleSnapshot, WriterThread};
+use crate::recording::foxglove::{Targets, WriterThread};
+use crate::recording::sample::{PlanSnapshot, Sample, VehicleSnapshot};
 use crate::recording::{PlanTicks, RecordError, RunContext, sample_time_ns};
 use crate::resources::{PlannerTerms, SimClock};
 use crate::summary::Summary;
 
-/// The open MCAP file. Errors are kept and reported by [`McapSink::finish`]; a failed write
-/// never stops the simulation.
+/// The open MCAP file and live server. Errors are kept and reported by
+/// [`FoxgloveSink::finish`]; a failed write never stops the simulation.
 #[derive(Resource)]
-pub struct McapSink {
+pub struct FoxgloveSink {
     path: String,
     writer: Mutex<WriterThread>,
     error: Mutex<Option<String>>,
 }
 
-impl McapSink {
-    /// Creates the file, its schemas and shared channels, writes the run context
-    /// (`/scenario`) and the static obstacles (with danger shells of `danger_m`, if positive),
-    /// and starts the writer thread.
+impl FoxgloveSink {
+    /// Opens the targets, logs the run context (`/scenario`) and the static obstacles (with
+    /// danger shells of `danger_m`, if positive), and starts the writer thread.
     pub fn create(
-        path: &std::path::Path,
+        targets: &Targets,
         context: &RunContext,
         danger_m: f64,
     ) -> Result<Self, RecordError> {
+        let path = match (&targets.mcap, targets.live) {
+            (Some(p), _) => p.display().to_string(),
+            (None, Some(a)) => format!("ws://{a}"),
+            (None, None) => String::new(),
+        };
         Ok(Self {
-            path: path.display().to_string(),
-            writer: Mutex::new(WriterThread::create(path, context, danger_m)?),
+            path,
+            writer: Mutex::new(WriterThread::create(targets, context, danger_m)?),
             error: Mutex::new(None),
         })
+    }
+
+    /// The live server's address, when there is one.
+    pub fn live_addr(&self) -> Option<std::net::SocketAddr> {
+        self.writer
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .live_addr()
     }
 
     fn fail(&self, e: impl std::fmt::Display) {
@@ -47,15 +60,14 @@ impl McapSink {
         }
     }
 
-    /// Waits for the queued samples, writes the summary message, then the summary section and
-    /// indexes, and closes the file.
+    /// Waits for the queued samples, logs the summary message, writes the summary section and
+    /// indexes, closes the file and stops the server.
     pub fn finish(&self, summary: &Summary) -> Result<(), RecordError> {
-        let value = serde_json::to_value(summary).unwrap_or(serde_json::Value::Null);
         let result = self
             .writer
             .lock()
             .unwrap_or_else(|p| p.into_inner())
-            .finish(value);
+            .finish(summary.clone());
         let err = |message: String| RecordError::Mcap {
             path: self.path.clone(),
             message,
@@ -84,20 +96,20 @@ type VehicleRow<'a> = (
 
 /// What the system remembers between samples.
 #[derive(Default)]
-pub struct McapSeen {
+pub struct FoxgloveSeen {
     plans: PlanTicks,
     term_names: Option<Arc<[String]>>,
 }
 
 /// Snapshots every vehicle (state, set-points, the plans made since the last sample) and
 /// queues the snapshot for the writer thread.
-pub fn record_mcap(
+pub fn record_foxglove(
     clock: Res<SimClock>,
-    sink: Res<McapSink>,
+    sink: Res<FoxgloveSink>,
     terms: Option<Res<PlannerTerms>>,
     vehicles: Query<VehicleRow>,
     formations: Query<&Formation>,
-    mut seen: Local<McapSeen>,
+    mut seen: Local<FoxgloveSeen>,
 ) {
     let seen = &mut *seen;
     let names = seen
@@ -152,6 +164,6 @@ pub fn record_mcap(
         .unwrap_or_else(|p| p.into_inner())
         .send(sample);
     if !sent {
-        sink.fail("the MCAP writer stopped early");
+        sink.fail("the Foxglove writer stopped early");
     }
 }
