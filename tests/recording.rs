@@ -27,6 +27,7 @@ fn read_mcap(
     let mut times: BTreeMap<String, Vec<u64>> = BTreeMap::new();
     let mut schemas: BTreeMap<String, String> = BTreeMap::new();
     let mut summary = None;
+    let mut descriptors = BTreeMap::<u16, prost_reflect::MessageDescriptor>::new();
     for msg in mcap::MessageStream::new(bytes).expect("valid MCAP") {
         let msg = msg.expect("message decodes");
         let topic = msg.channel.topic.clone();
@@ -37,11 +38,13 @@ fn read_mcap(
             .as_ref()
             .expect("every channel has a schema");
         assert_eq!(schema.encoding, "protobuf", "{topic}");
-        let pool = prost_reflect::DescriptorPool::decode(schema.data.as_ref())
-            .unwrap_or_else(|e| panic!("{topic}: schema is not a FileDescriptorSet: {e}"));
-        let desc = pool
-            .get_message_by_name(&schema.name)
-            .unwrap_or_else(|| panic!("{topic}: schema {} is not in its set", schema.name));
+        let desc = descriptors.entry(schema.id).or_insert_with(|| {
+            let pool = prost_reflect::DescriptorPool::decode(schema.data.as_ref())
+                .unwrap_or_else(|e| panic!("{topic}: schema is not a FileDescriptorSet: {e}"));
+            pool.get_message_by_name(&schema.name)
+                .unwrap_or_else(|| panic!("{topic}: schema {} is not in its set", schema.name))
+        });
+        let desc = desc.clone();
         let value = prost_reflect::DynamicMessage::decode(desc, msg.data.as_ref())
             .unwrap_or_else(|e| panic!("{topic}: message does not decode: {e}"));
         if topic == "/summary" {

@@ -1,9 +1,12 @@
 //! Recording options shared by the sinks (rerun; MCAP and the live view through the Foxglove
 //! SDK; figures), the sample they are handed, and the scenario facts a recording carries.
 
+pub mod batch;
 mod context;
 #[cfg(feature = "mcap")]
 pub mod foxglove;
+#[cfg(feature = "rerun")]
+mod rerun_columns;
 #[cfg(feature = "rerun")]
 pub mod rerun_logger;
 pub mod sample;

@@ -10,6 +10,8 @@ use std::thread::JoinHandle;
 use glam::DVec3;
 use rerun::RecordingStream;
 
+use super::batch::{Batcher, QUEUE_BATCHES};
+use super::rerun_columns::{Columns, FLUSH_SAMPLES, FLUSH_WALL_S};
 use crate::mpc::planner::SphereObstacle;
 use crate::mpc::quadrotor::QuadState;
 
@@ -20,8 +22,6 @@ const TRAIL_EVERY: u64 = 5;
 /// beyond it the plots show swarm aggregates (and leaders' attitude), which stay readable and
 /// keep recording cheap.
 pub const PER_VEHICLE_UP_TO: usize = 8;
-/// Samples that may wait for the logger before the simulation waits for it.
-const QUEUE: usize = 32;
 
 /// One vehicle at one sample.
 #[derive(Debug, Clone)]
@@ -101,10 +101,12 @@ struct Logger {
     planner_seen: (u64, f64, u64),
     term_paths: Vec<String>,
     samples: u64,
+    /// The time series (scalars, poses), sent as columns every [`FLUSH_SAMPLES`] samples.
+    columns: Columns,
 }
 
 enum Job {
-    Sample(Box<RerunSample>),
+    Samples(Vec<RerunSample>),
     Finish,
 }
 
@@ -112,6 +114,7 @@ enum Job {
 pub struct RerunThread {
     /// The stream (file, viewer, or memory), for flushing.
     pub stream: RecordingStream,
+    batch: Batcher<RerunSample>,
     tx: Option<SyncSender<Job>>,
     worker: Option<JoinHandle<()>>,
 }
@@ -130,27 +133,40 @@ impl RerunThread {
             planner_seen: (0, 0.0, 0),
             term_paths: Vec::new(),
             samples: 0,
+            columns: Columns::default(),
         };
-        let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE);
+        let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE_BATCHES);
         let worker = std::thread::Builder::new()
             .name("quadswarm-rerun".into())
             .spawn(move || logger.serve(rx))?;
         Ok(Self {
             stream: rec,
+            batch: Batcher::default(),
             tx: Some(tx),
             worker: Some(worker),
         })
     }
 
-    /// Queues a sample, waiting while the queue is full; false when the logger has stopped.
-    pub fn send(&self, sample: RerunSample) -> bool {
+    /// Queues a sample (in batches), waiting while the queue is full; false when the logger
+    /// has stopped.
+    pub fn send(&mut self, sample: RerunSample) -> bool {
+        match self.batch.push(sample) {
+            Some(batch) => self.send_batch(batch),
+            None => self.tx.is_some(),
+        }
+    }
+
+    fn send_batch(&self, batch: Vec<RerunSample>) -> bool {
         self.tx
             .as_ref()
-            .is_some_and(|tx| tx.send(Job::Sample(Box::new(sample))).is_ok())
+            .is_some_and(|tx| tx.send(Job::Samples(batch)).is_ok())
     }
 
     /// Logs what is queued, ends the thread and flushes the stream.
     pub fn finish(&mut self) -> Result<(), String> {
+        if let Some(batch) = self.batch.take() {
+            self.send_batch(batch);
+        }
         if let Some(tx) = self.tx.take() {
             let _ = tx.send(Job::Finish);
         }
@@ -165,6 +181,9 @@ impl RerunThread {
 
 impl Drop for RerunThread {
     fn drop(&mut self) {
+        if let Some(batch) = self.batch.take() {
+            self.send_batch(batch);
+        }
         self.tx.take();
         if let Some(w) = self.worker.take() {
             let _ = w.join();
@@ -186,12 +205,27 @@ fn role_color(slot: usize) -> rerun::Color {
 
 impl Logger {
     fn serve(mut self, rx: Receiver<Job>) {
+        let mut flushed = std::time::Instant::now();
         for job in rx {
             match job {
-                Job::Sample(s) => self.log(&s),
+                Job::Samples(batch) => {
+                    for s in &batch {
+                        self.log(s);
+                        if self.samples.is_multiple_of(FLUSH_SAMPLES) {
+                            self.columns.flush(&self.rec);
+                            flushed = std::time::Instant::now();
+                        }
+                    }
+                    if flushed.elapsed().as_secs_f64() >= FLUSH_WALL_S {
+                        self.columns.flush(&self.rec);
+                        flushed = std::time::Instant::now();
+                    }
+                }
                 Job::Finish => break,
             }
         }
+        // Finished or dropped: what is buffered is sent either way.
+        self.columns.flush(&self.rec);
     }
 
     fn ensure(&mut self, id: u32) {
@@ -235,7 +269,7 @@ impl Logger {
             }
         }
         for r in rows {
-            self.vehicle(&rec, r, per_vehicle);
+            self.vehicle(&rec, r, per_vehicle, s.t_s);
             let p = &r.state.position;
             if trail_now {
                 let trail = &mut self.trails[r.id as usize];
@@ -255,14 +289,15 @@ impl Logger {
                 .map(|l| (*p - (l + r.slot_offset)).length());
             if per_vehicle {
                 let paths = self.paths[r.id as usize].as_ref().expect("ensured");
+                let (c, t) = (&mut self.columns, s.t_s);
                 if clearance.is_finite() {
-                    let _ = rec.log(paths.clearance.as_str(), &rerun::Scalars::single(clearance));
+                    c.scalars(&paths.clearance, t, &[clearance]);
                 }
                 if r.nearest_m.is_finite() {
-                    let _ = rec.log(paths.nearest.as_str(), &rerun::Scalars::single(r.nearest_m));
+                    c.scalars(&paths.nearest, t, &[r.nearest_m]);
                 }
                 if let Some(e) = formation_error {
-                    let _ = rec.log(paths.formation_error.as_str(), &rerun::Scalars::single(e));
+                    c.scalars(&paths.formation_error, t, &[e]);
                 }
             }
             min_clear = min_clear.min(clearance);
@@ -270,7 +305,7 @@ impl Logger {
             max_form = max_form.max(formation_error.unwrap_or(0.0));
         }
         if !per_vehicle {
-            swarm_bodies(&rec, rows);
+            swarm_bodies(&mut self.columns, s.t_s, rows);
         }
         if trail_now {
             let strips: Vec<Vec<[f32; 3]>> = rows
@@ -291,24 +326,21 @@ impl Logger {
                     .with_colors([rerun::Color::from_rgb(250, 200, 30)]),
             );
         }
-        self.distances(&rec, s, per_vehicle, (min_clear, min_near, max_form));
-        formation_links(&rec, s);
+        self.distances(s, per_vehicle, (min_clear, min_near, max_form));
+        formation_links(&mut self.columns, s);
         self.planner_series(&rec, s);
         self.contacts(&rec, s);
     }
 
     /// A vehicle's pose and body (few vehicles) and its attitude series (few, or a leader).
-    fn vehicle(&mut self, rec: &RecordingStream, r: &RerunVehicle, per_vehicle: bool) {
+    fn vehicle(&mut self, rec: &RecordingStream, r: &RerunVehicle, per_vehicle: bool, t_s: f64) {
         self.ensure(r.id);
         let k = r.id as usize;
         let paths = self.paths[k].as_ref().expect("ensured");
         let s = &r.state;
         if per_vehicle {
             let q = s.orientation().as_quat();
-            let _ = rec.log(
-                paths.pose.as_str(),
-                &rerun::Transform3D::from_translation_rotation(f3(s.position), q),
-            );
+            self.columns.pose(&paths.pose, t_s, f3(s.position), q);
             if !self.logged_bodies[k] {
                 let arms = rerun::Boxes3D::from_centers_and_half_sizes(
                     [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
@@ -345,14 +377,13 @@ impl Logger {
                 r.attitude_setpoint.y,
             ]
             .map(f64::to_degrees);
-            let _ = rec.log(paths.attitude.as_str(), &rerun::Scalars::new(a));
+            self.columns.scalars(&paths.attitude, t_s, &a);
         }
     }
 
     /// Pair distances (few vehicles) or the swarm's minima and maximum formation error.
     fn distances(
         &mut self,
-        rec: &RecordingStream,
         s: &RerunSample,
         per_vehicle: bool,
         (min_clear, min_near, max_form): (f64, f64, f64),
@@ -363,51 +394,36 @@ impl Logger {
                 for j in i + 1..rows.len() {
                     let d = (rows[i].state.position - rows[j].state.position).length();
                     let path = self.pair_path(rows[i].id, rows[j].id).to_string();
-                    let _ = rec.log(path, &rerun::Scalars::single(d));
+                    self.columns.scalars(&path, s.t_s, &[d]);
                 }
             }
             return;
         }
+        let (c, t) = (&mut self.columns, s.t_s);
         if min_clear.is_finite() {
-            let _ = rec.log(
-                "plots/obstacle_clearance_m/swarm_min",
-                &rerun::Scalars::single(min_clear),
-            );
+            c.scalars("plots/obstacle_clearance_m/swarm_min", t, &[min_clear]);
         }
         if min_near.is_finite() {
-            let _ = rec.log(
-                "plots/nearest_vehicle_m/swarm_min",
-                &rerun::Scalars::single(min_near),
-            );
+            c.scalars("plots/nearest_vehicle_m/swarm_min", t, &[min_near]);
         }
-        let _ = rec.log(
-            "plots/formation_error_m/swarm_max",
-            &rerun::Scalars::single(max_form),
-        );
+        c.scalars("plots/formation_error_m/swarm_max", t, &[max_form]);
     }
 
     /// Mean solve time since the last sample, fallbacks, and the terms' costs.
     fn planner_series(&mut self, rec: &RecordingStream, s: &RerunSample) {
         let (solves, total_s, fallbacks) = s.planner;
         let (s0, t0, _) = self.planner_seen;
+        let (c, t) = (&mut self.columns, s.t_s);
         if solves > s0 {
             let mean_us = (total_s - t0) * 1e6 / (solves - s0) as f64;
-            let _ = rec.log(
-                "plots/planner/mean_solve_time_us",
-                &rerun::Scalars::single(mean_us),
-            );
+            c.scalars("plots/planner/mean_solve_time_us", t, &[mean_us]);
         }
-        let _ = rec.log(
-            "plots/planner/fallbacks",
-            &rerun::Scalars::single(fallbacks as f64),
-        );
+        c.scalars("plots/planner/fallbacks", t, &[fallbacks as f64]);
         self.planner_seen = s.planner;
         if let Some(slack) = &s.slack_m {
             for (kind, v) in crate::components::RowKind::NAMES.iter().zip(slack) {
-                let _ = rec.log(
-                    format!("plots/planner/slack_m/{kind}"),
-                    &rerun::Scalars::single(*v),
-                );
+                let path = format!("plots/planner/slack_m/{kind}");
+                self.columns.scalars(&path, s.t_s, &[*v]);
             }
             if slack[0] > 0.01 {
                 let _ = rec.log(
@@ -428,7 +444,7 @@ impl Logger {
                     .collect();
             }
             for (path, v) in self.term_paths.iter().zip(sums) {
-                let _ = rec.log(path.as_str(), &rerun::Scalars::single(*v));
+                self.columns.scalars(path, s.t_s, &[*v]);
             }
         }
     }
@@ -456,31 +472,20 @@ impl Logger {
 }
 
 /// A swarm: every body in one batch (box per vehicle, rotated; up-axis arrows).
-fn swarm_bodies(rec: &RecordingStream, rows: &[RerunVehicle]) {
+fn swarm_bodies(columns: &mut Columns, t_s: f64, rows: &[RerunVehicle]) {
     let centers: Vec<[f32; 3]> = rows.iter().map(|r| f3(r.state.position)).collect();
-    let quats: Vec<rerun::Quaternion> = rows
+    let quats = rows
         .iter()
-        .map(|r| rerun::Quaternion::from(r.state.orientation().as_quat()))
-        .collect();
-    let ups: Vec<[f32; 3]> = rows
+        .map(|r| rerun::Quaternion::from(r.state.orientation().as_quat()));
+    let ups = rows
         .iter()
-        .map(|r| f3(r.state.orientation() * DVec3::new(0.0, 0.0, 0.35)))
-        .collect();
-    let colors: Vec<rerun::Color> = rows.iter().map(|r| role_color(r.slot)).collect();
-    let _ = rec.log(
-        "world/swarm/bodies",
-        &rerun::Boxes3D::from_centers_and_half_sizes(centers.clone(), [[0.21, 0.21, 0.03]])
-            .with_quaternions(quats)
-            .with_colors(colors),
-    );
-    let _ = rec.log(
-        "world/swarm/up",
-        &rerun::Arrows3D::from_vectors(ups).with_origins(centers),
-    );
+        .map(|r| f3(r.state.orientation() * DVec3::new(0.0, 0.0, 0.35)));
+    let colors = rows.iter().map(|r| role_color(r.slot));
+    columns.swarm(t_s, &centers, quats, colors, ups);
 }
 
 /// Each formation's leader-to-follower links and its current reference point.
-fn formation_links(rec: &RecordingStream, s: &RerunSample) {
+fn formation_links(columns: &mut Columns, s: &RerunSample) {
     for f in 0..s.formations {
         let members: Vec<&RerunVehicle> = s.vehicles.iter().filter(|r| r.formation == f).collect();
         let Some(leader) = members.iter().find(|r| r.slot == 0) else {
@@ -492,14 +497,9 @@ fn formation_links(rec: &RecordingStream, s: &RerunSample) {
             .filter(|r| r.slot != 0)
             .map(|r| vec![lp, f3(r.state.position)])
             .collect();
-        let _ = rec.log(
-            format!("world/formations/{f}/links"),
-            &rerun::LineStrips3D::new(strips)
-                .with_colors([rerun::Color::from_unmultiplied_rgba(200, 200, 200, 120)]),
-        );
-        let _ = rec.log(
-            format!("world/reference/{f}/now"),
-            &rerun::Points3D::new([f3(leader.reference)]).with_radii([0.08]),
-        );
+        let color = rerun::Color::from_unmultiplied_rgba(200, 200, 200, 120);
+        columns.strips(&format!("world/formations/{f}/links"), s.t_s, strips, color);
+        let now = f3(leader.reference);
+        columns.point(&format!("world/reference/{f}/now"), s.t_s, now, 0.08);
     }
 }

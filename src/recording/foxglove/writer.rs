@@ -17,6 +17,7 @@ use foxglove::{Channel, ChannelId, Context, Encode, McapWriteOptions, McapWriter
 use super::live::LiveServer;
 use super::messages::{Plan, Scenario, Setpoint, VehicleState};
 use super::scene;
+use crate::recording::batch::{Batcher, QUEUE_BATCHES};
 use crate::recording::sample::Sample;
 use crate::recording::{RecordError, RunContext};
 use crate::summary::Summary;
@@ -25,8 +26,6 @@ use crate::summary::Summary;
 const FLUSH_WALL_S: f64 = 0.5;
 /// Longest stretch of simulated time between chunk flushes [s].
 const FLUSH_SIM_S: f64 = 1.0;
-/// Samples that may wait for the writer before the simulation waits for it.
-const QUEUE: usize = 32;
 
 /// Where the samples go.
 #[derive(Debug, Clone, Default)]
@@ -38,7 +37,7 @@ pub struct Targets {
 }
 
 enum Job {
-    Sample(Box<Sample>),
+    Samples(Vec<Sample>),
     Finish(Box<Summary>),
 }
 
@@ -77,6 +76,7 @@ struct Writer {
 
 /// The writer thread and the queue feeding it.
 pub struct WriterThread {
+    batch: Batcher<Sample>,
     tx: Option<SyncSender<Job>>,
     worker: Option<JoinHandle<Result<(), String>>>,
     live_addr: Option<SocketAddr>,
@@ -147,12 +147,13 @@ impl WriterThread {
         };
         w.scenario.log_with_time(&w.statics.scenario, 0u64);
         w.obstacles.log_with_time(&w.statics.obstacles, 0u64);
-        let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE);
+        let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE_BATCHES);
         let worker = std::thread::Builder::new()
             .name("quadswarm-foxglove".into())
             .spawn(move || w.serve(rx))
             .map_err(|e| RecordError::Option(format!("cannot start the writer thread: {e}")))?;
         Ok(Self {
+            batch: Batcher::default(),
             tx: Some(tx),
             worker: Some(worker),
             live_addr,
@@ -164,16 +165,26 @@ impl WriterThread {
         self.live_addr
     }
 
-    /// Queues a sample, waiting while the queue is full; false when the writer has stopped
-    /// (its error comes from [`WriterThread::finish`]).
-    pub fn send(&self, sample: Sample) -> bool {
+    /// Queues a sample (in batches), waiting while the queue is full; false when the writer
+    /// has stopped (its error comes from [`WriterThread::finish`]).
+    pub fn send(&mut self, sample: Sample) -> bool {
+        match self.batch.push(sample) {
+            Some(batch) => self.send_batch(batch),
+            None => self.tx.is_some(),
+        }
+    }
+
+    fn send_batch(&self, batch: Vec<Sample>) -> bool {
         self.tx
             .as_ref()
-            .is_some_and(|tx| tx.send(Job::Sample(Box::new(sample))).is_ok())
+            .is_some_and(|tx| tx.send(Job::Samples(batch)).is_ok())
     }
 
     /// Logs the summary message, closes the file, stops the server and ends the thread.
     pub fn finish(&mut self, summary: Summary) -> Result<(), String> {
+        if let Some(batch) = self.batch.take() {
+            self.send_batch(batch);
+        }
         let Some(tx) = self.tx.take() else {
             return Err("already finished".into());
         };
@@ -191,6 +202,9 @@ impl Drop for WriterThread {
     /// Without `finish` (a panic upstream, a forgotten call) the file is still closed
     /// properly, without the summary message.
     fn drop(&mut self) {
+        if let Some(batch) = self.batch.take() {
+            self.send_batch(batch);
+        }
         self.tx.take();
         if let Some(w) = self.worker.take() {
             let _ = w.join();
@@ -224,7 +238,7 @@ impl Writer {
         let mut summary = None;
         for job in rx {
             match job {
-                Job::Sample(s) => self.write_sample(&s),
+                Job::Samples(batch) => batch.iter().for_each(|s| self.write_sample(s)),
                 Job::Finish(v) => {
                     summary = Some(v);
                     break;
@@ -274,17 +288,19 @@ impl Writer {
         self.serve_late_subscribers();
         let (ns, t) = (sample.ns, sample.t_s);
         let names = &sample.term_names;
+        // Encoding is skipped on channels nobody listens to (a live view without clients);
+        // with a file every channel has a sink, and asking costs a lookup per message.
+        let file = self.mcap.is_some();
         for v in &sample.vehicles {
             let ch = self.channels(v.id);
-            // Encoding is skipped on channels nobody listens to (a live view without clients).
-            if ch.state.has_sinks() {
+            if file || ch.state.has_sinks() {
                 ch.state.log_with_time(&VehicleState::of(v, t), ns);
             }
-            if ch.setpoint.has_sinks() {
+            if file || ch.setpoint.has_sinks() {
                 ch.setpoint.log_with_time(&Setpoint::of(v, t), ns);
             }
             if let Some(p) = &v.plan
-                && ch.plan.has_sinks()
+                && (file || ch.plan.has_sinks())
             {
                 ch.plan.log_with_time(&Plan::of(v.id, p, names), ns);
             }
