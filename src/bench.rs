@@ -7,7 +7,7 @@ use crate::scenario::{FormationSection, Scenario, ScenarioError, ShapeKind, Shap
 use crate::sim::{SimOptions, Simulation};
 use crate::summary::Summary;
 
-/// A scaling case: `n` vehicles in formations of up to 50 (5 m grids), each formation in its
+/// A scaling case: `n` vehicles in formations of up to 50 (3 m grids), each formation in its
 /// own lane 45 m apart, flying 60 m along +x at 1.2 m/s past two spheres, constraint avoidance.
 pub fn swarm_scenario_toml(n: usize, duration_s: f64) -> String {
     let mut s = format!(

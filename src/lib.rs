@@ -27,14 +27,22 @@ pub mod summary;
 pub mod sweep;
 pub mod systems;
 
-/// The types most users need, the math types of the planner-term API among them.
+/// The types most users need: running a scenario, reading the swarm's state, writing a
+/// planner term or a system of one's own. Internals (the plan exchange board, solver state,
+/// scratch and per-tick metrics, controller state) stay in their modules.
 pub mod prelude {
-    pub use crate::components::*;
+    pub use crate::components::{
+        AttitudeMpcStats, AttitudeSetpoint, Disturbance, Formation, LayerStats, Lost, MemberOf,
+        Obstacle, Plan, PlannerStats, PositionMpcStats, QuadParams, Quadrotor, RigidBody,
+        RotorCommand, RotorSpeeds, RowKind, TrackingReference, VehicleId,
+    };
     pub use crate::mpc::planner::{
         PlannerParams, PlannerRole, PlannerTerm, QpBuilder, Quantity, TermContext,
     };
-    pub use crate::plugins::*;
-    pub use crate::resources::*;
+    pub use crate::plugins::{
+        AppPlannerTermsExt, CostTermPlugin, SimStep, SimSystems, SimulationPlugins,
+    };
+    pub use crate::resources::{Event, EventLog, ObstacleList, Parallelism, SimClock, SimRates};
     pub use crate::scenario::{Scenario, ScenarioError, ValidScenario};
     pub use crate::sim::{SimOptions, Simulation};
     pub use crate::summary::Summary;

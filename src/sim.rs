@@ -6,12 +6,8 @@ use std::time::{Duration, Instant};
 use bevy_app::prelude::*;
 use bevy_tasks::{ComputeTaskPool, TaskPoolBuilder};
 
-use crate::plugins::{
-    CollisionMonitorPlugin, DirectTrackingPlugin, DynamicsPlugin, LowerLayerPlugin, PlannerPlugin,
-    ScenarioPlugin, SimSchedulePlugin,
-};
 use crate::resources::{
-    ExtraPlannerTerms, Parallelism, PlannerTermRegistry, PlannerTerms, SimClock, SimRates,
+    ExtraPlannerTerms, Parallelism, PlannerTermRegistry, PlannerTerms, SimClock,
 };
 use crate::scenario::{ScenarioError, ValidScenario};
 use crate::summary::Summary;
@@ -100,26 +96,9 @@ impl Simulation {
         let dt = scenario.scenario.sim.dt_s;
         let mut app = App::empty();
         app.insert_resource(options.parallelism.unwrap_or_default());
-        app.add_plugins((
-            SimSchedulePlugin {
-                dt_s: dt,
-                rates: SimRates {
-                    attitude_every: r.attitude_every,
-                    position_every: r.position_every,
-                    planner_every: r.planner_every,
-                },
-            },
-            ScenarioPlugin(scenario.clone()),
-            LowerLayerPlugin,
-            DynamicsPlugin,
-            CollisionMonitorPlugin,
-            crate::plugins::FaultsPlugin,
-        ));
-        if scenario.scenario.planner.enabled {
-            app.add_plugins(PlannerPlugin);
-        } else {
-            app.add_plugins(DirectTrackingPlugin);
-        }
+        app.add_plugins(crate::plugins::SimulationPlugins {
+            scenario: scenario.clone(),
+        });
         let total_ticks = match options.duration_s {
             Some(d) => (d / dt).round() as u64,
             None => r.total_ticks,

@@ -4,6 +4,7 @@
 mod common;
 
 use quadswarm::prelude::*;
+use quadswarm::resources::CollisionConfig;
 
 fn run(v: &ValidScenario, exhaustive: bool) -> Summary {
     let mut sim = Simulation::new(v, &SimOptions::default()).expect("simulation builds");

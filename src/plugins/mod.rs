@@ -3,6 +3,7 @@
 mod cost_terms;
 mod dynamics;
 mod faults;
+mod group;
 mod lower_layer;
 mod monitor;
 mod planner;
@@ -13,6 +14,7 @@ mod schedule;
 pub use cost_terms::{AppPlannerTermsExt, CostTermPlugin};
 pub use dynamics::DynamicsPlugin;
 pub use faults::FaultsPlugin;
+pub use group::SimulationPlugins;
 pub use lower_layer::LowerLayerPlugin;
 pub use monitor::CollisionMonitorPlugin;
 pub use planner::{DirectTrackingPlugin, PlannerPlugin, builtin_terms};

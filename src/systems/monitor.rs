@@ -224,7 +224,8 @@ pub fn sample_flight_metrics(
     in_danger.clear();
     in_danger.extend(formations.iter().map(|(e, _)| (e, false)));
     in_danger.sort_unstable_by_key(|x| x.0);
-    // `nearest_m` comes from `detect_collisions` (same tick, same positions).
+    // `nearest_m` comes from `measure_separation`, which runs just before (same tick, same
+    // positions).
     for (id, body, member) in vehicles.iter() {
         let s = &body.0;
         if !s.is_finite() {
