@@ -6,13 +6,14 @@ use std::process::ExitCode;
 
 use quadswarm::bench;
 
-use crate::{bad_input, check_duration, check_threads};
+use super::args;
+use super::error::bad_input;
 
 /// Options of `bench`.
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
     /// Simulated seconds per case.
-    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true, value_parser = args::duration_s)]
     pub duration_s: f64,
     /// Vehicle counts of the lower-layer-only cases.
     #[arg(long, value_delimiter = ',', default_value = "3,50")]
@@ -21,7 +22,7 @@ pub struct BenchArgs {
     #[arg(long, value_name = "DIR")]
     pub paper: Option<PathBuf>,
     /// Worker threads (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = args::threads)]
     pub threads: Option<usize>,
     /// Full-stack scaling cases (vehicle counts), each in its own process so peak RSS is
     /// per case; replaces the lower-layer and paper cases.
@@ -71,9 +72,6 @@ pub fn bench(args: BenchArgs) -> ExitCode {
         }
     };
     if dense.dense {
-        if let Err(e) = check_threads(threads) {
-            return bad_input(e);
-        }
         return super::dense::dense(&dense, threads);
     }
     if let Some(n) = write_scenario {
@@ -84,9 +82,6 @@ pub fn bench(args: BenchArgs) -> ExitCode {
         }
         print!("{}", bench::swarm_scenario_toml(n, duration_s));
         return ExitCode::SUCCESS;
-    }
-    if let Err(e) = check_duration(Some(duration_s)).and(check_threads(threads)) {
-        return bad_input(e);
     }
     if let Some(bad) = scaling
         .iter()

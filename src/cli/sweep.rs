@@ -9,6 +9,8 @@ use std::sync::Mutex;
 
 use quadswarm::sweep::*;
 
+use super::error::bad_input;
+
 /// The sweep's command-line options.
 #[derive(clap::Args, Debug)]
 pub struct SweepArgs {
@@ -39,11 +41,6 @@ pub struct SweepArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
-}
-
-fn bad_input(msg: impl std::fmt::Display) -> ExitCode {
-    eprintln!("error: {msg}");
-    ExitCode::from(2)
 }
 
 fn spec(a: &SweepArgs) -> Result<SweepSpec, String> {
