@@ -42,7 +42,9 @@ pub mod prelude {
     pub use crate::plugins::{
         AppPlannerTermsExt, CostTermPlugin, SimStep, SimSystems, SimulationPlugins,
     };
-    pub use crate::resources::{Event, EventLog, ObstacleList, Parallelism, SimClock, SimRates};
+    pub use crate::resources::{
+        Event, EventLog, ObstacleList, Parallelism, PlannerTerms, SimClock, SimRates,
+    };
     pub use crate::scenario::{Scenario, ScenarioError, ValidScenario};
     pub use crate::sim::{SimOptions, Simulation};
     pub use crate::summary::Summary;

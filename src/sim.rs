@@ -231,14 +231,13 @@ impl Simulation {
                 mcap: opts.mcap.clone(),
                 live: opts.foxglove,
             };
-            let sink = crate::systems::record_foxglove::FoxgloveSink::create(
+            let sink = crate::recording::foxglove::FoxgloveSink::create(
                 &targets,
                 &crate::recording::RunContext::from_scenario(&self.scenario),
                 danger,
             )?;
             self.live_addr = sink.live_addr();
-            self.app
-                .add_plugins(crate::plugins::FoxglovePlugin::new(sink, rate));
+            self.add_sink(sink, rate);
         }
         if opts.realtime {
             self.pace_realtime();
@@ -259,10 +258,8 @@ impl Simulation {
                 size: opts.figure_size,
                 svg: true,
             };
-            let recorder =
-                crate::systems::record_figures::FigureRecorder::new(data, dir.clone(), options);
-            self.app
-                .add_plugins(crate::plugins::FiguresPlugin::new(recorder, rate));
+            let sink = crate::recording::FigureSink::new(data, dir.clone(), options);
+            self.add_sink(sink, rate);
         }
         #[cfg(not(feature = "figures"))]
         if opts.figures.is_some() {
@@ -277,6 +274,17 @@ impl Simulation {
             ));
         }
         Ok(())
+    }
+
+    /// Adds a recording sink (one of ours or one of one's own), sampled every `rate.every`
+    /// ticks (the first sink's rate holds for all). Call before the first step.
+    pub fn add_sink(
+        &mut self,
+        sink: impl crate::recording::Sink,
+        rate: crate::recording::RecordRate,
+    ) {
+        self.app
+            .add_plugins(crate::plugins::SinkPlugin::new(sink, rate));
     }
 
     /// Paces the run to the wall clock from the next tick on (`run --realtime`).
@@ -309,7 +317,7 @@ impl Simulation {
         danger_shells: bool,
         rate: crate::recording::RecordRate,
     ) -> Result<(), crate::recording::RecordError> {
-        use crate::systems::record_rerun::{RerunSink, log_static_scene, send_blueprint};
+        use crate::recording::{RerunSink, log_static_scene, send_blueprint};
         send_blueprint(&stream);
         let obstacles = crate::resources::ObstacleList(self.scenario.obstacles.clone());
         let paths: Vec<Vec<glam::DVec3>> = self
@@ -327,8 +335,7 @@ impl Simulation {
         let danger = danger_shells.then_some(self.scenario.planner.obstacle.danger_m);
         log_static_scene(&stream, &obstacles, danger, &paths);
         let sink = RerunSink::new(stream, &obstacles)?;
-        self.app
-            .add_plugins(crate::plugins::RerunPlugin::new(sink, rate));
+        self.add_sink(sink, rate);
         Ok(())
     }
 
@@ -337,47 +344,15 @@ impl Simulation {
     /// an interrupted run included; errors are returned, never ignored.
     pub fn finish(&mut self) -> (Summary, Vec<crate::recording::RecordError>) {
         let summary = self.summary();
-        #[allow(unused_mut, reason = "only pushed to when a sink feature is on")]
         let mut errors = Vec::new();
-        #[cfg(feature = "mcap")]
-        if let Some(sink) = self
+        let sinks = self
             .app
             .world_mut()
-            .remove_resource::<crate::systems::record_foxglove::FoxgloveSink>()
-        {
+            .remove_resource::<crate::systems::record::Sinks>()
+            .unwrap_or_default();
+        for sink in sinks.0 {
             if let Err(e) = sink.finish(&summary) {
                 errors.push(e);
-            }
-        }
-        #[cfg(feature = "rerun")]
-        if let Some(sink) = self
-            .app
-            .world_mut()
-            .remove_resource::<crate::systems::record_rerun::RerunSink>()
-        {
-            if let Err(e) = sink.finish() {
-                errors.push(e);
-            }
-        }
-        #[cfg(feature = "figures")]
-        if let Some(mut rec) = self
-            .app
-            .world_mut()
-            .remove_resource::<crate::systems::record_figures::FigureRecorder>()
-        {
-            if let Some(log) = self
-                .app
-                .world()
-                .get_resource::<crate::resources::EventLog>()
-            {
-                rec.sync_events(log);
-            }
-            rec.data.finish();
-            if let Err(e) = crate::figures::render(&rec.data, &rec.dir, &rec.options) {
-                errors.push(crate::recording::RecordError::Figures {
-                    dir: rec.dir.display().to_string(),
-                    message: e.to_string(),
-                });
             }
         }
         (summary, errors)
@@ -387,9 +362,14 @@ impl Simulation {
     /// up to the last sample; call before [`Simulation::finish`].
     #[cfg(feature = "figures")]
     pub fn figure_data(&self) -> Option<crate::figures::FigureData> {
-        self.app
+        let sinks = self
+            .app
             .world()
-            .get_resource::<crate::systems::record_figures::FigureRecorder>()
+            .get_resource::<crate::systems::record::Sinks>()?;
+        sinks
+            .0
+            .iter()
+            .find_map(|s| s.as_any().downcast_ref::<crate::recording::FigureSink>())
             .map(|r| {
                 let mut d = r.data.clone();
                 d.finish();

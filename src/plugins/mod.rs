@@ -18,11 +18,6 @@ pub use group::SimulationPlugins;
 pub use lower_layer::LowerLayerPlugin;
 pub use monitor::CollisionMonitorPlugin;
 pub use planner::{DirectTrackingPlugin, PlannerPlugin, builtin_terms};
-#[cfg(feature = "figures")]
-pub use recording::FiguresPlugin;
-#[cfg(feature = "mcap")]
-pub use recording::FoxglovePlugin;
-#[cfg(feature = "rerun")]
-pub use recording::RerunPlugin;
+pub use recording::SinkPlugin;
 pub use scenario::ScenarioPlugin;
 pub use schedule::{PositionControlSystems, SimSchedulePlugin, SimStep, SimSystems};

@@ -1,5 +1,6 @@
-//! Recording sinks as plugins: each takes an already opened sink (opening can fail; a plugin
-//! cannot report errors) and registers its system in the `Record` set at the record rate.
+//! One plugin for every recording sink: it takes an already opened sink (opening can fail; a
+//! plugin cannot report errors), adds it to the [`Sinks`], and the first one registers the
+//! snapshot system in the `Record` set at the record rate.
 
 use std::sync::Mutex;
 
@@ -7,116 +8,50 @@ use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 
 use super::schedule::{SimStep, SimSystems};
-use crate::recording::{RecordRate, on_record_tick};
+use crate::recording::{RecordRate, Sink, on_record_tick};
+use crate::systems::record::{Sinks, record_sample};
 
-/// Records to MCAP and serves the live view (Foxglove SDK) at the record rate.
-#[cfg(feature = "mcap")]
-pub struct FoxglovePlugin {
-    sink: Mutex<Option<crate::systems::record_foxglove::FoxgloveSink>>,
+/// Records to a sink (MCAP and live view, rerun, figures, or one of one's own) at the record
+/// rate. Several can be added; they share the rate of the first and one sample per record
+/// tick, and `Simulation::finish` finishes them in the order they were added.
+pub struct SinkPlugin {
+    sink: Mutex<Option<Box<dyn Sink>>>,
     rate: RecordRate,
 }
 
-#[cfg(feature = "mcap")]
-impl FoxglovePlugin {
+impl SinkPlugin {
     /// A plugin that will own `sink` and sample every `rate.every` ticks.
-    pub fn new(sink: crate::systems::record_foxglove::FoxgloveSink, rate: RecordRate) -> Self {
+    pub fn new(sink: impl Sink, rate: RecordRate) -> Self {
         Self {
-            sink: Mutex::new(Some(sink)),
+            sink: Mutex::new(Some(Box::new(sink))),
             rate,
         }
     }
 }
 
-#[cfg(feature = "mcap")]
-impl Plugin for FoxglovePlugin {
+impl Plugin for SinkPlugin {
     fn build(&self, app: &mut App) {
-        if let Some(sink) = self.sink.lock().unwrap_or_else(|p| p.into_inner()).take() {
-            app.insert_resource(sink);
+        let sink = self.sink.lock().unwrap_or_else(|p| p.into_inner()).take();
+        let world = app.world_mut();
+        let first = !world.contains_resource::<Sinks>();
+        if first {
+            world.insert_resource(Sinks::default());
+            world.insert_resource(self.rate);
         }
-        app.insert_resource(self.rate).add_systems(
-            SimStep,
-            crate::systems::record_foxglove::record_foxglove
-                .run_if(
-                    resource_exists::<crate::systems::record_foxglove::FoxgloveSink>
-                        .and_then(on_record_tick),
-                )
-                .in_set(SimSystems::Record),
-        );
-    }
-}
-
-/// Records to rerun (file, viewer or memory) at the record rate.
-#[cfg(feature = "rerun")]
-pub struct RerunPlugin {
-    sink: Mutex<Option<crate::systems::record_rerun::RerunSink>>,
-    rate: RecordRate,
-}
-
-#[cfg(feature = "rerun")]
-impl RerunPlugin {
-    /// A plugin that will own `sink` and sample every `rate.every` ticks.
-    pub fn new(sink: crate::systems::record_rerun::RerunSink, rate: RecordRate) -> Self {
-        Self {
-            sink: Mutex::new(Some(sink)),
-            rate,
+        if let Some(sink) = sink {
+            world.resource_mut::<Sinks>().0.push(sink);
+        }
+        if first {
+            app.add_systems(
+                SimStep,
+                record_sample
+                    .run_if(on_record_tick)
+                    .in_set(SimSystems::Record),
+            );
         }
     }
-}
 
-#[cfg(feature = "rerun")]
-impl Plugin for RerunPlugin {
-    fn build(&self, app: &mut App) {
-        if let Some(sink) = self.sink.lock().unwrap_or_else(|p| p.into_inner()).take() {
-            app.insert_resource(sink);
-        }
-        app.insert_resource(self.rate).add_systems(
-            SimStep,
-            crate::systems::record_rerun::record_rerun
-                .run_if(
-                    resource_exists::<crate::systems::record_rerun::RerunSink>
-                        .and_then(on_record_tick),
-                )
-                .in_set(SimSystems::Record),
-        );
-    }
-}
-
-/// Collects the figure series at the record rate; the figures are drawn when the run ends
-/// (`Simulation::finish`).
-#[cfg(feature = "figures")]
-pub struct FiguresPlugin {
-    recorder: Mutex<Option<crate::systems::record_figures::FigureRecorder>>,
-    rate: RecordRate,
-}
-
-#[cfg(feature = "figures")]
-impl FiguresPlugin {
-    /// A plugin that will own `recorder` and sample every `rate.every` ticks.
-    pub fn new(recorder: crate::systems::record_figures::FigureRecorder, rate: RecordRate) -> Self {
-        Self {
-            recorder: Mutex::new(Some(recorder)),
-            rate,
-        }
-    }
-}
-
-#[cfg(feature = "figures")]
-impl Plugin for FiguresPlugin {
-    fn build(&self, app: &mut App) {
-        use crate::systems::record_figures::{FigureRecorder, record_figures};
-        if let Some(r) = self
-            .recorder
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .take()
-        {
-            app.insert_resource(r);
-        }
-        app.insert_resource(self.rate).add_systems(
-            SimStep,
-            record_figures
-                .run_if(resource_exists::<FigureRecorder>.and_then(on_record_tick))
-                .in_set(SimSystems::Record),
-        );
+    fn is_unique(&self) -> bool {
+        false
     }
 }

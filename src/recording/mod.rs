@@ -3,15 +3,25 @@
 
 pub mod batch;
 mod context;
+#[cfg(feature = "figures")]
+mod figures_sink;
 #[cfg(feature = "mcap")]
 pub mod foxglove;
 #[cfg(feature = "rerun")]
 mod rerun_columns;
 #[cfg(feature = "rerun")]
 pub mod rerun_logger;
+#[cfg(feature = "rerun")]
+mod rerun_sink;
 pub mod sample;
+mod sink;
 
 pub use context::{FormationInfo, ObstacleInfo, RunContext};
+#[cfg(feature = "figures")]
+pub use figures_sink::FigureSink;
+#[cfg(feature = "rerun")]
+pub use rerun_sink::{RerunSink, log_static_scene, send_blueprint};
+pub use sink::Sink;
 
 use std::path::PathBuf;
 

@@ -13,7 +13,7 @@ use rerun::RecordingStream;
 use super::batch::{Batcher, QUEUE_BATCHES};
 use super::rerun_columns::{Columns, FLUSH_SAMPLES, FLUSH_WALL_S};
 use crate::mpc::planner::SphereObstacle;
-use crate::mpc::quadrotor::QuadState;
+use crate::recording::sample::{Sample, VehicleSnapshot};
 
 /// Trail points kept per vehicle, and the samples between two trail points.
 const TRAIL_POINTS: usize = 60;
@@ -22,51 +22,6 @@ const TRAIL_EVERY: u64 = 5;
 /// beyond it the plots show swarm aggregates (and leaders' attitude), which stay readable and
 /// keep recording cheap.
 pub const PER_VEHICLE_UP_TO: usize = 8;
-
-/// One vehicle at one sample.
-#[derive(Debug, Clone)]
-pub struct RerunVehicle {
-    /// Vehicle id.
-    pub id: u32,
-    /// Rigid-body state.
-    pub state: QuadState,
-    /// Attitude set-point [rad].
-    pub attitude_setpoint: DVec3,
-    /// Tracking reference position [m].
-    pub reference: DVec3,
-    /// Formation index.
-    pub formation: usize,
-    /// Slot (0 = leader).
-    pub slot: usize,
-    /// The slot's current offset from the leader [m].
-    pub slot_offset: DVec3,
-    /// Distance to the nearest vehicle within the monitor range [m] (infinite: none).
-    pub nearest_m: f64,
-    /// The current plan's start and predicted positions, when any plan changed this sample.
-    pub plan: Option<Vec<DVec3>>,
-}
-
-/// Everything one sample logs.
-#[derive(Debug, Clone)]
-pub struct RerunSample {
-    /// Sample time [s].
-    pub t_s: f64,
-    /// Vehicles, sorted by id.
-    pub vehicles: Vec<RerunVehicle>,
-    /// Number of formations.
-    pub formations: usize,
-    /// Whether some vehicle made a new plan since the last sample.
-    pub plans_changed: bool,
-    /// Planner solves, their total wall time [s] and fallbacks, summed over the swarm.
-    pub planner: (u64, f64, u64),
-    /// Each planner term's name and its cost summed over vehicles (when plans changed).
-    pub term_costs: Option<(Arc<[String]>, Vec<f64>)>,
-    /// The largest slack of the new plans per kind of row (vehicle, obstacle, ground,
-    /// other) [m], when plans changed.
-    pub slack_m: Option<[f64; 4]>,
-    /// Vehicle-vehicle and vehicle-obstacle contacts so far.
-    pub contacts: (u64, u64),
-}
 
 /// Entity paths of one vehicle, formatted once.
 struct VehiclePaths {
@@ -106,7 +61,7 @@ struct Logger {
 }
 
 enum Job {
-    Samples(Vec<RerunSample>),
+    Samples(Vec<Arc<Sample>>),
     Finish,
 }
 
@@ -114,7 +69,7 @@ enum Job {
 pub struct RerunThread {
     /// The stream (file, viewer, or memory), for flushing.
     pub stream: RecordingStream,
-    batch: Batcher<RerunSample>,
+    batch: Batcher<Arc<Sample>>,
     tx: Option<SyncSender<Job>>,
     worker: Option<JoinHandle<()>>,
 }
@@ -149,14 +104,14 @@ impl RerunThread {
 
     /// Queues a sample (in batches), waiting while the queue is full; false when the logger
     /// has stopped.
-    pub fn send(&mut self, sample: RerunSample) -> bool {
+    pub fn send(&mut self, sample: Arc<Sample>) -> bool {
         match self.batch.push(sample) {
             Some(batch) => self.send_batch(batch),
             None => self.tx.is_some(),
         }
     }
 
-    fn send_batch(&self, batch: Vec<RerunSample>) -> bool {
+    fn send_batch(&self, batch: Vec<Arc<Sample>>) -> bool {
         self.tx
             .as_ref()
             .is_some_and(|tx| tx.send(Job::Samples(batch)).is_ok())
@@ -253,7 +208,7 @@ impl Logger {
     }
 
     /// Logs one sample of every vehicle and the run-wide series.
-    fn log(&mut self, s: &RerunSample) {
+    fn log(&mut self, s: &Sample) {
         let rec = self.rec.clone();
         rec.set_duration_secs("sim_time", s.t_s);
         let rows = &s.vehicles;
@@ -318,7 +273,12 @@ impl Logger {
             let strips: Vec<Vec<[f32; 3]>> = rows
                 .iter()
                 .filter_map(|r| r.plan.as_ref())
-                .map(|pl| pl.iter().map(|p| f3(*p)).collect())
+                .map(|pl| {
+                    std::iter::once(pl.start_position)
+                        .chain(pl.positions.iter().copied())
+                        .map(f3)
+                        .collect()
+                })
                 .collect();
             let _ = rec.log(
                 "world/plans",
@@ -333,7 +293,7 @@ impl Logger {
     }
 
     /// A vehicle's pose and body (few vehicles) and its attitude series (few, or a leader).
-    fn vehicle(&mut self, rec: &RecordingStream, r: &RerunVehicle, per_vehicle: bool, t_s: f64) {
+    fn vehicle(&mut self, rec: &RecordingStream, r: &VehicleSnapshot, per_vehicle: bool, t_s: f64) {
         self.ensure(r.id);
         let k = r.id as usize;
         let paths = self.paths[k].as_ref().expect("ensured");
@@ -384,7 +344,7 @@ impl Logger {
     /// Pair distances (few vehicles) or the swarm's minima and maximum formation error.
     fn distances(
         &mut self,
-        s: &RerunSample,
+        s: &Sample,
         per_vehicle: bool,
         (min_clear, min_near, max_form): (f64, f64, f64),
     ) {
@@ -410,7 +370,7 @@ impl Logger {
     }
 
     /// Mean solve time since the last sample, fallbacks, and the terms' costs.
-    fn planner_series(&mut self, rec: &RecordingStream, s: &RerunSample) {
+    fn planner_series(&mut self, rec: &RecordingStream, s: &Sample) {
         let (solves, total_s, fallbacks) = s.planner;
         let (s0, t0, _) = self.planner_seen;
         let (c, t) = (&mut self.columns, s.t_s);
@@ -436,7 +396,8 @@ impl Logger {
                 );
             }
         }
-        if let Some((names, sums)) = &s.term_costs {
+        if let Some(sums) = &s.term_cost_sums {
+            let names = &s.term_names;
             if self.term_paths.len() != names.len() {
                 self.term_paths = names
                     .iter()
@@ -450,7 +411,7 @@ impl Logger {
     }
 
     /// A warning line whenever the contact counts grew.
-    fn contacts(&mut self, rec: &RecordingStream, s: &RerunSample) {
+    fn contacts(&mut self, rec: &RecordingStream, s: &Sample) {
         let c = s.contacts;
         if c == self.contacts_seen {
             return;
@@ -472,7 +433,7 @@ impl Logger {
 }
 
 /// A swarm: every body in one batch (box per vehicle, rotated; up-axis arrows).
-fn swarm_bodies(columns: &mut Columns, t_s: f64, rows: &[RerunVehicle]) {
+fn swarm_bodies(columns: &mut Columns, t_s: f64, rows: &[VehicleSnapshot]) {
     let centers: Vec<[f32; 3]> = rows.iter().map(|r| f3(r.state.position)).collect();
     let quats = rows
         .iter()
@@ -485,9 +446,10 @@ fn swarm_bodies(columns: &mut Columns, t_s: f64, rows: &[RerunVehicle]) {
 }
 
 /// Each formation's leader-to-follower links and its current reference point.
-fn formation_links(columns: &mut Columns, s: &RerunSample) {
+fn formation_links(columns: &mut Columns, s: &Sample) {
     for f in 0..s.formations {
-        let members: Vec<&RerunVehicle> = s.vehicles.iter().filter(|r| r.formation == f).collect();
+        let members: Vec<&VehicleSnapshot> =
+            s.vehicles.iter().filter(|r| r.formation == f).collect();
         let Some(leader) = members.iter().find(|r| r.slot == 0) else {
             continue;
         };
@@ -499,7 +461,7 @@ fn formation_links(columns: &mut Columns, s: &RerunSample) {
             .collect();
         let color = rerun::Color::from_unmultiplied_rgba(200, 200, 200, 120);
         columns.strips(&format!("world/formations/{f}/links"), s.t_s, strips, color);
-        let now = f3(leader.reference);
+        let now = f3(leader.reference.position);
         columns.point(&format!("world/reference/{f}/now"), s.t_s, now, 0.08);
     }
 }

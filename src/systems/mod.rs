@@ -23,10 +23,5 @@ pub mod lower_layer;
 pub mod monitor;
 pub mod pace;
 pub mod planner;
-#[cfg(feature = "figures")]
-pub mod record_figures;
-#[cfg(feature = "mcap")]
-pub mod record_foxglove;
-#[cfg(feature = "rerun")]
-pub mod record_rerun;
+pub mod record;
 pub mod reference;

@@ -10,6 +10,8 @@
 pub mod live;
 pub mod messages;
 pub mod scene;
+mod sink;
 mod writer;
 
+pub use sink::FoxgloveSink;
 pub use writer::{Targets, WriterThread};

@@ -159,7 +159,7 @@ pub fn plans(sample: &Sample) -> Option<SceneUpdate> {
         .vehicles
         .iter()
         .filter_map(|v| {
-            let p = v.plan.as_ref()?;
+            let p = v.plan.as_ref().filter(|p| p.new)?;
             let points = std::iter::once(p.start_position)
                 .chain(p.positions.iter().copied())
                 .map(point)

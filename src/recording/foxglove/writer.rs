@@ -37,7 +37,7 @@ pub struct Targets {
 }
 
 enum Job {
-    Samples(Vec<Sample>),
+    Samples(Vec<Arc<Sample>>),
     Finish(Box<Summary>),
 }
 
@@ -76,7 +76,7 @@ struct Writer {
 
 /// The writer thread and the queue feeding it.
 pub struct WriterThread {
-    batch: Batcher<Sample>,
+    batch: Batcher<Arc<Sample>>,
     tx: Option<SyncSender<Job>>,
     worker: Option<JoinHandle<Result<(), String>>>,
     live_addr: Option<SocketAddr>,
@@ -167,14 +167,14 @@ impl WriterThread {
 
     /// Queues a sample (in batches), waiting while the queue is full; false when the writer
     /// has stopped (its error comes from [`WriterThread::finish`]).
-    pub fn send(&mut self, sample: Sample) -> bool {
+    pub fn send(&mut self, sample: Arc<Sample>) -> bool {
         match self.batch.push(sample) {
             Some(batch) => self.send_batch(batch),
             None => self.tx.is_some(),
         }
     }
 
-    fn send_batch(&self, batch: Vec<Sample>) -> bool {
+    fn send_batch(&self, batch: Vec<Arc<Sample>>) -> bool {
         self.tx
             .as_ref()
             .is_some_and(|tx| tx.send(Job::Samples(batch)).is_ok())
@@ -299,7 +299,7 @@ impl Writer {
             if file || ch.setpoint.has_sinks() {
                 ch.setpoint.log_with_time(&Setpoint::of(v, t), ns);
             }
-            if let Some(p) = &v.plan
+            if let Some(p) = v.plan.as_ref().filter(|p| p.new)
                 && (file || ch.plan.has_sinks())
             {
                 ch.plan.log_with_time(&Plan::of(v.id, p, names), ns);

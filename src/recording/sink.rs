@@ -1,0 +1,24 @@
+//! What every recording sink does: take the samples, and finish with the run's summary. The
+//! snapshot system (`systems::record`) takes one [`Sample`] per record tick and hands it to
+//! every sink in turn; `Simulation::finish` finishes them in the order they were added.
+
+use std::any::Any;
+use std::sync::Arc;
+
+use super::RecordError;
+use super::sample::Sample;
+use crate::summary::Summary;
+
+/// A recording sink: a file, a viewer, a live server, the figures.
+pub trait Sink: Send + Sync + 'static {
+    /// Takes one sample (a sink that formats on its own thread queues the `Arc`). A failure is
+    /// kept and reported by [`Sink::finish`]; it never stops the simulation.
+    fn write(&mut self, sample: &Arc<Sample>);
+
+    /// Finishes the output with the run's summary (the last samples, the summary message,
+    /// indexes, the figures) and reports what failed.
+    fn finish(self: Box<Self>, summary: &Summary) -> Result<(), RecordError>;
+
+    /// The sink as `Any`, to reach a concrete sink's state (the figures' series).
+    fn as_any(&self) -> &dyn Any;
+}

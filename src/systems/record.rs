@@ -1,0 +1,169 @@
+//! The one recording system: at each record tick it takes a [`Sample`] of the swarm and hands
+//! it to every sink ([`Sinks`]); what each sink makes of it is the sink's business
+//! (`recording::Sink`).
+
+use std::sync::Arc;
+
+use bevy_ecs::prelude::*;
+use glam::DVec3;
+
+use crate::components::{
+    AttitudeSetpoint, Formation, MemberOf, Plan, PlannerStats, PlannerTermCosts, RigidBody,
+    RotorCommand, RotorSpeeds, TrackingReference, VehicleId,
+};
+use crate::recording::sample::{PlanSnapshot, Sample, VehicleSnapshot};
+use crate::recording::{PlanTicks, Sink, sample_time_ns};
+use crate::resources::{EventLog, PlannerTerms, RunMetrics, SimClock};
+
+/// The sinks, in the order they were added; [`crate::sim::Simulation::finish`] finishes them.
+#[derive(Resource, Default)]
+pub struct Sinks(pub Vec<Box<dyn Sink>>);
+
+type VehicleRow<'a> = (
+    &'a VehicleId,
+    &'a RigidBody,
+    &'a RotorSpeeds,
+    &'a TrackingReference,
+    &'a AttitudeSetpoint,
+    &'a RotorCommand,
+    Option<&'a Plan>,
+    Option<&'a PlannerTermCosts>,
+    &'a MemberOf,
+    Option<&'a PlannerStats>,
+);
+
+/// What the system remembers between samples.
+#[derive(Default)]
+pub struct SampleSeen {
+    plans: PlanTicks,
+    term_names: Option<Arc<[String]>>,
+    events: usize,
+}
+
+/// The planner's totals over the swarm: solves, their wall time [s], fallbacks.
+fn planner_totals(rows: &[VehicleRow]) -> (u64, f64, u64) {
+    let mut t = (0u64, 0.0f64, 0u64);
+    for st in rows.iter().filter_map(|r| r.9) {
+        t.0 += st.0.solves;
+        t.1 += st.0.total_s;
+        t.2 += st.0.fallbacks;
+    }
+    t
+}
+
+/// The largest slack per kind of row among the vehicles' current plans.
+fn max_slack(rows: &[VehicleRow]) -> [f64; 4] {
+    let mut m = [0.0f64; 4];
+    for pl in rows.iter().filter_map(|r| r.6) {
+        for (a, b) in m.iter_mut().zip(pl.slack_m) {
+            *a = a.max(b);
+        }
+    }
+    m
+}
+
+fn plan_snapshot(
+    plan: &Plan,
+    new: bool,
+    costs: Option<&PlannerTermCosts>,
+    stats: Option<&PlannerStats>,
+    dt_s: f64,
+) -> PlanSnapshot {
+    PlanSnapshot {
+        new,
+        made_s: plan.tick.unwrap_or(0) as f64 * dt_s,
+        outcome: plan.outcome,
+        start_position: plan.start_position,
+        positions: plan.positions.clone(),
+        accelerations: plan.accelerations.clone(),
+        term_costs: costs.map(|c| c.last.clone()).unwrap_or_default(),
+        solve_time_us: stats.map_or(f64::NAN, |s| s.0.last_us),
+        slack_m: plan.slack_m,
+    }
+}
+
+/// Takes one sample of every vehicle and the run-wide counters and gives it to every sink.
+#[allow(clippy::too_many_arguments, reason = "one query or resource per input")]
+pub fn record_sample(
+    clock: Res<SimClock>,
+    mut sinks: ResMut<Sinks>,
+    metrics: Res<RunMetrics>,
+    terms: Option<Res<PlannerTerms>>,
+    events: Option<Res<EventLog>>,
+    vehicles: Query<VehicleRow>,
+    formations: Query<&Formation>,
+    mut seen: Local<SampleSeen>,
+) {
+    let seen = &mut *seen;
+    let names = seen
+        .term_names
+        .get_or_insert_with(|| terms.map(|t| t.names()).unwrap_or_default().into())
+        .clone();
+    let ns = sample_time_ns(&clock);
+    let mut rows: Vec<VehicleRow> = vehicles.iter().collect();
+    rows.sort_unstable_by_key(|r| r.0.0);
+    // Every vehicle is remembered, not only up to the first new plan.
+    let new: Vec<bool> = rows
+        .iter()
+        .map(|r| r.6.is_some_and(|pl| seen.plans.is_new(r.0.0, pl.tick)))
+        .collect();
+    let plans_changed = new.iter().any(|&n| n);
+    let mut snaps = Vec::with_capacity(rows.len());
+    for (row, &is_new) in rows.iter().zip(&new) {
+        let &(id, body, rotors, reference, setpoint, command, plan, costs, member, stats) = row;
+        let (formation, slot_offset) = formations
+            .get(member.formation)
+            .map_or((usize::MAX, DVec3::NAN), |f| {
+                (f.index, f.slot_offset(member.slot))
+            });
+        let k = metrics.index_of.get(id.0 as usize).copied();
+        let nearest_m = k
+            .and_then(|k| metrics.nearest_m.get(k as usize).copied())
+            .unwrap_or(f64::INFINITY);
+        let plan = plan
+            .filter(|pl| plans_changed && pl.tick.is_some())
+            .map(|pl| plan_snapshot(pl, is_new, costs, stats, clock.dt_s));
+        snaps.push(VehicleSnapshot {
+            id: id.0,
+            state: body.0,
+            rotors: rotors.omega_radps,
+            reference: reference.0,
+            thrust_n: setpoint.0.thrust_n,
+            attitude_setpoint: setpoint.0.attitude_rad,
+            torques: DVec3::new(command.u2_n, command.u3_n, command.u4_nm),
+            formation,
+            slot: member.slot,
+            slot_offset,
+            nearest_m,
+            plan,
+        });
+    }
+    let term_cost_sums = plans_changed.then(|| {
+        let mut sums = vec![0.0; names.len()];
+        for c in rows.iter().filter_map(|r| r.7) {
+            for (s, v) in sums.iter_mut().zip(&c.last) {
+                *s += v;
+            }
+        }
+        sums
+    });
+    let log = events.as_deref().map_or(&[][..], |l| &l.0[..]);
+    let new_events = log.get(seen.events..).unwrap_or_default().to_vec();
+    seen.events = log.len();
+    let sample = Arc::new(Sample {
+        ns,
+        t_s: ns as f64 * 1e-9,
+        term_names: names,
+        planner: planner_totals(&rows),
+        slack_m: plans_changed.then(|| max_slack(&rows)),
+        vehicles: snaps,
+        formations: formations.iter().count(),
+        plans_changed,
+        term_cost_sums,
+        contacts: (metrics.vehicle_contacts, metrics.obstacle_contacts),
+        new_events,
+    });
+    for sink in &mut sinks.0 {
+        sink.write(&sample);
+    }
+}
