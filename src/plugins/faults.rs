@@ -4,18 +4,20 @@ use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 
 use super::schedule::{SimStep, SimSystems};
-use crate::resources::every;
+use crate::resources::{SwarmEvent, every};
+use crate::systems::events::{log_events, update_events};
 use crate::systems::faults::{
     apply_faults, apply_wind, elect_leaders, ground_lost_vehicles, inject_solver_failures,
     track_reformation,
 };
 
-/// Applies the scenario's `[[faults]]` at their ticks. Needs the resources the scenario plugin
-/// inserts (`FaultSchedule`, `ActiveFaults`, `EventLog`).
+/// Applies the scenario's `[[faults]]` at their ticks, and logs the run's [`SwarmEvent`]s. Needs
+/// the resources the scenario plugin inserts (`FaultSchedule`, `ActiveFaults`, `EventLog`).
 pub struct FaultsPlugin;
 
 impl Plugin for FaultsPlugin {
     fn build(&self, app: &mut App) {
+        app.init_resource::<Messages<SwarmEvent>>();
         app.add_systems(
             SimStep,
             (
@@ -35,10 +37,16 @@ impl Plugin for FaultsPlugin {
         )
         .add_systems(
             SimStep,
-            track_reformation
-                .run_if(every(|r| r.attitude_every))
-                .in_set(SimSystems::Monitor)
-                .after(crate::systems::monitor::sample_flight_metrics),
-        );
+            (
+                track_reformation
+                    .run_if(every(|r| r.attitude_every))
+                    .after(crate::systems::monitor::sample_flight_metrics),
+                // Every tick, after the last writer and before the sinks read the log.
+                log_events,
+            )
+                .chain()
+                .in_set(SimSystems::Monitor),
+        )
+        .add_systems(SimStep, update_events.in_set(SimSystems::Last));
     }
 }

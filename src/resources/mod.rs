@@ -2,6 +2,7 @@
 
 mod clock;
 mod config;
+mod events;
 mod exchange;
 mod faults;
 mod metrics;
@@ -9,6 +10,7 @@ mod parallelism;
 
 pub use clock::*;
 pub use config::*;
+pub use events::*;
 pub use exchange::*;
 pub use faults::*;
 pub use metrics::*;

@@ -7,25 +7,23 @@ use crate::components::{
     RotorLimits, Turbulence, VehicleId,
 };
 use crate::faults::{Fault, normals, wind_acceleration};
-use crate::resources::{ActiveFaults, Event, EventLog, FaultSchedule, SimClock};
+use crate::resources::{ActiveFaults, FaultSchedule, SimClock, SwarmEvent, SwarmEventKind};
 
-fn event(clock: &SimClock, what: &str, who: String, detail: String) -> Event {
-    Event {
+fn event(clock: &SimClock, kind: SwarmEventKind) -> SwarmEvent {
+    SwarmEvent {
         time_s: clock.time_s(),
-        what: what.into(),
-        who,
-        detail,
+        kind,
     }
 }
 
 /// Applies every fault whose tick has come: losses and motor failures on their vehicle, comm,
-/// wind and solver-failure conditions into [`ActiveFaults`]; logs each.
+/// wind and solver-failure conditions into [`ActiveFaults`]; a [`SwarmEvent`] for each.
 pub fn apply_faults(
     mut commands: Commands,
     clock: Res<SimClock>,
     mut schedule: ResMut<FaultSchedule>,
     mut active: ResMut<ActiveFaults>,
-    mut log: ResMut<EventLog>,
+    mut log: MessageWriter<SwarmEvent>,
     mut vehicles: Query<(Entity, &VehicleId, &QuadParams, &mut RotorLimits), With<Quadrotor>>,
 ) {
     while let Some(fault) = schedule
@@ -41,12 +39,7 @@ pub fn apply_faults(
                 {
                     limits.0 = Some([0.0; 4]);
                     commands.entity(e).insert(Lost).remove::<(MemberOf, Plan)>();
-                    log.0.push(event(
-                        &clock,
-                        "vehicle_loss",
-                        format!("vehicle {vehicle}"),
-                        "motors off, left the swarm".into(),
-                    ));
+                    log.write(event(&clock, SwarmEventKind::VehicleLost { vehicle }));
                 }
             }
             Fault::MotorFailure {
@@ -61,46 +54,21 @@ pub fn apply_faults(
                     let mut l = limits.0.unwrap_or([params.0.rotor_speed_max_radps; 4]);
                     l[rotor] = params.0.rotor_speed_max_radps * fraction;
                     limits.0 = Some(l);
-                    log.0.push(event(
-                        &clock,
-                        "motor_failure",
-                        format!("vehicle {vehicle}"),
-                        format!(
-                            "rotor {} at {:.0} % of its top speed",
-                            rotor + 1,
-                            100.0 * fraction
-                        ),
-                    ));
+                    let kind = SwarmEventKind::MotorFailure {
+                        vehicle,
+                        rotor,
+                        fraction,
+                    };
+                    log.write(event(&clock, kind));
                 }
             }
             Fault::Comm { link, .. } => {
                 active.link = Some(link);
-                log.0.push(event(
-                    &clock,
-                    "comm",
-                    "all links".into(),
-                    format!(
-                        "delay {} ticks, drop {:.0} %, range {} m",
-                        link.delay_ticks,
-                        100.0 * link.drop_probability,
-                        link.range_m
-                    ),
-                ));
+                log.write(event(&clock, SwarmEventKind::CommDegraded { link }));
             }
             Fault::Wind { tick, wind } => {
                 active.winds.push((tick, wind));
-                let v = wind.velocity_mps;
-                log.0.push(event(
-                    &clock,
-                    "wind",
-                    wind.region.map_or("everywhere".into(), |(lo, hi)| {
-                        format!("region {:?}..{:?}", lo.to_array(), hi.to_array())
-                    }),
-                    format!(
-                        "mean ({:.1}, {:.1}, {:.1}) m/s, gusts {} m/s, turbulence {} m/s",
-                        v.x, v.y, v.z, wind.gust_mps, wind.turbulence_mps
-                    ),
-                ));
+                log.write(event(&clock, SwarmEventKind::WindStarted { wind }));
             }
             Fault::SolverFailure {
                 tick,
@@ -108,12 +76,10 @@ pub fn apply_faults(
                 vehicle,
             } => {
                 active.solver_failures.push((tick, until, vehicle));
-                let who = vehicle.map_or("all vehicles".into(), |v| format!("vehicle {v}"));
-                log.0.push(event(
+                let ticks = until.saturating_sub(tick);
+                log.write(event(
                     &clock,
-                    "solver_failure",
-                    who,
-                    format!("planner QPs fail for {} ticks", until.saturating_sub(tick)),
+                    SwarmEventKind::SolverFailure { vehicle, ticks },
                 ));
             }
         }
@@ -125,7 +91,7 @@ pub fn apply_faults(
 /// vehicle fewer, and the reference path moves with it (every survivor keeps its goal).
 pub fn elect_leaders(
     clock: Res<SimClock>,
-    mut log: ResMut<EventLog>,
+    mut log: MessageWriter<SwarmEvent>,
     mut formations: Query<(Entity, &mut Formation)>,
     mut members: Query<(Entity, &VehicleId, &mut MemberOf), Without<Lost>>,
 ) {
@@ -140,12 +106,8 @@ pub fn elect_leaders(
             .map(|m| (m.0, m.1.0, m.2.slot));
         let Some((e, id, slot)) = next else {
             if f.reforming_since.is_none() {
-                log.0.push(event(
-                    &clock,
-                    "formation_lost",
-                    format!("formation {}", f.index),
-                    "no vehicle left".into(),
-                ));
+                let kind = SwarmEventKind::FormationLost { formation: f.index };
+                log.write(event(&clock, kind));
                 f.reforming_since = Some(f64::INFINITY);
             }
             continue;
@@ -163,12 +125,12 @@ pub fn elect_leaders(
         if let Ok((_, _, mut m)) = members.get_mut(e) {
             m.slot = 0;
         }
-        log.0.push(event(
-            &clock,
-            "leader_failover",
-            format!("formation {}", f.index),
-            format!("vehicle {id} (slot {slot}) leads"),
-        ));
+        let kind = SwarmEventKind::LeaderChanged {
+            formation: f.index,
+            vehicle: id,
+            slot,
+        };
+        log.write(event(&clock, kind));
     }
 }
 
@@ -240,7 +202,7 @@ pub fn ground_lost_vehicles(mut lost: Query<&mut RigidBody, With<Lost>>) {
 /// 0.25 m of its slot.
 pub fn track_reformation(
     clock: Res<SimClock>,
-    mut log: ResMut<EventLog>,
+    mut log: MessageWriter<SwarmEvent>,
     mut formations: Query<(Entity, &mut Formation)>,
     members: Query<(&RigidBody, &MemberOf), Without<Lost>>,
 ) {
@@ -257,13 +219,11 @@ pub fn track_reformation(
             .map(|(b, m)| (b.0.position - (leader.0.position + f.offsets[m.slot])).length())
             .fold(0.0, f64::max);
         if worst < 0.25 {
-            let t = clock.time_s() - since;
-            log.0.push(event(
-                &clock,
-                "reformed",
-                format!("formation {}", f.index),
-                format!("{t:.2} s after the leader was lost"),
-            ));
+            let kind = SwarmEventKind::Reformed {
+                formation: f.index,
+                after_s: clock.time_s() - since,
+            };
+            log.write(event(&clock, kind));
             f.reforming_since = None;
         }
     }

@@ -17,6 +17,7 @@ pub(crate) use for_each_vehicle;
 
 pub mod clock;
 pub mod dynamics;
+pub mod events;
 pub mod exchange;
 pub mod faults;
 pub mod lower_layer;
