@@ -10,7 +10,7 @@ use crate::components::{
     AttitudeMpcStats, Formation, LayerStats, MemberOf, PlannerState, PlannerStats,
     PositionMpcStats, Quadrotor, RigidBody,
 };
-use crate::resources::{RunMetrics, SimClock};
+use crate::resources::{ContactMetrics, FlightMetrics, Separation, SimClock};
 use crate::scenario::ValidScenario;
 
 /// Tolerance of `goal_reached` [m].
@@ -236,7 +236,17 @@ impl Summary {
     /// Collects the summary from a simulation world.
     pub fn collect(world: &mut World, scenario: &ValidScenario, wall: Duration) -> Self {
         let clock = *world.resource::<SimClock>();
-        let m = world.resource::<RunMetrics>().clone();
+        let c = world.resource::<ContactMetrics>();
+        let sep = world.resource::<Separation>();
+        // The contact checks see pairs within the contact distance every tick, the separation
+        // pass every pair within the monitor range at the attitude rate.
+        let min_vehicle_distance_m = c.min_contact_distance_m.min(sep.min_vehicle_distance_m);
+        let (vehicle_contacts, obstacle_contacts, min_obstacle_clearance_m) = (
+            c.vehicle_contacts,
+            c.obstacle_contacts,
+            c.min_obstacle_clearance_m,
+        );
+        let m = world.resource::<FlightMetrics>().clone();
         let (mut planner, mut position, mut attitude) = (
             LayerStats::default(),
             LayerStats::default(),
@@ -341,17 +351,15 @@ impl Summary {
             wall_time_s: wall_s,
             real_time_factor: if wall_s > 0.0 { sim_time / wall_s } else { 0.0 },
             collisions: Collisions {
-                vehicle_vehicle: m.vehicle_contacts,
-                vehicle_obstacle: m.obstacle_contacts,
+                vehicle_vehicle: vehicle_contacts,
+                vehicle_obstacle: obstacle_contacts,
             },
-            min_vehicle_distance_m: m
-                .min_vehicle_distance_m
+            min_vehicle_distance_m: min_vehicle_distance_m
                 .is_finite()
-                .then_some(m.min_vehicle_distance_m),
-            min_obstacle_clearance_m: m
-                .min_obstacle_clearance_m
+                .then_some(min_vehicle_distance_m),
+            min_obstacle_clearance_m: min_obstacle_clearance_m
                 .is_finite()
-                .then_some(m.min_obstacle_clearance_m),
+                .then_some(min_obstacle_clearance_m),
             formation_error_rms_m: rms(m.formation_sq_sum, m.formation_samples),
             formation_error_free_rms_m: rms(m.formation_free_sq_sum, m.formation_free_samples),
             formation_error_free_max_m: m.formation_free_max_m,

@@ -4,17 +4,27 @@ use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 
 use super::schedule::{SimStep, SimSystems};
-use crate::resources::{RunMetrics, every};
-use crate::systems::monitor::{detect_collisions, measure_separation, sample_flight_metrics};
+use crate::resources::{
+    ContactMetrics, FlightMetrics, LastAttitudeTick, Separation, SwarmIndex, every,
+};
+use crate::systems::monitor::{
+    detect_collisions, index_positions, measure_separation, sample_flight_metrics,
+};
 
 /// Contacts every tick; separations and flight metrics at the attitude rate (10 ms by default).
 pub struct CollisionMonitorPlugin;
 
 impl Plugin for CollisionMonitorPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<RunMetrics>().add_systems(
+        app.init_resource::<SwarmIndex>()
+            .init_resource::<ContactMetrics>()
+            .init_resource::<Separation>()
+            .init_resource::<LastAttitudeTick>()
+            .init_resource::<FlightMetrics>();
+        app.add_systems(
             SimStep,
             (
+                index_positions,
                 detect_collisions,
                 (measure_separation, sample_flight_metrics)
                     .chain()

@@ -1,21 +1,123 @@
-//! Run-wide measurements kept by the monitor.
+//! What the monitor measures, one resource per writing system (all in the `Monitor` set):
+//!
+//! | resource | written by | read by |
+//! |---|---|---|
+//! | [`SwarmIndex`] | `index_positions` (every tick) | the monitor, the recorder |
+//! | [`ContactMetrics`] | `detect_collisions` (every tick) | the summary, the recorder |
+//! | [`Separation`] | `measure_separation` (attitude ticks) | flight metrics, summary, recorder |
+//! | [`LastAttitudeTick`] | `measure_separation` (attitude ticks) | `detect_collisions` on the ticks after, flight metrics |
+//! | [`FlightMetrics`] | `sample_flight_metrics` (attitude ticks) | the summary |
 
 use bevy_ecs::prelude::*;
+use glam::DVec3;
 
 use crate::spatial::SpatialGrid;
 
-/// Contacts, minimum distances and formation-error accumulators over the run.
+/// Range within which the monitor measures pair distances exactly [m].
+pub const MONITOR_RANGE_M: f64 = 6.0;
+
+/// Every live vehicle's id and position this tick, in one order (the grid points' order).
+#[derive(Resource, Debug, Clone, Default)]
+pub struct SwarmIndex {
+    /// Vehicle id of each point.
+    pub ids: Vec<u32>,
+    /// Point of each vehicle id (`u32::MAX` if absent).
+    pub index_of: Vec<u32>,
+    /// Each vehicle's position this tick, in the order of `ids`.
+    pub points: Vec<DVec3>,
+}
+
+impl SwarmIndex {
+    /// The point of vehicle `id`, if it is live.
+    pub fn point_of(&self, id: u32) -> Option<usize> {
+        self.index_of
+            .get(id as usize)
+            .filter(|&&k| k != u32::MAX)
+            .map(|&k| k as usize)
+    }
+}
+
+/// Contacts (counted on entry) and the closest approaches the contact checks saw.
 #[derive(Resource, Debug, Clone)]
-pub struct RunMetrics {
-    /// Vehicle pairs that came closer than two body radii (counted on entry).
+pub struct ContactMetrics {
+    /// Vehicle pairs that came closer than two body radii.
     pub vehicle_contacts: u64,
-    /// Vehicle-obstacle contacts (counted on entry).
+    /// Vehicle-obstacle contacts.
     pub obstacle_contacts: u64,
-    /// Smallest vehicle-vehicle centre distance seen within the monitor range [m].
-    pub min_vehicle_distance_m: f64,
+    /// Smallest vehicle-vehicle centre distance among pairs within the contact distance [m].
+    pub min_contact_distance_m: f64,
     /// Smallest distance from a vehicle centre to an obstacle surface [m].
     pub min_obstacle_clearance_m: f64,
-    /// Σ e² and count over follower samples.
+    /// Pairs in contact on the last check (to count contacts on entry).
+    pub touching_pairs: Vec<(u32, u32)>,
+    /// (vehicle, obstacle) in contact on the last check.
+    pub touching_obstacles: Vec<(u32, u32)>,
+    /// Contact grid over the points (rebuilt on the ticks the candidate pairs cannot be used).
+    pub grid: SpatialGrid,
+}
+
+impl Default for ContactMetrics {
+    fn default() -> Self {
+        Self {
+            vehicle_contacts: 0,
+            obstacle_contacts: 0,
+            min_contact_distance_m: f64::INFINITY,
+            min_obstacle_clearance_m: f64::INFINITY,
+            touching_pairs: Vec::new(),
+            touching_obstacles: Vec::new(),
+            grid: SpatialGrid::default(),
+        }
+    }
+}
+
+/// Pair distances within the monitor range, at the attitude rate.
+#[derive(Resource, Debug, Clone)]
+pub struct Separation {
+    /// Smallest vehicle-vehicle centre distance within the monitor range so far [m].
+    pub min_vehicle_distance_m: f64,
+    /// Distance from each point to its nearest vehicle within the monitor range [m]
+    /// (infinite if none), as of the last attitude tick.
+    pub nearest_m: Vec<f64>,
+    /// Grid over the points with monitor-range cells.
+    pub range_grid: SpatialGrid,
+    /// Scratch copy of the points for `range_grid`.
+    pub range_points: Vec<DVec3>,
+}
+
+impl Default for Separation {
+    fn default() -> Self {
+        Self {
+            min_vehicle_distance_m: f64::INFINITY,
+            nearest_m: Vec::new(),
+            range_grid: SpatialGrid::default(),
+            range_points: Vec::new(),
+        }
+    }
+}
+
+/// What `measure_separation` found at the last attitude tick, for the contact checks of every
+/// tick until the next one: deliberately up to an attitude period old (a vehicle moves
+/// centimetres in that time, far less than the margins these lists carry).
+#[derive(Resource, Debug, Clone, Default)]
+pub struct LastAttitudeTick {
+    /// Pairs (indices into the points) that could touch before the next attitude tick:
+    /// closer than the contact distance plus what they can close in that time.
+    pub contact_candidates: Vec<(u32, u32)>,
+    /// The ids the candidates were found for (`None`: no valid candidates).
+    pub candidates_for: Option<Vec<u32>>,
+    /// Obstacles whose surface was within the monitor range of each point:
+    /// `near_obstacles[near_offsets[k]..near_offsets[k + 1]]`.
+    pub near_obstacles: Vec<u32>,
+    /// Offsets into `near_obstacles`, one more than points.
+    pub near_offsets: Vec<u32>,
+    /// Grid over the obstacle centres (built on first use).
+    pub obstacle_grid: Option<SpatialGrid>,
+}
+
+/// Formation error, tilt, non-finite states and goal arrival over the run.
+#[derive(Resource, Debug, Clone, Default)]
+pub struct FlightMetrics {
+    /// Σ e² over follower samples.
     pub formation_sq_sum: f64,
     /// Number of follower samples.
     pub formation_samples: u64,
@@ -37,77 +139,4 @@ pub struct RunMetrics {
     /// First time every surviving vehicle was within 0.5 m of its goal [s] (the dense
     /// benchmarks' makespan).
     pub all_at_goal_s: Option<f64>,
-    /// Pairs in contact on the last check (to count contacts on entry).
-    pub touching_pairs: Vec<(u32, u32)>,
-    /// (vehicle, obstacle) in contact on the last check.
-    pub touching_obstacles: Vec<(u32, u32)>,
-    /// Every vehicle's position this tick, in the order of `ids`.
-    pub points: Vec<glam::DVec3>,
-    /// Contact grid over `points` (rebuilt on the ticks the candidate pairs cannot be used).
-    pub grid: SpatialGrid,
-    /// Pairs (indices into `points`) that could touch before the next attitude tick: closer
-    /// than the contact distance plus what they can close in that time. Empty and invalid
-    /// until the first attitude tick.
-    pub contact_candidates: Vec<(u32, u32)>,
-    /// The `ids` the candidates were found for (`None`: no valid candidates).
-    pub candidates_for: Option<Vec<u32>>,
-    /// Sweep and prune for the per-tick contact pass.
-    pub sweep: crate::spatial::SweepAndPrune,
-    /// Obstacles whose surface was within the monitor range of each point at the last
-    /// attitude tick: `near_obstacles[near_offsets[k]..near_offsets[k + 1]]`.
-    pub near_obstacles: Vec<u32>,
-    /// Offsets into `near_obstacles`, one more than points.
-    pub near_offsets: Vec<u32>,
-    /// Grid over the obstacle centres (built on first use).
-    pub obstacle_grid: Option<SpatialGrid>,
-    /// Grid over the same points with monitor-range cells (attitude rate).
-    pub range_grid: SpatialGrid,
-    /// Scratch copy of the points for `range_grid`.
-    pub range_points: Vec<glam::DVec3>,
-    /// Vehicle id of each grid point.
-    pub ids: Vec<u32>,
-    /// Grid point of each vehicle id (`u32::MAX` if absent).
-    pub index_of: Vec<u32>,
-    /// Distance from each grid point to its nearest vehicle within the monitor range [m]
-    /// (infinite if none), from the last attitude tick.
-    pub nearest_m: Vec<f64>,
 }
-
-impl Default for RunMetrics {
-    fn default() -> Self {
-        Self {
-            vehicle_contacts: 0,
-            obstacle_contacts: 0,
-            min_vehicle_distance_m: f64::INFINITY,
-            min_obstacle_clearance_m: f64::INFINITY,
-            formation_sq_sum: 0.0,
-            formation_samples: 0,
-            formation_free_sq_sum: 0.0,
-            formation_free_samples: 0,
-            formation_max_m: 0.0,
-            formation_free_max_m: 0.0,
-            max_tilt_rad: 0.0,
-            nonfinite_states: 0,
-            time_to_goal_s: None,
-            all_at_goal_s: None,
-            touching_pairs: Vec::new(),
-            touching_obstacles: Vec::new(),
-            points: Vec::new(),
-            grid: SpatialGrid::default(),
-            contact_candidates: Vec::new(),
-            candidates_for: None,
-            range_grid: SpatialGrid::default(),
-            sweep: crate::spatial::SweepAndPrune::default(),
-            near_obstacles: Vec::new(),
-            near_offsets: Vec::new(),
-            obstacle_grid: None,
-            range_points: Vec::new(),
-            ids: Vec::new(),
-            index_of: Vec::new(),
-            nearest_m: Vec::new(),
-        }
-    }
-}
-
-/// Range within which the monitor measures pair distances exactly [m].
-pub const MONITOR_RANGE_M: f64 = 6.0;

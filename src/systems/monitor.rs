@@ -3,7 +3,10 @@
 use bevy_ecs::prelude::*;
 
 use crate::components::{Formation, MemberOf, Quadrotor, RigidBody, VehicleId};
-use crate::resources::{CollisionConfig, MONITOR_RANGE_M, ObstacleList, RunMetrics, SimClock};
+use crate::resources::{
+    CollisionConfig, ContactMetrics, FlightMetrics, LastAttitudeTick, MONITOR_RANGE_M,
+    ObstacleList, Separation, SimClock, SwarmIndex,
+};
 
 /// Extra acceleration allowed for in the closing bound [m/s²]: covers the change of a wind
 /// disturbance within one attitude period and rounding.
@@ -24,6 +27,24 @@ pub fn max_acceleration_mps2<'a>(
     thrust + crate::mpc::quadrotor::GRAVITY + 2.0 * disturbance + ACCEL_MARGIN_MPS2
 }
 
+/// Indexes every live vehicle's id and position for this tick's monitor systems.
+pub fn index_positions(
+    mut index: ResMut<SwarmIndex>,
+    vehicles: Query<(&VehicleId, &RigidBody), (With<Quadrotor>, Without<crate::components::Lost>)>,
+) {
+    let m = &mut *index;
+    m.ids.clear();
+    m.ids.extend(vehicles.iter().map(|(id, _)| id.0));
+    let max_id = m.ids.iter().max().map_or(0, |i| *i as usize + 1);
+    m.index_of.clear();
+    m.index_of.resize(max_id, u32::MAX);
+    for (k, id) in m.ids.iter().enumerate() {
+        m.index_of[*id as usize] = k as u32;
+    }
+    m.points.clear();
+    m.points.extend(vehicles.iter().map(|(_, b)| b.0.position));
+}
+
 /// Vehicle-vehicle (centre distance < 2 body radii) and vehicle-obstacle (distance to the
 /// surface < body radius) contacts, counted on entry. Runs every base tick so no contact is
 /// missed: vehicle pairs are checked among the candidates `measure_separation` found at the
@@ -33,42 +54,30 @@ pub fn max_acceleration_mps2<'a>(
 pub fn detect_collisions(
     config: Res<CollisionConfig>,
     obstacles: Res<ObstacleList>,
-    mut metrics: ResMut<RunMetrics>,
-    vehicles: Query<(&VehicleId, &RigidBody), (With<Quadrotor>, Without<crate::components::Lost>)>,
+    index: Res<SwarmIndex>,
+    last: Res<LastAttitudeTick>,
+    mut metrics: ResMut<ContactMetrics>,
     mut touching: Local<Vec<(u32, u32)>>,
 ) {
     let m = &mut *metrics;
-    m.ids.clear();
-    m.ids.extend(vehicles.iter().map(|(id, _)| id.0));
-    let max_id = m.ids.iter().max().map_or(0, |i| *i as usize + 1);
-    m.index_of.clear();
-    m.index_of.resize(max_id, u32::MAX);
-    for (k, id) in m.ids.iter().enumerate() {
-        m.index_of[*id as usize] = k as u32;
-    }
+    let SwarmIndex { ids, points, .. } = &*index;
     let contact = 2.0 * config.body_radius_m;
-    m.points.clear();
-    m.points.extend(vehicles.iter().map(|(_, b)| b.0.position));
     touching.clear();
-    let RunMetrics {
+    let ContactMetrics {
         grid,
-        ids,
-        points,
-        contact_candidates,
-        candidates_for,
-        min_vehicle_distance_m,
+        min_contact_distance_m,
         ..
     } = m;
     let mut visit = |i: usize, j: usize, d: f64| {
         if d <= contact {
-            *min_vehicle_distance_m = min_vehicle_distance_m.min(d);
+            *min_contact_distance_m = min_contact_distance_m.min(d);
         }
         if d < contact {
             touching.push((ids[i].min(ids[j]), ids[i].max(ids[j])));
         }
     };
-    if !config.exhaustive_contacts && candidates_for.as_ref() == Some(ids) {
-        for &(i, j) in contact_candidates.iter() {
+    if !config.exhaustive_contacts && last.candidates_for.as_ref() == Some(ids) {
+        for &(i, j) in last.contact_candidates.iter() {
             let (i, j) = (i as usize, j as usize);
             visit(i, j, (points[i] - points[j]).length());
         }
@@ -77,23 +86,22 @@ pub fn detect_collisions(
         grid.for_each_pair(contact, visit);
     }
     m.vehicle_contacts += count_new_contacts(&mut touching, &mut m.touching_pairs);
-    let ids = &m.ids;
 
     touching.clear();
     // Obstacles near each vehicle as of the last attitude tick: in 5 ticks a vehicle moves
     // centimetres, far less than the 6 m margin, so no contact can be missed.
-    let n = m.points.len();
+    let n = points.len();
     // Before the first attitude tick (or after the swarm changed) every obstacle is a
     // candidate; that list is not materialised (n × obstacles entries).
-    let near_ready = m.near_offsets.len() == n + 1;
+    let near_ready = last.near_offsets.len() == n + 1;
     let every: Vec<u32> = if near_ready {
         Vec::new()
     } else {
         (0..u32::try_from(obstacles.0.len()).unwrap_or(u32::MAX)).collect()
     };
-    for (i, p) in m.points.iter().enumerate() {
+    for (i, p) in points.iter().enumerate() {
         let candidates = if near_ready {
-            &m.near_obstacles[m.near_offsets[i] as usize..m.near_offsets[i + 1] as usize]
+            &last.near_obstacles[last.near_offsets[i] as usize..last.near_offsets[i + 1] as usize]
         } else {
             &every[..]
         };
@@ -131,7 +139,9 @@ pub fn measure_separation(
     clock: Res<SimClock>,
     rates: Res<crate::resources::SimRates>,
     obstacles: Res<ObstacleList>,
-    mut metrics: ResMut<RunMetrics>,
+    index: Res<SwarmIndex>,
+    mut separation: ResMut<Separation>,
+    mut last: ResMut<LastAttitudeTick>,
     faults: Option<Res<crate::resources::ActiveFaults>>,
     vehicles: Query<
         (
@@ -143,7 +153,7 @@ pub fn measure_separation(
     >,
     mut near: Local<Vec<usize>>,
 ) {
-    let m = &mut *metrics;
+    let (m, sep) = (&mut *last, &mut *separation);
     let max_r = obstacles.0.iter().map(|o| o.radius).fold(0.0, f64::max);
     let reach = max_r + MONITOR_RANGE_M;
     let og = m.obstacle_grid.get_or_insert_with(|| {
@@ -154,7 +164,7 @@ pub fn measure_separation(
     m.near_obstacles.clear();
     m.near_offsets.clear();
     m.near_offsets.push(0);
-    for p in &m.points {
+    for p in &index.points {
         og.query(*p, reach, &mut near);
         for &k in near.iter() {
             let o = &obstacles.0[k];
@@ -164,15 +174,14 @@ pub fn measure_separation(
         }
         m.near_offsets.push(m.near_obstacles.len() as u32);
     }
-    let points = std::mem::take(&mut m.range_points);
-    let mut points = points;
+    let mut points = std::mem::take(&mut sep.range_points);
     points.clear();
-    points.extend_from_slice(&m.points);
-    m.range_grid
+    points.extend_from_slice(&index.points);
+    sep.range_grid
         .rebuild(points.iter().copied(), MONITOR_RANGE_M);
-    m.range_points = points;
-    m.nearest_m.clear();
-    m.nearest_m.resize(m.ids.len(), f64::INFINITY);
+    sep.range_points = points;
+    sep.nearest_m.clear();
+    sep.nearest_m.resize(index.ids.len(), f64::INFINITY);
     // Until the next attitude tick a pair closes by at most twice (v_max + a_max·T)·T; pairs
     // farther than contact + that cannot touch before then. (A small extra margin covers
     // rounding.) When that reach exceeds the monitor range, the contact grid runs every tick.
@@ -191,13 +200,13 @@ pub fn measure_separation(
     let candidate_reach = contact + 2.0 * (max_speed + max_accel * horizon_s) * horizon_s + 0.05;
     // A non-finite reach (a diverged vehicle) falls back to the exhaustive check every tick.
     let collect = candidate_reach <= MONITOR_RANGE_M;
-    let RunMetrics {
+    let Separation {
         range_grid,
         nearest_m,
         min_vehicle_distance_m,
-        contact_candidates,
         ..
-    } = m;
+    } = sep;
+    let contact_candidates = &mut m.contact_candidates;
     contact_candidates.clear();
     range_grid.for_each_pair(MONITOR_RANGE_M, |i, j, d| {
         *min_vehicle_distance_m = min_vehicle_distance_m.min(d);
@@ -207,7 +216,7 @@ pub fn measure_separation(
             contact_candidates.push((i as u32, j as u32));
         }
     });
-    m.candidates_for = collect.then(|| m.ids.clone());
+    m.candidates_for = collect.then(|| index.ids.clone());
 }
 
 /// Formation error (overall and in free flight), tilt, non-finite states and goal arrival.
@@ -215,7 +224,10 @@ pub fn sample_flight_metrics(
     clock: Res<SimClock>,
     config: Res<CollisionConfig>,
     obstacles: Res<ObstacleList>,
-    mut metrics: ResMut<RunMetrics>,
+    index: Res<SwarmIndex>,
+    separation: Res<Separation>,
+    last: Res<LastAttitudeTick>,
+    mut metrics: ResMut<FlightMetrics>,
     formations: Query<(Entity, &Formation)>,
     vehicles: Query<(&VehicleId, &RigidBody, &MemberOf), With<Quadrotor>>,
     mut in_danger: Local<Vec<(Entity, bool)>>,
@@ -234,18 +246,22 @@ pub fn sample_flight_metrics(
         }
         m.max_tilt_rad = m.max_tilt_rad.max(s.tilt_rad());
         let p = s.position;
-        let k = m.index_of.get(id.0 as usize).copied().unwrap_or(u32::MAX) as usize;
-        let near_obstacle = m
+        let k = index
+            .index_of
+            .get(id.0 as usize)
+            .copied()
+            .unwrap_or(u32::MAX) as usize;
+        let near_obstacle = last
             .near_offsets
             .get(k..k + 2)
-            .map(|r| &m.near_obstacles[r[0] as usize..r[1] as usize])
+            .map(|r| &last.near_obstacles[r[0] as usize..r[1] as usize])
             .unwrap_or(&[])
             .iter()
             .any(|&o| {
                 (p - obstacles.0[o as usize].center).length() - obstacles.0[o as usize].radius
                     < config.obstacle_danger_m
             });
-        let near_vehicle = m
+        let near_vehicle = separation
             .nearest_m
             .get(k)
             .is_some_and(|d| *d < config.vehicle_danger_m);

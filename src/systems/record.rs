@@ -13,7 +13,7 @@ use crate::components::{
 };
 use crate::recording::sample::{PlanSnapshot, Sample, VehicleSnapshot};
 use crate::recording::{PlanTicks, Sink, sample_time_ns};
-use crate::resources::{EventLog, PlannerTerms, RunMetrics, SimClock};
+use crate::resources::{ContactMetrics, EventLog, PlannerTerms, Separation, SimClock, SwarmIndex};
 
 /// The sinks, in the order they were added; [`crate::sim::Simulation::finish`] finishes them.
 #[derive(Resource, Default)]
@@ -87,7 +87,9 @@ fn plan_snapshot(
 pub fn record_sample(
     clock: Res<SimClock>,
     mut sinks: ResMut<Sinks>,
-    metrics: Res<RunMetrics>,
+    index: Res<SwarmIndex>,
+    separation: Res<Separation>,
+    contacts: Res<ContactMetrics>,
     terms: Option<Res<PlannerTerms>>,
     events: Option<Res<EventLog>>,
     vehicles: Query<VehicleRow>,
@@ -116,9 +118,9 @@ pub fn record_sample(
             .map_or((usize::MAX, DVec3::NAN), |f| {
                 (f.index, f.slot_offset(member.slot))
             });
-        let k = metrics.index_of.get(id.0 as usize).copied();
-        let nearest_m = k
-            .and_then(|k| metrics.nearest_m.get(k as usize).copied())
+        let nearest_m = index
+            .point_of(id.0)
+            .and_then(|k| separation.nearest_m.get(k).copied())
             .unwrap_or(f64::INFINITY);
         let plan = plan
             .filter(|pl| plans_changed && pl.tick.is_some())
@@ -160,7 +162,7 @@ pub fn record_sample(
         formations: formations.iter().count(),
         plans_changed,
         term_cost_sums,
-        contacts: (metrics.vehicle_contacts, metrics.obstacle_contacts),
+        contacts: (contacts.vehicle_contacts, contacts.obstacle_contacts),
         new_events,
     });
     for sink in &mut sinks.0 {
