@@ -35,20 +35,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 fn write_trace(sim: &mut Simulation, f: &mut impl Write) -> std::io::Result<()> {
     let t = sim.tick() as f64 * sim.scenario().scenario.sim.dt_s;
     let world = sim.app_mut().world_mut();
-    let mut q = world.query::<(&VehicleId, &RigidBody, &MemberOf)>();
+    let mut q = world.query::<(&VehicleId, &RigidBody, &MemberOf, &Slot)>();
     let rows: Vec<_> = q
         .iter(world)
-        .map(|(id, b, m)| (id.0, b.0.position, *m))
+        .map(|(id, b, m, s)| (id.0, b.0.position, m.formation, s.0))
         .collect();
-    for (id, p, m) in &rows {
+    for (id, p, formation_entity, slot) in &rows {
         let formation = world
-            .get::<Formation>(m.formation)
+            .get::<Formation>(*formation_entity)
             .expect("formation entity");
+        // The leader is the formation's slot 0 (its members are listed on the formation).
         let leader = rows
             .iter()
-            .find(|r| r.2.formation == m.formation && r.2.slot == 0)
+            .find(|r| r.2 == *formation_entity && r.3 == 0)
             .map_or(*p, |r| r.1);
-        let err = (*p - (leader + formation.offsets[m.slot])).length();
+        let err = (*p - (leader + formation.offsets[*slot])).length();
         writeln!(f, "{t:.3},{id},{:.4},{:.4},{:.4},{err:.4}", p.x, p.y, p.z)?;
     }
     Ok(())

@@ -32,9 +32,9 @@ pub mod systems;
 /// scratch and per-tick metrics, controller state) stay in their modules.
 pub mod prelude {
     pub use crate::components::{
-        AttitudeMpcStats, AttitudeSetpoint, Disturbance, Formation, LayerStats, Lost, MemberOf,
-        Obstacle, Plan, PlannerStats, PositionMpcStats, QuadParams, Quadrotor, RigidBody,
-        RotorCommand, RotorSpeeds, RowKind, TrackingReference, VehicleId,
+        AttitudeMpcStats, AttitudeSetpoint, Disturbance, Formation, FormationMembers, LayerStats,
+        Lost, MemberOf, Obstacle, Plan, PlannerStats, PositionMpcStats, QuadParams, Quadrotor,
+        RigidBody, RotorCommand, RotorSpeeds, RowKind, Slot, TrackingReference, VehicleId,
     };
     pub use crate::mpc::planner::{
         PlannerParams, PlannerRole, PlannerTerm, QpBuilder, Quantity, TermContext,

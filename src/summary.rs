@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::components::{
     AttitudeMpcStats, Formation, LayerStats, MemberOf, PlannerState, PlannerStats,
-    PositionMpcStats, Quadrotor, RigidBody,
+    PositionMpcStats, Quadrotor, RigidBody, Slot,
 };
 use crate::resources::{ContactMetrics, FlightMetrics, Separation, SimClock};
 use crate::scenario::ValidScenario;
@@ -304,30 +304,30 @@ impl Summary {
         let mut final_formation: f64 = 0.0;
         let mut at_goal = 0usize;
         let mut members =
-            world.query_filtered::<(Entity, &RigidBody, &MemberOf), With<Quadrotor>>();
-        let bodies: Vec<(Entity, glam::DVec3, MemberOf)> = members
+            world.query_filtered::<(Entity, &RigidBody, &MemberOf, &Slot), With<Quadrotor>>();
+        let bodies: Vec<(Entity, glam::DVec3, (Entity, usize))> = members
             .iter(world)
-            .map(|(e, b, m)| (e, b.0.position, *m))
+            .map(|(e, b, m, s)| (e, b.0.position, (m.formation, s.0)))
             .collect();
         let formations: Vec<(Entity, Formation)> = world
             .query::<(Entity, &Formation)>()
             .iter(world)
             .map(|(e, f)| (e, f.clone()))
             .collect();
-        for (_, position, member) in &bodies {
-            let Some((_, f)) = formations.iter().find(|(e, _)| *e == member.formation) else {
+        for &(_, position, (formation, slot)) in &bodies {
+            let Some((_, f)) = formations.iter().find(|(e, _)| *e == formation) else {
                 continue;
             };
-            let Some(offset) = f.offsets.get(member.slot) else {
+            let Some(offset) = f.offsets.get(slot) else {
                 continue;
             };
-            let err = (*position - (f.path.goal() + *offset)).length();
+            let err = (position - (f.path.goal() + *offset)).length();
             goal_error = max_or_nan(goal_error, err);
             at_goal += usize::from(err <= GOAL_TOLERANCE_M);
-            if member.slot == 0 {
+            if slot == 0 {
                 leader_error = max_or_nan(leader_error, err);
             } else if let Some((_, leader, _)) = bodies.iter().find(|(e, _, _)| *e == f.leader) {
-                let e = (*position - (*leader + *offset)).length();
+                let e = (position - (*leader + *offset)).length();
                 final_formation = max_or_nan(final_formation, e);
             }
         }
@@ -335,7 +335,7 @@ impl Summary {
         let every_formation_flies = !bodies.is_empty()
             && formations
                 .iter()
-                .all(|(fe, _)| bodies.iter().any(|(_, _, m)| m.formation == *fe));
+                .all(|(fe, _)| bodies.iter().any(|(_, _, m)| m.0 == *fe));
         let sim_time = clock.time_s();
         let wall_s = wall.as_secs_f64();
         let rms = |s: f64, n: u64| if n == 0 { 0.0 } else { (s / n as f64).sqrt() };

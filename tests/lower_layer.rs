@@ -89,10 +89,10 @@ fn three_vehicles_follow_a_ramped_straight_reference_within_10_cm() {
         sim.step_n(45);
         let t = sim.tick() as f64 * dt;
         let world = sim.app_mut().world_mut();
-        let rows: Vec<(DVec3, MemberOf)> = world
-            .query::<(&RigidBody, &MemberOf)>()
+        let rows: Vec<(DVec3, Slot)> = world
+            .query::<(&RigidBody, &Slot)>()
             .iter(world)
-            .map(|(b, m)| (b.0.position, *m))
+            .map(|(b, s)| (b.0.position, *s))
             .collect();
         let f = world
             .query::<&Formation>()
@@ -100,8 +100,8 @@ fn three_vehicles_follow_a_ramped_straight_reference_within_10_cm() {
             .expect("one formation")
             .clone();
         if t > 10.0 {
-            for (p, m) in rows {
-                let target = f.path.sample(t).position + f.offsets[m.slot];
+            for (p, slot) in rows {
+                let target = f.path.sample(t).position + f.offsets[slot.0];
                 worst = worst.max((p - target).length());
             }
         }

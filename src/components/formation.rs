@@ -1,4 +1,5 @@
-//! Formations are entities; vehicles point at theirs.
+//! Formations are entities; vehicles are related to theirs ([`MemberOf`], with the members
+//! listed on the formation by bevy in [`FormationMembers`]) and fly a [`Slot`] in it.
 
 use bevy_ecs::prelude::*;
 use glam::DVec3;
@@ -29,11 +30,30 @@ impl Formation {
     }
 }
 
-/// A vehicle's place in a formation.
+/// The formation a vehicle belongs to: a bevy relationship, so the formation's
+/// [`FormationMembers`] lists its vehicles (kept by bevy when a vehicle leaves: `Lost` vehicles
+/// have it removed). Immutable, as relationships are; the slot changes, so it is its own
+/// component.
 #[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
+#[relationship(relationship_target = FormationMembers)]
 pub struct MemberOf {
     /// The formation entity.
+    #[relationship]
     pub formation: Entity,
-    /// Slot index (0 = leader).
-    pub slot: usize,
 }
+
+/// The vehicles of a formation, in the order they joined (bevy keeps it from [`MemberOf`]).
+#[derive(Component, Debug, Default)]
+#[relationship_target(relationship = MemberOf)]
+pub struct FormationMembers(Vec<Entity>);
+
+impl FormationMembers {
+    /// The member vehicles.
+    pub fn vehicles(&self) -> &[Entity] {
+        &self.0
+    }
+}
+
+/// The slot a vehicle flies in its formation (0 = leader); a new leader takes slot 0.
+#[derive(Component, Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Slot(pub usize);

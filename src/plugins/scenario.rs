@@ -4,7 +4,7 @@ use bevy_app::prelude::*;
 
 use crate::components::{
     Formation, MemberOf, Obstacle, Plan, PlannerState, PlannerStats, QuadParams, Quadrotor,
-    RigidBody, VehicleId,
+    RigidBody, Slot, VehicleId,
 };
 use crate::mpc::planner::PlannerSolver;
 use crate::mpc::quadrotor::{Actuation, QuadState};
@@ -65,7 +65,8 @@ impl Plugin for ScenarioPlugin {
                     VehicleId(next_id),
                     QuadParams(v.airframe),
                     RigidBody(state),
-                    MemberOf { formation, slot },
+                    MemberOf { formation },
+                    Slot(slot),
                     Plan::default(),
                     PlannerStats::default(),
                     crate::components::PlanLinkStats::default(),

@@ -3,8 +3,8 @@
 use bevy_ecs::prelude::*;
 
 use crate::components::{
-    Disturbance, Formation, Lost, MemberOf, Plan, PlannerState, QuadParams, Quadrotor, RigidBody,
-    RotorLimits, Turbulence, VehicleId,
+    Disturbance, Formation, FormationMembers, Lost, MemberOf, Plan, PlannerState, QuadParams,
+    Quadrotor, RigidBody, RotorLimits, Slot, Turbulence, VehicleId,
 };
 use crate::faults::{Fault, normals, wind_acceleration};
 use crate::resources::{ActiveFaults, FaultSchedule, SimClock, SwarmEvent, SwarmEventKind};
@@ -92,18 +92,19 @@ pub fn apply_faults(
 pub fn elect_leaders(
     clock: Res<SimClock>,
     mut log: MessageWriter<SwarmEvent>,
-    mut formations: Query<(Entity, &mut Formation)>,
-    mut members: Query<(Entity, &VehicleId, &mut MemberOf), Without<Lost>>,
+    mut formations: Query<(&mut Formation, Option<&FormationMembers>)>,
+    mut members: Query<(&VehicleId, &mut Slot), Without<Lost>>,
 ) {
-    for (fe, mut f) in formations.iter_mut() {
+    for (mut f, roster) in formations.iter_mut() {
         if members.get(f.leader).is_ok() {
             continue;
         }
-        let next = members
+        // The surviving member with the lowest slot (a lost vehicle has left the roster).
+        let next = roster
+            .map_or(&[][..], FormationMembers::vehicles)
             .iter()
-            .filter(|m| m.2.formation == fe)
-            .min_by_key(|m| m.2.slot)
-            .map(|m| (m.0, m.1.0, m.2.slot));
+            .filter_map(|&e| members.get(e).ok().map(|(id, s)| (e, id.0, s.0)))
+            .min_by_key(|m| m.2);
         let Some((e, id, slot)) = next else {
             if f.reforming_since.is_none() {
                 let kind = SwarmEventKind::FormationLost { formation: f.index };
@@ -122,8 +123,8 @@ pub fn elect_leaders(
         f.leader = e;
         f.leader_id = id;
         f.reforming_since = Some(clock.time_s());
-        if let Ok((_, _, mut m)) = members.get_mut(e) {
-            m.slot = 0;
+        if let Ok((_, mut s)) = members.get_mut(e) {
+            s.0 = 0;
         }
         let kind = SwarmEventKind::LeaderChanged {
             formation: f.index,
@@ -203,20 +204,22 @@ pub fn ground_lost_vehicles(mut lost: Query<&mut RigidBody, With<Lost>>) {
 pub fn track_reformation(
     clock: Res<SimClock>,
     mut log: MessageWriter<SwarmEvent>,
-    mut formations: Query<(Entity, &mut Formation)>,
-    members: Query<(&RigidBody, &MemberOf), Without<Lost>>,
+    mut formations: Query<(&mut Formation, Option<&FormationMembers>)>,
+    members: Query<(&RigidBody, &Slot), Without<Lost>>,
 ) {
-    for (fe, mut f) in formations.iter_mut() {
+    for (mut f, roster) in formations.iter_mut() {
         let Some(since) = f.reforming_since.filter(|s| s.is_finite()) else {
             continue;
         };
         let Ok((leader, _)) = members.get(f.leader) else {
             continue;
         };
-        let worst = members
+        let worst = roster
+            .map_or(&[][..], FormationMembers::vehicles)
             .iter()
-            .filter(|(_, m)| m.formation == fe && m.slot != 0)
-            .map(|(b, m)| (b.0.position - (leader.0.position + f.offsets[m.slot])).length())
+            .filter_map(|&e| members.get(e).ok())
+            .filter(|(_, s)| s.0 != 0)
+            .map(|(b, s)| (b.0.position - (leader.0.position + f.offsets[s.0])).length())
             .fold(0.0, f64::max);
         if worst < 0.25 {
             let kind = SwarmEventKind::Reformed {

@@ -2,7 +2,7 @@
 
 use bevy_ecs::prelude::*;
 
-use crate::components::{Formation, MemberOf, Quadrotor, RigidBody, VehicleId};
+use crate::components::{Formation, MemberOf, Quadrotor, RigidBody, Slot, VehicleId};
 use crate::resources::{
     CollisionConfig, ContactMetrics, FlightMetrics, LastAttitudeTick, MONITOR_RANGE_M,
     ObstacleList, Separation, SimClock, SwarmIndex,
@@ -229,7 +229,7 @@ pub fn sample_flight_metrics(
     last: Res<LastAttitudeTick>,
     mut metrics: ResMut<FlightMetrics>,
     formations: Query<(Entity, &Formation)>,
-    vehicles: Query<(&VehicleId, &RigidBody, &MemberOf), With<Quadrotor>>,
+    vehicles: Query<(&VehicleId, &RigidBody, &MemberOf, &Slot), With<Quadrotor>>,
     mut in_danger: Local<Vec<(Entity, bool)>>,
 ) {
     let m = &mut *metrics;
@@ -238,7 +238,7 @@ pub fn sample_flight_metrics(
     in_danger.sort_unstable_by_key(|x| x.0);
     // `nearest_m` comes from `measure_separation`, which runs just before (same tick, same
     // positions).
-    for (id, body, member) in vehicles.iter() {
+    for (id, body, member, _) in vehicles.iter() {
         let s = &body.0;
         if !s.is_finite() {
             m.nonfinite_states += 1;
@@ -275,23 +275,23 @@ pub fn sample_flight_metrics(
     // arrives, and no vehicles at all is not an arrival.
     let mut leaders_home = 0usize;
     let (mut flying, mut at_goal) = (0usize, 0usize);
-    for (_, body, member) in vehicles.iter() {
+    for (_, body, member, slot) in vehicles.iter() {
         let Ok((_, f)) = formations.get(member.formation) else {
             continue;
         };
-        if let Some(offset) = f.offsets.get(member.slot) {
+        if let Some(offset) = f.offsets.get(slot.0) {
             flying += 1;
             let err = (body.0.position - (f.path.goal() + *offset)).length();
             at_goal += usize::from(err <= crate::summary::GOAL_TOLERANCE_M);
         }
-        if member.slot == 0 {
+        if slot.0 == 0 {
             leaders_home += usize::from((body.0.position - f.path.goal()).length() < 0.1);
             continue;
         }
-        let Ok((_, leader, _)) = vehicles.get(f.leader) else {
+        let Ok((_, leader, _, _)) = vehicles.get(f.leader) else {
             continue;
         };
-        let e = (body.0.position - (leader.0.position + f.offsets[member.slot])).length();
+        let e = (body.0.position - (leader.0.position + f.offsets[slot.0])).length();
         if !e.is_finite() {
             continue;
         }

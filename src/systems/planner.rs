@@ -7,7 +7,7 @@ use glam::DVec3;
 
 use crate::components::{
     Formation, MemberOf, Plan, PlannerState, PlannerStats, PlannerTermCosts, RigidBody, RowKind,
-    VehicleId,
+    Slot, VehicleId,
 };
 use crate::faults::{LinkModel, dropped};
 use crate::mpc::planner::{PlanOutcome, PlannerRole, QpBuilder, TermContext};
@@ -46,6 +46,7 @@ pub fn plan_trajectories(
         &VehicleId,
         &RigidBody,
         &MemberOf,
+        &Slot,
         &mut PlannerState,
         &mut Plan,
         &mut PlannerStats,
@@ -62,7 +63,7 @@ pub fn plan_trajectories(
     let range = params.neighbour_range_m();
     vehicles.par_iter_mut().for_each_init(
         Scratch::default,
-        |scratch, (id, body, member, mut solver, mut plan, mut stats, mut costs, links, slack)| {
+        |scratch, (id, body, member, slot, mut solver, mut plan, mut stats, mut costs, links, slack)| {
             let started = Instant::now();
             let Some(&me) = exchange
                 .index_of
@@ -76,7 +77,7 @@ pub fn plan_trajectories(
                 return;
             };
             let (p0, v0) = (body.0.position, body.0.velocity);
-            let role = match member.slot {
+            let role = match slot.0 {
                 0 => PlannerRole::Leader,
                 slot => PlannerRole::Follower {
                     offset: formation.offsets[slot],

@@ -9,7 +9,7 @@ use glam::DVec3;
 
 use crate::components::{
     AttitudeSetpoint, Formation, MemberOf, Plan, PlannerStats, PlannerTermCosts, RigidBody,
-    RotorCommand, RotorSpeeds, TrackingReference, VehicleId,
+    RotorCommand, RotorSpeeds, Slot, TrackingReference, VehicleId,
 };
 use crate::recording::sample::{PlanSnapshot, Sample, VehicleSnapshot};
 use crate::recording::{PlanTicks, Sink, sample_time_ns};
@@ -29,6 +29,7 @@ type VehicleRow<'a> = (
     Option<&'a Plan>,
     Option<&'a PlannerTermCosts>,
     &'a MemberOf,
+    &'a Slot,
     Option<&'a PlannerStats>,
 );
 
@@ -43,7 +44,7 @@ pub struct SampleSeen {
 /// The planner's totals over the swarm: solves, their wall time [s], fallbacks.
 fn planner_totals(rows: &[VehicleRow]) -> (u64, f64, u64) {
     let mut t = (0u64, 0.0f64, 0u64);
-    for st in rows.iter().filter_map(|r| r.9) {
+    for st in rows.iter().filter_map(|r| r.10) {
         t.0 += st.0.solves;
         t.1 += st.0.total_s;
         t.2 += st.0.fallbacks;
@@ -112,11 +113,12 @@ pub fn record_sample(
     let plans_changed = new.iter().any(|&n| n);
     let mut snaps = Vec::with_capacity(rows.len());
     for (row, &is_new) in rows.iter().zip(&new) {
-        let &(id, body, rotors, reference, setpoint, command, plan, costs, member, stats) = row;
+        let &(id, body, rotors, reference, setpoint, command, plan, costs, member, slot, stats) =
+            row;
         let (formation, slot_offset) = formations
             .get(member.formation)
             .map_or((usize::MAX, DVec3::NAN), |f| {
-                (f.index, f.slot_offset(member.slot))
+                (f.index, f.slot_offset(slot.0))
             });
         let nearest_m = index
             .point_of(id.0)
@@ -134,7 +136,7 @@ pub fn record_sample(
             attitude_setpoint: setpoint.0.attitude_rad,
             torques: DVec3::new(command.u2_n, command.u3_n, command.u4_nm),
             formation,
-            slot: member.slot,
+            slot: slot.0,
             slot_offset,
             nearest_m,
             plan,

@@ -3,7 +3,7 @@
 
 use bevy_ecs::prelude::*;
 
-use crate::components::{Formation, MemberOf, Plan, TrackingReference};
+use crate::components::{Formation, MemberOf, Plan, Slot, TrackingReference};
 use crate::mpc::lower::TranslationalReference;
 use crate::resources::{Parallelism, PlannerConfig, SimClock};
 
@@ -48,16 +48,16 @@ pub fn reference_from_path(
     clock: Res<SimClock>,
     par: Res<Parallelism>,
     formations: Query<&Formation>,
-    mut vehicles: Query<(&MemberOf, &mut TrackingReference)>,
+    mut vehicles: Query<(&MemberOf, &Slot, &mut TrackingReference)>,
 ) {
     let t = clock.time_s();
-    super::for_each_vehicle!(vehicles, par.cheap_min, |(member, mut reference)| {
+    super::for_each_vehicle!(vehicles, par.cheap_min, |(member, slot, mut reference)| {
         let Ok(f) = formations.get(member.formation) else {
             return;
         };
         let s = f.path.sample(t);
         reference.0 = TranslationalReference {
-            position: s.position + f.offsets[member.slot],
+            position: s.position + f.offsets[slot.0],
             velocity: s.velocity,
             acceleration: s.acceleration,
         };
