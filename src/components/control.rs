@@ -111,6 +111,34 @@ impl LayerStats {
         self.total_s += us * 1e-6;
     }
 
+    /// Records one planner evaluation: its wall time [µs], how its plan was obtained, and the
+    /// solver's running QP counts.
+    pub fn record_plan(
+        &mut self,
+        outcome: crate::mpc::planner::PlanOutcome,
+        us: f64,
+        counts: &crate::mpc::planner::QpCounts,
+    ) {
+        use crate::mpc::planner::PlanOutcome;
+        self.record_time(us);
+        self.qp_active_set = counts.active_set;
+        self.qp_clarabel = counts.clarabel;
+        self.qp_rescued = counts.rescued;
+        self.active_set_iterations = counts.active_set_iterations;
+        match outcome {
+            PlanOutcome::ClosedForm => self.closed_form += 1,
+            PlanOutcome::Solved => {
+                self.constrained += 1;
+                self.constrained_time_us.record(us);
+            }
+            PlanOutcome::ShiftedPrevious | PlanOutcome::Brake => {
+                self.constrained += 1;
+                self.failures += 1;
+                self.fallbacks += 1;
+            }
+        }
+    }
+
     /// Counts one loop's path.
     pub fn count_path(&mut self, path: SolvePath) {
         match path {

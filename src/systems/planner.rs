@@ -97,59 +97,23 @@ pub fn plan_trajectories(
                 .filter(|k| *k != u32::MAX);
             exchange.grid.query(p0, range, &mut scratch.neighbours);
             scratch.neighbours.retain(|j| *j != me);
-            scratch.neighbour_plans.clear();
-            let link = active.link;
-            let received = |j: usize, out: &mut Vec<DVec3>| match &link {
-                None => {
-                    out.extend_from_slice(&exchange.board.entries[j].plan);
-                    Some(1)
-                }
-                Some(l) => receive_plan(
-                    &exchange,
-                    l,
-                    active.seed,
-                    clock.tick,
-                    rates.planner_every,
-                    id.0,
-                    j,
-                    n,
-                    params.dt_s,
-                    out,
-                ),
+            let comms = Comms {
+                exchange: &exchange,
+                link: active.link,
+                seed: active.seed,
+                tick: clock.tick,
+                every: rates.planner_every,
+                receiver: id.0,
+                horizon: n,
+                dt_s: params.dt_s,
             };
-            // Links that lose a plan, or are out of range, leave that neighbour unseen.
-            let mut kept = 0;
-            let mut age_sum = 0u64;
-            for idx in 0..scratch.neighbours.len() {
-                let j = scratch.neighbours[idx];
-                if let Some(age) = received(j, &mut scratch.neighbour_plans) {
-                    scratch.neighbours[kept] = j;
-                    kept += 1;
-                    age_sum += age as u64;
-                }
-            }
+            let heard = comms.hear(&mut scratch.neighbours, &mut scratch.neighbour_plans);
             if let Some(mut l) = links {
-                l.received += kept as u64;
-                l.missed += (scratch.neighbours.len() - kept) as u64;
-                l.age_ticks_sum += age_sum;
+                l.received += heard.received;
+                l.missed += heard.missed;
+                l.age_ticks_sum += heard.age_sum;
             }
-            scratch.neighbours.truncate(kept);
-            scratch.leader_plan.clear();
-            let leader_plan: &[DVec3] = match leader_k {
-                Some(k) if k as usize == me => own_plan,
-                Some(k) => {
-                    if received(k as usize, &mut scratch.leader_plan).is_none() {
-                        // No recent plan from the leader: its measured position, held.
-                        scratch.leader_plan.clear();
-                        scratch.leader_plan.extend(std::iter::repeat_n(
-                            exchange.board.entries[k as usize].position,
-                            n,
-                        ));
-                    }
-                    &scratch.leader_plan
-                }
-                None => own_plan,
-            };
+            let leader_plan = comms.leader_plan(leader_k, me, own_plan, &mut scratch.leader_plan);
             let ctx = TermContext {
                 me,
                 role,
@@ -209,84 +173,141 @@ pub fn plan_trajectories(
                 let closest = closest_planned(&plan.positions, &scratch.neighbour_plans, n);
                 sl.min_planned_separation_m = sl.min_planned_separation_m.min(closest);
             }
-            let st = &mut stats.0;
-            st.record_time(us);
-            let counts = solver.counts;
-            st.qp_active_set = counts.active_set;
-            st.qp_clarabel = counts.clarabel;
-            st.qp_rescued = counts.rescued;
-            st.active_set_iterations = counts.active_set_iterations;
-            match outcome {
-                PlanOutcome::ClosedForm => st.closed_form += 1,
-                PlanOutcome::Solved => {
-                    st.constrained += 1;
-                    st.constrained_time_us.record(us);
-                }
-                PlanOutcome::ShiftedPrevious | PlanOutcome::Brake => {
-                    st.constrained += 1;
-                    st.failures += 1;
-                    st.fallbacks += 1;
-                }
-            }
+            stats.0.record_plan(outcome, us, &solver.counts);
         },
     );
 }
 
-/// The newest plan of board entry `j` that has reached `receiver` over a delayed, lossy,
-/// range-limited link, moved forward to this tick (spec §3.10's shift, applied once per tick of
-/// age; beyond its horizon the plan continues at its end velocity), and its age in planner
-/// ticks. `None` when nothing usable arrived (out of range, or every recent plan lost or too
-/// old).
-#[expect(
-    clippy::too_many_arguments,
-    reason = "a pure function of the link and the board"
-)]
-fn receive_plan(
-    ex: &PlanExchange,
-    link: &LinkModel,
+/// What one vehicle hears of the others' plans this planner tick: the board, over the comm
+/// link of the active faults (none: every plan of last tick arrives).
+struct Comms<'a> {
+    exchange: &'a PlanExchange,
+    link: Option<LinkModel>,
     seed: u64,
-    now: u64,
+    tick: u64,
+    /// Base ticks per planner tick.
     every: u64,
     receiver: u32,
-    j: usize,
-    n: usize,
-    dt: f64,
-    out: &mut Vec<DVec3>,
-) -> Option<usize> {
-    let Some(&sender) = ex.ids.get(j) else {
-        return None;
-    };
-    let me = ex
-        .index_of
-        .get(receiver as usize)
-        .copied()
-        .unwrap_or(u32::MAX) as usize;
-    if let Some(mine) = ex.board.entries.get(me) {
-        if (mine.position - ex.board.entries[j].position).length() > link.range_m {
-            return None;
+    horizon: usize,
+    dt_s: f64,
+}
+
+/// Neighbour plans heard and missed this tick, and the summed age of those heard.
+struct Heard {
+    received: u64,
+    missed: u64,
+    age_sum: u64,
+}
+
+impl<'a> Comms<'a> {
+    /// Appends board entry `j`'s plan as received to `out`, with its age in planner ticks.
+    fn receive(&self, j: usize, out: &mut Vec<DVec3>) -> Option<usize> {
+        match &self.link {
+            None => {
+                out.extend_from_slice(&self.exchange.board.entries[j].plan);
+                Some(1)
+            }
+            Some(l) => self.receive_over(l, j, out),
         }
     }
-    let history = ex.history.get(sender as usize)?;
-    let travel = every * (1 + link.delay_ticks as u64);
-    for p in history.iter().rev() {
-        if p.tick + travel > now || dropped(seed, p.tick, sender, receiver, link.drop_probability) {
-            continue;
-        }
-        let age = ((now - p.tick.min(now)) / every.max(1)) as usize;
-        if age > n || p.positions.len() != n {
-            return None;
-        }
-        for s in 1..=n {
-            let k = age + s - 1;
-            if k < n {
-                out.push(p.positions[k]);
-            } else {
-                out.push(p.positions[n - 1] + p.end_velocity * (dt * (k + 1 - n) as f64));
+
+    /// Keeps the `neighbours` whose plan arrived (their plans into `plans`, in order): links
+    /// that lose a plan, or are out of range, leave that neighbour unseen.
+    fn hear(&self, neighbours: &mut Vec<usize>, plans: &mut Vec<DVec3>) -> Heard {
+        plans.clear();
+        let (mut kept, mut age_sum) = (0, 0u64);
+        for idx in 0..neighbours.len() {
+            let j = neighbours[idx];
+            if let Some(age) = self.receive(j, plans) {
+                neighbours[kept] = j;
+                kept += 1;
+                age_sum += age as u64;
             }
         }
-        return Some(age);
+        let missed = (neighbours.len() - kept) as u64;
+        neighbours.truncate(kept);
+        Heard {
+            received: kept as u64,
+            missed,
+            age_sum,
+        }
     }
-    None
+
+    /// The leader's plan as this vehicle knows it: its own plan when it leads (or has no
+    /// leader), else the leader's plan as received, else the leader's measured position, held.
+    fn leader_plan<'s>(
+        &self,
+        leader_k: Option<u32>,
+        me: usize,
+        own_plan: &'a [DVec3],
+        buffer: &'s mut Vec<DVec3>,
+    ) -> &'s [DVec3]
+    where
+        'a: 's,
+    {
+        buffer.clear();
+        match leader_k {
+            Some(k) if k as usize == me => own_plan,
+            Some(k) => {
+                if self.receive(k as usize, buffer).is_none() {
+                    buffer.clear();
+                    let held = self.exchange.board.entries[k as usize].position;
+                    buffer.extend(std::iter::repeat_n(held, self.horizon));
+                }
+                buffer
+            }
+            None => own_plan,
+        }
+    }
+
+    /// The newest plan of board entry `j` that has reached the receiver over a delayed, lossy,
+    /// range-limited link, moved forward to this tick (spec §3.10's shift, applied once per
+    /// tick of age; beyond its horizon the plan continues at its end velocity), and its age in
+    /// planner ticks. `None` when nothing usable arrived (out of range, or every recent plan
+    /// lost or too old).
+    fn receive_over(&self, link: &LinkModel, j: usize, out: &mut Vec<DVec3>) -> Option<usize> {
+        let (ex, n, every, now) = (self.exchange, self.horizon, self.every, self.tick);
+        let sender = *ex.ids.get(j)?;
+        let me = ex
+            .index_of
+            .get(self.receiver as usize)
+            .copied()
+            .unwrap_or(u32::MAX) as usize;
+        if let Some(mine) = ex.board.entries.get(me)
+            && (mine.position - ex.board.entries[j].position).length() > link.range_m
+        {
+            return None;
+        }
+        let history = ex.history.get(sender as usize)?;
+        let travel = every * (1 + link.delay_ticks as u64);
+        for p in history.iter().rev() {
+            let lost = dropped(
+                self.seed,
+                p.tick,
+                sender,
+                self.receiver,
+                link.drop_probability,
+            );
+            if p.tick + travel > now || lost {
+                continue;
+            }
+            let age = ((now - p.tick.min(now)) / every.max(1)) as usize;
+            if age > n || p.positions.len() != n {
+                return None;
+            }
+            for s in 1..=n {
+                let k = age + s - 1;
+                if k < n {
+                    out.push(p.positions[k]);
+                } else {
+                    let beyond = self.dt_s * (k + 1 - n) as f64;
+                    out.push(p.positions[n - 1] + p.end_velocity * beyond);
+                }
+            }
+            return Some(age);
+        }
+        None
+    }
 }
 
 /// Adds every term to the QP, each row tagged with its term's index.

@@ -13,7 +13,7 @@ use glam::DVec3;
 pub use builder::{QpBuilder, Quantity, Row};
 pub use prediction::Prediction;
 pub use registry::{TermFactory, TermParams, TermRegistry};
-pub use solver::{PlanOutcome, PlannerSolver};
+pub use solver::{PlanOutcome, PlannerSolver, QpCounts};
 pub use terms::{PlannerRole, PlannerTerm, TermContext};
 
 /// Which avoidance formulation the planner uses (spec §3.6 / §3.7).
