@@ -384,206 +384,22 @@ fn lower_model(
 }
 
 impl Scenario {
-    /// Checks every value and cross-field rule, and derives the run data.
+    /// Checks every value and cross-field rule, and derives the run data. Sections are checked
+    /// in file order; the first problem is reported.
     pub fn validate(&self) -> Result<ValidScenario, ScenarioError> {
-        let s = &self.sim;
-        let dt = at("sim.dt_s").positive(s.dt_s)?;
-        at("sim.dt_s").at_most(dt, 0.1)?;
-        let duration = at("sim.duration_s").positive(s.duration_s)?;
-        let perturbation = at("sim.perturbation_m").non_negative(s.perturbation_m)?;
-        at("sim.perturbation_m").at_most(perturbation, 1.0)?;
-        at("sim.duration_s").at_most(duration, MAX_DURATION_S)?;
-
-        let q = &self.quadrotor;
-        let inertia = at("quadrotor.inertia_kgm2").vec3(q.inertia_kgm2)?;
-        for (i, v) in q.inertia_kgm2.iter().enumerate() {
-            at(format!("quadrotor.inertia_kgm2[{i}]")).positive(*v)?;
-        }
-        let airframe = Airframe {
-            mass_kg: at("quadrotor.mass_kg").positive(q.mass_kg)?,
-            arm_m: at("quadrotor.arm_m").positive(q.arm_m)?,
-            inertia_kgm2: inertia,
-            thrust_coeff: at("quadrotor.thrust_coeff").positive(q.thrust_coeff)?,
-            drag_coeff: at("quadrotor.drag_coeff").positive(q.drag_coeff)?,
-            rotor_inertia_kgm2: at("quadrotor.rotor_inertia_kgm2")
-                .non_negative(q.rotor_inertia_kgm2)?,
-            rotor_speed_min_radps: at("quadrotor.rotor_speed_min_radps")
-                .non_negative(q.rotor_speed_min_radps)?,
-            rotor_speed_max_radps: at("quadrotor.rotor_speed_max_radps")
-                .positive(q.rotor_speed_max_radps)?,
-        };
-        if airframe.rotor_speed_max_radps <= airframe.rotor_speed_min_radps {
-            return Err(ScenarioError::invalid(
-                "quadrotor.rotor_speed_max_radps",
-                format!(
-                    "must be > rotor_speed_min_radps ({}), got {}",
-                    q.rotor_speed_min_radps, q.rotor_speed_max_radps
-                ),
-            ));
-        }
-        check_airframe(&airframe)?;
-        let body_radius_m = at("quadrotor.body_radius_m").positive(q.body_radius_m)?;
-        at("quadrotor.body_radius_m").at_most(body_radius_m, MAX_BODY_RADIUS_M)?;
-
-        let p = &self.position_mpc;
-        let position_every = at("position_mpc.period_s").ticks(p.period_s, dt)?;
-        let z = AxisWeights {
-            dt_s: p.period_s,
-            horizon: at("position_mpc.horizon_z").count(p.horizon_z, 1, 50)?,
-            input_weight: at("position_mpc.z_input_weight").positive(p.z_input_weight)?,
-            tracking_weight: at("position_mpc.z_tracking_weight")
-                .non_negative(p.z_tracking_weight)?,
-            state_weights: at("position_mpc.z_state_weights").weights(p.z_state_weights)?,
-        };
-        let xy = AxisWeights {
-            dt_s: p.period_s,
-            horizon: at("position_mpc.horizon_xy").count(p.horizon_xy, 1, 30)?,
-            input_weight: at("position_mpc.xy_input_weight").positive(p.xy_input_weight)?,
-            tracking_weight: at("position_mpc.xy_tracking_weight")
-                .non_negative(p.xy_tracking_weight)?,
-            state_weights: at("position_mpc.xy_state_weights").weights(p.xy_state_weights)?,
-        };
-        let tilt = at("position_mpc.tilt_max_deg").positive(p.tilt_max_deg)?;
-        at("position_mpc.tilt_max_deg").at_most(tilt, 80.0)?;
-
-        let a = &self.attitude_mpc;
-        let attitude_every = at("attitude_mpc.period_s").ticks(a.period_s, dt)?;
-        let att = AxisWeights {
-            dt_s: a.period_s,
-            horizon: at("attitude_mpc.horizon").count(a.horizon, 1, 50)?,
-            input_weight: at("attitude_mpc.input_weight").positive(a.input_weight)?,
-            tracking_weight: at("attitude_mpc.tracking_weight").non_negative(a.tracking_weight)?,
-            state_weights: at("attitude_mpc.state_weights").weights(a.state_weights)?,
-        };
-        if position_every % attitude_every != 0 {
-            return Err(ScenarioError::invalid(
-                "position_mpc.period_s",
-                format!(
-                    "must be an integer multiple of attitude_mpc.period_s ({}), got {}",
-                    a.period_s, p.period_s
-                ),
-            ));
-        }
-
-        let pl = &self.planner;
-        let planner_every = at("planner.period_s").ticks(pl.period_s, dt)?;
-        let planner = PlannerParams {
-            dt_s: pl.period_s,
-            horizon: at("planner.horizon").count(pl.horizon, 2, 30)?,
-            tracking_weight: at("planner.tracking_weight").non_negative(pl.tracking_weight)?,
-            accel_weight: at("planner.accel_weight").positive(pl.accel_weight)?,
-            max_accel_mps2: at("planner.max_accel_mps2").positive(pl.max_accel_mps2)?,
-            max_speed_mps: at("planner.max_speed_mps").positive(pl.max_speed_mps)?,
-            ground_min_m: at("planner.ground_min_m").finite(pl.ground_min_m)?,
-            slack_weight: at("planner.slack_weight").positive(pl.slack_weight)?,
-            avoidance: pl.avoidance,
-            sqp_iterations: at("planner.sqp_iterations").count(pl.sqp_iterations, 1, 10)?,
-            qp_solver: self.sim.qp_solver,
-            obstacle: ObstacleParams {
-                weight: at("planner.obstacle.weight").non_negative(pl.obstacle.weight)?,
-                danger_m: at("planner.obstacle.danger_m").positive(pl.obstacle.danger_m)?,
-                margin_m: at("planner.obstacle.margin_m").non_negative(pl.obstacle.margin_m)?,
-                buffer_m: at("planner.obstacle.buffer_m").non_negative(pl.obstacle.buffer_m)?,
-                tie_break_rad: at("planner.obstacle.tie_break_rad")
-                    .finite(pl.obstacle.tie_break_rad)?,
-            },
-            vehicle: VehicleParams {
-                weight: at("planner.vehicle.weight").non_negative(pl.vehicle.weight)?,
-                danger_m: at("planner.vehicle.danger_m").positive(pl.vehicle.danger_m)?,
-                margin_m: at("planner.vehicle.margin_m").non_negative(pl.vehicle.margin_m)?,
-                buffer_m: at("planner.vehicle.buffer_m").non_negative(pl.vehicle.buffer_m)?,
-                tie_break_rad: at("planner.vehicle.tie_break_rad")
-                    .finite(pl.vehicle.tie_break_rad)?,
-                terminal: pl.vehicle.terminal,
-                right_hand_rule: pl.vehicle.right_hand_rule,
-                segment_rows: pl.vehicle.segment_rows,
-            },
-        };
-        planner_cross_rules(pl)?;
-        at("planner.obstacle.tie_break_rad").at_most(pl.obstacle.tie_break_rad.abs(), 1.0)?;
-        at("planner.vehicle.tie_break_rad").at_most(pl.vehicle.tie_break_rad.abs(), 1.0)?;
-
-        if self.formations.is_empty() {
-            return Err(ScenarioError::invalid(
-                "formations",
-                "must hold at least one [[formations]] entry, got none",
-            ));
-        }
-        let mut formations = Vec::with_capacity(self.formations.len());
-        let mut vehicles = 0usize;
-        for (i, f) in self.formations.iter().enumerate() {
-            let r = resolve_formation(i, f)?;
-            vehicles += r.offsets.len();
-            if vehicles > MAX_VEHICLES {
-                return Err(ScenarioError::invalid(
-                    "formations",
-                    format!("must hold at most {MAX_VEHICLES} vehicles in all, got {vehicles}"),
-                ));
-            }
-            formations.push(r);
-        }
-        let mut obstacles = Vec::with_capacity(self.obstacles.len());
-        at("obstacles").count(self.obstacles.len(), 0, MAX_VEHICLES)?;
-        for (i, o) in self.obstacles.iter().enumerate() {
-            let center = at(format!("obstacles[{i}].center_m")).vec3(o.center_m)?;
-            let radius = at(format!("obstacles[{i}].radius_m")).positive(o.radius_m)?;
-            obstacles.push(SphereObstacle { center, radius });
-        }
-        for (fi, f) in formations.iter().enumerate() {
-            let start = f.path.sample(0.0).position;
-            for (j, off) in f.offsets.iter().enumerate() {
-                let p = start + *off;
-                for (oi, o) in obstacles.iter().enumerate() {
-                    let clearance = (p - o.center).length() - o.radius;
-                    if clearance < body_radius_m {
-                        return Err(ScenarioError::invalid(
-                            format!("formations[{fi}] vehicle {j}"),
-                            format!(
-                                "starts at {:?}, inside obstacles[{oi}] (clearance {clearance:.3} m < body radius {body_radius_m} m)",
-                                p.to_array()
-                            ),
-                        ));
-                    }
-                }
-            }
-        }
-
-        // Vehicles starting inside each other.
-        let starts: Vec<(usize, usize, DVec3)> = formations
-            .iter()
-            .enumerate()
-            .flat_map(|(fi, f)| {
-                let s = f.path.sample(0.0).position;
-                f.offsets
-                    .iter()
-                    .enumerate()
-                    .map(move |(j, o)| (fi, j, s + *o))
-            })
-            .collect();
-        let points: Vec<DVec3> = starts.iter().map(|s| s.2).collect();
-        let mut overlap = None;
-        crate::spatial::SweepAndPrune::default().for_each_pair(
-            &points,
-            2.0 * body_radius_m,
-            |i, j, d| {
-                if overlap.is_none() {
-                    overlap = Some((i, j, d));
-                }
-            },
-        );
-        if let Some((i, j, d)) = overlap {
-            let (a, b) = (starts[i], starts[j]);
-            return Err(ScenarioError::invalid(
-                format!("formations[{}] vehicle {}", b.0, b.1),
-                format!(
-                    "starts {d:.3} m from formations[{}] vehicle {}, closer than two body radii ({} m)",
-                    a.0,
-                    a.1,
-                    2.0 * body_radius_m
-                ),
-            ));
-        }
-
+        let (dt, duration) = check_sim(&self.sim)?;
+        let (airframe, body_radius_m) = check_quadrotor(&self.quadrotor)?;
+        let (position_every, z, xy, tilt) = check_position_mpc(&self.position_mpc, dt)?;
+        let (attitude_every, att) = check_attitude_mpc(
+            &self.attitude_mpc,
+            dt,
+            position_every,
+            self.position_mpc.period_s,
+        )?;
+        let (planner_every, planner) = check_planner(&self.planner, dt, self.sim.qp_solver)?;
+        let (formations, vehicles) = resolve_formations(&self.formations)?;
+        let obstacles = resolve_obstacles(&self.obstacles)?;
+        check_starts(&formations, &obstacles, body_radius_m)?;
         let total_ticks = (duration / dt).round() as u64;
         let faults = resolve_faults(&self.faults, dt, duration, vehicles)?;
         let lower_model = lower_model(airframe, [z, xy, att], tilt.to_radians())?;
@@ -606,6 +422,251 @@ impl Scenario {
             faults,
         })
     }
+}
+
+/// `[sim]`: the base tick and the run's length [s].
+fn check_sim(s: &super::schema::SimSection) -> Result<(f64, f64), ScenarioError> {
+    let dt = at("sim.dt_s").positive(s.dt_s)?;
+    at("sim.dt_s").at_most(dt, 0.1)?;
+    let duration = at("sim.duration_s").positive(s.duration_s)?;
+    let perturbation = at("sim.perturbation_m").non_negative(s.perturbation_m)?;
+    at("sim.perturbation_m").at_most(perturbation, 1.0)?;
+    at("sim.duration_s").at_most(duration, MAX_DURATION_S)?;
+    Ok((dt, duration))
+}
+
+/// `[quadrotor]`: the airframe and the body radius the contact checks use.
+fn check_quadrotor(q: &super::schema::QuadrotorSection) -> Result<(Airframe, f64), ScenarioError> {
+    let inertia = at("quadrotor.inertia_kgm2").vec3(q.inertia_kgm2)?;
+    for (i, v) in q.inertia_kgm2.iter().enumerate() {
+        at(format!("quadrotor.inertia_kgm2[{i}]")).positive(*v)?;
+    }
+    let airframe = Airframe {
+        mass_kg: at("quadrotor.mass_kg").positive(q.mass_kg)?,
+        arm_m: at("quadrotor.arm_m").positive(q.arm_m)?,
+        inertia_kgm2: inertia,
+        thrust_coeff: at("quadrotor.thrust_coeff").positive(q.thrust_coeff)?,
+        drag_coeff: at("quadrotor.drag_coeff").positive(q.drag_coeff)?,
+        rotor_inertia_kgm2: at("quadrotor.rotor_inertia_kgm2")
+            .non_negative(q.rotor_inertia_kgm2)?,
+        rotor_speed_min_radps: at("quadrotor.rotor_speed_min_radps")
+            .non_negative(q.rotor_speed_min_radps)?,
+        rotor_speed_max_radps: at("quadrotor.rotor_speed_max_radps")
+            .positive(q.rotor_speed_max_radps)?,
+    };
+    if airframe.rotor_speed_max_radps <= airframe.rotor_speed_min_radps {
+        return Err(ScenarioError::invalid(
+            "quadrotor.rotor_speed_max_radps",
+            format!(
+                "must be > rotor_speed_min_radps ({}), got {}",
+                q.rotor_speed_min_radps, q.rotor_speed_max_radps
+            ),
+        ));
+    }
+    check_airframe(&airframe)?;
+    let body_radius_m = at("quadrotor.body_radius_m").positive(q.body_radius_m)?;
+    at("quadrotor.body_radius_m").at_most(body_radius_m, MAX_BODY_RADIUS_M)?;
+    Ok((airframe, body_radius_m))
+}
+
+/// `[position_mpc]`: its tick divisor, the z and xy axis weights and the tilt limit [deg].
+fn check_position_mpc(
+    p: &super::schema::PositionMpcSection,
+    dt: f64,
+) -> Result<(u64, AxisWeights, AxisWeights, f64), ScenarioError> {
+    let position_every = at("position_mpc.period_s").ticks(p.period_s, dt)?;
+    let z = AxisWeights {
+        dt_s: p.period_s,
+        horizon: at("position_mpc.horizon_z").count(p.horizon_z, 1, 50)?,
+        input_weight: at("position_mpc.z_input_weight").positive(p.z_input_weight)?,
+        tracking_weight: at("position_mpc.z_tracking_weight").non_negative(p.z_tracking_weight)?,
+        state_weights: at("position_mpc.z_state_weights").weights(p.z_state_weights)?,
+    };
+    let xy = AxisWeights {
+        dt_s: p.period_s,
+        horizon: at("position_mpc.horizon_xy").count(p.horizon_xy, 1, 30)?,
+        input_weight: at("position_mpc.xy_input_weight").positive(p.xy_input_weight)?,
+        tracking_weight: at("position_mpc.xy_tracking_weight")
+            .non_negative(p.xy_tracking_weight)?,
+        state_weights: at("position_mpc.xy_state_weights").weights(p.xy_state_weights)?,
+    };
+    let tilt = at("position_mpc.tilt_max_deg").positive(p.tilt_max_deg)?;
+    at("position_mpc.tilt_max_deg").at_most(tilt, 80.0)?;
+    Ok((position_every, z, xy, tilt))
+}
+
+/// `[attitude_mpc]`: its tick divisor (dividing the position MPC's) and weights.
+fn check_attitude_mpc(
+    a: &super::schema::AttitudeMpcSection,
+    dt: f64,
+    position_every: u64,
+    position_period_s: f64,
+) -> Result<(u64, AxisWeights), ScenarioError> {
+    let attitude_every = at("attitude_mpc.period_s").ticks(a.period_s, dt)?;
+    let att = AxisWeights {
+        dt_s: a.period_s,
+        horizon: at("attitude_mpc.horizon").count(a.horizon, 1, 50)?,
+        input_weight: at("attitude_mpc.input_weight").positive(a.input_weight)?,
+        tracking_weight: at("attitude_mpc.tracking_weight").non_negative(a.tracking_weight)?,
+        state_weights: at("attitude_mpc.state_weights").weights(a.state_weights)?,
+    };
+    if position_every % attitude_every != 0 {
+        return Err(ScenarioError::invalid(
+            "position_mpc.period_s",
+            format!(
+                "must be an integer multiple of attitude_mpc.period_s ({}), got {}",
+                a.period_s, position_period_s
+            ),
+        ));
+    }
+    Ok((attitude_every, att))
+}
+
+/// `[planner]`: its tick divisor and parameters.
+fn check_planner(
+    pl: &super::schema::PlannerSection,
+    dt: f64,
+    qp_solver: crate::mpc::QpSolver,
+) -> Result<(u64, PlannerParams), ScenarioError> {
+    let planner_every = at("planner.period_s").ticks(pl.period_s, dt)?;
+    let planner = PlannerParams {
+        dt_s: pl.period_s,
+        horizon: at("planner.horizon").count(pl.horizon, 2, 30)?,
+        tracking_weight: at("planner.tracking_weight").non_negative(pl.tracking_weight)?,
+        accel_weight: at("planner.accel_weight").positive(pl.accel_weight)?,
+        max_accel_mps2: at("planner.max_accel_mps2").positive(pl.max_accel_mps2)?,
+        max_speed_mps: at("planner.max_speed_mps").positive(pl.max_speed_mps)?,
+        ground_min_m: at("planner.ground_min_m").finite(pl.ground_min_m)?,
+        slack_weight: at("planner.slack_weight").positive(pl.slack_weight)?,
+        avoidance: pl.avoidance,
+        sqp_iterations: at("planner.sqp_iterations").count(pl.sqp_iterations, 1, 10)?,
+        qp_solver,
+        obstacle: ObstacleParams {
+            weight: at("planner.obstacle.weight").non_negative(pl.obstacle.weight)?,
+            danger_m: at("planner.obstacle.danger_m").positive(pl.obstacle.danger_m)?,
+            margin_m: at("planner.obstacle.margin_m").non_negative(pl.obstacle.margin_m)?,
+            buffer_m: at("planner.obstacle.buffer_m").non_negative(pl.obstacle.buffer_m)?,
+            tie_break_rad: at("planner.obstacle.tie_break_rad")
+                .finite(pl.obstacle.tie_break_rad)?,
+        },
+        vehicle: VehicleParams {
+            weight: at("planner.vehicle.weight").non_negative(pl.vehicle.weight)?,
+            danger_m: at("planner.vehicle.danger_m").positive(pl.vehicle.danger_m)?,
+            margin_m: at("planner.vehicle.margin_m").non_negative(pl.vehicle.margin_m)?,
+            buffer_m: at("planner.vehicle.buffer_m").non_negative(pl.vehicle.buffer_m)?,
+            tie_break_rad: at("planner.vehicle.tie_break_rad").finite(pl.vehicle.tie_break_rad)?,
+            terminal: pl.vehicle.terminal,
+            right_hand_rule: pl.vehicle.right_hand_rule,
+            segment_rows: pl.vehicle.segment_rows,
+        },
+    };
+    planner_cross_rules(pl)?;
+    at("planner.obstacle.tie_break_rad").at_most(pl.obstacle.tie_break_rad.abs(), 1.0)?;
+    at("planner.vehicle.tie_break_rad").at_most(pl.vehicle.tie_break_rad.abs(), 1.0)?;
+    Ok((planner_every, planner))
+}
+
+/// `[[formations]]`: each resolved, and the vehicle count.
+fn resolve_formations(
+    list: &[FormationSection],
+) -> Result<(Vec<ResolvedFormation>, usize), ScenarioError> {
+    if list.is_empty() {
+        return Err(ScenarioError::invalid(
+            "formations",
+            "must hold at least one [[formations]] entry, got none",
+        ));
+    }
+    let mut formations = Vec::with_capacity(list.len());
+    let mut vehicles = 0usize;
+    for (i, f) in list.iter().enumerate() {
+        let r = resolve_formation(i, f)?;
+        vehicles += r.offsets.len();
+        if vehicles > MAX_VEHICLES {
+            return Err(ScenarioError::invalid(
+                "formations",
+                format!("must hold at most {MAX_VEHICLES} vehicles in all, got {vehicles}"),
+            ));
+        }
+        formations.push(r);
+    }
+    Ok((formations, vehicles))
+}
+
+/// `[[obstacles]]`.
+fn resolve_obstacles(
+    list: &[super::schema::ObstacleSection],
+) -> Result<Vec<SphereObstacle>, ScenarioError> {
+    let mut obstacles = Vec::with_capacity(list.len());
+    at("obstacles").count(list.len(), 0, MAX_VEHICLES)?;
+    for (i, o) in list.iter().enumerate() {
+        let center = at(format!("obstacles[{i}].center_m")).vec3(o.center_m)?;
+        let radius = at(format!("obstacles[{i}].radius_m")).positive(o.radius_m)?;
+        obstacles.push(SphereObstacle { center, radius });
+    }
+    Ok(obstacles)
+}
+
+/// No vehicle starts inside an obstacle or closer than two body radii to another.
+fn check_starts(
+    formations: &[ResolvedFormation],
+    obstacles: &[SphereObstacle],
+    body_radius_m: f64,
+) -> Result<(), ScenarioError> {
+    for (fi, f) in formations.iter().enumerate() {
+        let start = f.path.sample(0.0).position;
+        for (j, off) in f.offsets.iter().enumerate() {
+            let p = start + *off;
+            for (oi, o) in obstacles.iter().enumerate() {
+                let clearance = (p - o.center).length() - o.radius;
+                if clearance < body_radius_m {
+                    return Err(ScenarioError::invalid(
+                        format!("formations[{fi}] vehicle {j}"),
+                        format!(
+                            "starts at {:?}, inside obstacles[{oi}] (clearance {clearance:.3} m < body radius {body_radius_m} m)",
+                            p.to_array()
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+
+    // Vehicles starting inside each other.
+    let starts: Vec<(usize, usize, DVec3)> = formations
+        .iter()
+        .enumerate()
+        .flat_map(|(fi, f)| {
+            let s = f.path.sample(0.0).position;
+            f.offsets
+                .iter()
+                .enumerate()
+                .map(move |(j, o)| (fi, j, s + *o))
+        })
+        .collect();
+    let points: Vec<DVec3> = starts.iter().map(|s| s.2).collect();
+    let mut overlap = None;
+    crate::spatial::SweepAndPrune::default().for_each_pair(
+        &points,
+        2.0 * body_radius_m,
+        |i, j, d| {
+            if overlap.is_none() {
+                overlap = Some((i, j, d));
+            }
+        },
+    );
+    if let Some((i, j, d)) = overlap {
+        let (a, b) = (starts[i], starts[j]);
+        return Err(ScenarioError::invalid(
+            format!("formations[{}] vehicle {}", b.0, b.1),
+            format!(
+                "starts {d:.3} m from formations[{}] vehicle {}, closer than two body radii ({} m)",
+                a.0,
+                a.1,
+                2.0 * body_radius_m
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn resolve_faults(
