@@ -247,95 +247,9 @@ impl Summary {
             c.min_obstacle_clearance_m,
         );
         let m = world.resource::<FlightMetrics>().clone();
-        let (mut planner, mut position, mut attitude) = (
-            LayerStats::default(),
-            LayerStats::default(),
-            LayerStats::default(),
-        );
-        let (mut builds, mut updates) = (0, 0);
-        let mut q = world.query::<(
-            Option<&PlannerStats>,
-            &PositionMpcStats,
-            &AttitudeMpcStats,
-            Option<&PlannerState>,
-        )>();
-        let mut vehicles = 0;
-        for (p, pos, att, st) in q.iter(world) {
-            vehicles += 1;
-            if let Some(p) = p {
-                planner.merge(&p.0);
-            }
-            position.merge(&pos.0);
-            attitude.merge(&att.0);
-            if let Some(s) = st {
-                builds += s.0.rebuilds;
-                updates += s.0.updates;
-            }
-        }
-        let names = world
-            .get_resource::<crate::resources::PlannerTerms>()
-            .map(|t| t.names())
-            .unwrap_or_default();
-        let mut totals = vec![0.0; names.len()];
-        for c in world
-            .query::<&crate::components::PlannerTermCosts>()
-            .iter(world)
-        {
-            for (t, v) in totals.iter_mut().zip(&c.total) {
-                *t += v;
-            }
-        }
-        let priced = planner.solves;
-        let planner_terms = names
-            .into_iter()
-            .zip(totals)
-            .map(|(name, total)| TermCost {
-                name,
-                total,
-                mean: if priced > 0 {
-                    total / priced as f64
-                } else {
-                    0.0
-                },
-            })
-            .collect();
-        let mut goal_error: f64 = 0.0;
-        let mut leader_error: f64 = 0.0;
-        let mut final_formation: f64 = 0.0;
-        let mut at_goal = 0usize;
-        let mut members =
-            world.query_filtered::<(Entity, &RigidBody, &MemberOf, &Slot), With<Quadrotor>>();
-        let bodies: Vec<(Entity, glam::DVec3, (Entity, usize))> = members
-            .iter(world)
-            .map(|(e, b, m, s)| (e, b.0.position, (m.formation, s.0)))
-            .collect();
-        let formations: Vec<(Entity, Formation)> = world
-            .query::<(Entity, &Formation)>()
-            .iter(world)
-            .map(|(e, f)| (e, f.clone()))
-            .collect();
-        for &(_, position, (formation, slot)) in &bodies {
-            let Some((_, f)) = formations.iter().find(|(e, _)| *e == formation) else {
-                continue;
-            };
-            let Some(offset) = f.offsets.get(slot) else {
-                continue;
-            };
-            let err = (position - (f.path.goal() + *offset)).length();
-            goal_error = max_or_nan(goal_error, err);
-            at_goal += usize::from(err <= GOAL_TOLERANCE_M);
-            if slot == 0 {
-                leader_error = max_or_nan(leader_error, err);
-            } else if let Some((_, leader, _)) = bodies.iter().find(|(e, _, _)| *e == f.leader) {
-                let e = (position - (*leader + *offset)).length();
-                final_formation = max_or_nan(final_formation, e);
-            }
-        }
-        // A lost vehicle is never at its goal: every formation needs a surviving member.
-        let every_formation_flies = !bodies.is_empty()
-            && formations
-                .iter()
-                .all(|(fe, _)| bodies.iter().any(|(_, _, m)| m.0 == *fe));
+        let layers = Layers::collect(world);
+        let planner_terms = term_costs(world, layers.planner.solves);
+        let goals = Goals::collect(world);
         let sim_time = clock.time_s();
         let wall_s = wall.as_secs_f64();
         let rms = |s: f64, n: u64| if n == 0 { 0.0 } else { (s / n as f64).sqrt() };
@@ -346,7 +260,7 @@ impl Summary {
             .unwrap_or_else(|| "unnamed".into());
         Self {
             scenario: name,
-            vehicles,
+            vehicles: layers.vehicles,
             sim_time_s: sim_time,
             wall_time_s: wall_s,
             real_time_factor: if wall_s > 0.0 { sim_time / wall_s } else { 0.0 },
@@ -364,16 +278,16 @@ impl Summary {
             formation_error_free_rms_m: rms(m.formation_free_sq_sum, m.formation_free_samples),
             formation_error_free_max_m: m.formation_free_max_m,
             formation_error_max_m: m.formation_max_m,
-            formation_error_final_m: final_formation,
-            goal_error_max_m: goal_error,
-            leader_goal_error_m: leader_error,
-            goal_reached: every_formation_flies && goal_error <= GOAL_TOLERANCE_M,
-            vehicles_at_goal: at_goal,
+            formation_error_final_m: goals.final_formation,
+            goal_error_max_m: goals.goal_error,
+            leader_goal_error_m: goals.leader_error,
+            goal_reached: goals.every_formation_flies && goals.goal_error <= GOAL_TOLERANCE_M,
+            vehicles_at_goal: goals.at_goal,
             all_at_goal_s: m.all_at_goal_s,
             time_to_goal_s: m.time_to_goal_s,
             max_tilt_deg: m.max_tilt_rad.to_degrees(),
             nonfinite_states: m.nonfinite_states,
-            planner: LayerSummary::from_stats(&planner),
+            planner: LayerSummary::from_stats(&layers.planner),
             planner_terms,
             events: world
                 .get_resource::<crate::resources::EventLog>()
@@ -389,10 +303,10 @@ impl Summary {
                 .query::<&crate::components::Lost>()
                 .iter(world)
                 .count(),
-            planner_solver_builds: builds,
-            planner_solver_updates: updates,
-            position_mpc: LayerSummary::from_stats(&position),
-            attitude_mpc: LayerSummary::from_stats(&attitude),
+            planner_solver_builds: layers.builds,
+            planner_solver_updates: layers.updates,
+            position_mpc: LayerSummary::from_stats(&layers.position),
+            attitude_mpc: LayerSummary::from_stats(&layers.attitude),
         }
     }
 
@@ -551,4 +465,126 @@ fn plan_exchange_summary(world: &mut World) -> PlanExchangeSummary {
     }
     x.mean_age_ticks = (x.received > 0).then(|| age as f64 / x.received as f64);
     x
+}
+
+/// Each layer's stats merged over the vehicles, and the planner solver's builds and updates.
+#[derive(Default)]
+struct Layers {
+    vehicles: usize,
+    planner: LayerStats,
+    position: LayerStats,
+    attitude: LayerStats,
+    builds: u64,
+    updates: u64,
+}
+
+impl Layers {
+    fn collect(world: &mut World) -> Self {
+        let mut l = Self::default();
+        let mut q = world.query::<(
+            Option<&PlannerStats>,
+            &PositionMpcStats,
+            &AttitudeMpcStats,
+            Option<&PlannerState>,
+        )>();
+        for (p, pos, att, st) in q.iter(world) {
+            l.vehicles += 1;
+            if let Some(p) = p {
+                l.planner.merge(&p.0);
+            }
+            l.position.merge(&pos.0);
+            l.attitude.merge(&att.0);
+            if let Some(s) = st {
+                l.builds += s.0.rebuilds;
+                l.updates += s.0.updates;
+            }
+        }
+        l
+    }
+}
+
+/// Each planner term's cost summed over vehicles and planner ticks, and its mean per priced
+/// evaluation.
+fn term_costs(world: &mut World, priced: u64) -> Vec<TermCost> {
+    let names = world
+        .get_resource::<crate::resources::PlannerTerms>()
+        .map(|t| t.names())
+        .unwrap_or_default();
+    let mut totals = vec![0.0; names.len()];
+    for c in world
+        .query::<&crate::components::PlannerTermCosts>()
+        .iter(world)
+    {
+        for (t, v) in totals.iter_mut().zip(&c.total) {
+            *t += v;
+        }
+    }
+    names
+        .into_iter()
+        .zip(totals)
+        .map(|(name, total)| TermCost {
+            name,
+            total,
+            mean: if priced > 0 {
+                total / priced as f64
+            } else {
+                0.0
+            },
+        })
+        .collect()
+}
+
+/// Where the vehicles ended against their goals and their leaders.
+struct Goals {
+    goal_error: f64,
+    leader_error: f64,
+    final_formation: f64,
+    at_goal: usize,
+    /// Every formation still has a vehicle (a lost vehicle is never at its goal).
+    every_formation_flies: bool,
+}
+
+impl Goals {
+    fn collect(world: &mut World) -> Self {
+        let mut g = Goals {
+            goal_error: 0.0,
+            leader_error: 0.0,
+            final_formation: 0.0,
+            at_goal: 0,
+            every_formation_flies: false,
+        };
+        let mut members =
+            world.query_filtered::<(Entity, &RigidBody, &MemberOf, &Slot), With<Quadrotor>>();
+        let bodies: Vec<(Entity, glam::DVec3, (Entity, usize))> = members
+            .iter(world)
+            .map(|(e, b, m, s)| (e, b.0.position, (m.formation, s.0)))
+            .collect();
+        let formations: Vec<(Entity, Formation)> = world
+            .query::<(Entity, &Formation)>()
+            .iter(world)
+            .map(|(e, f)| (e, f.clone()))
+            .collect();
+        for &(_, position, (formation, slot)) in &bodies {
+            let Some((_, f)) = formations.iter().find(|(e, _)| *e == formation) else {
+                continue;
+            };
+            let Some(offset) = f.offsets.get(slot) else {
+                continue;
+            };
+            let err = (position - (f.path.goal() + *offset)).length();
+            g.goal_error = max_or_nan(g.goal_error, err);
+            g.at_goal += usize::from(err <= GOAL_TOLERANCE_M);
+            if slot == 0 {
+                g.leader_error = max_or_nan(g.leader_error, err);
+            } else if let Some((_, leader, _)) = bodies.iter().find(|(e, _, _)| *e == f.leader) {
+                let e = (position - (*leader + *offset)).length();
+                g.final_formation = max_or_nan(g.final_formation, e);
+            }
+        }
+        g.every_formation_flies = !bodies.is_empty()
+            && formations
+                .iter()
+                .all(|(fe, _)| bodies.iter().any(|(_, _, m)| m.0 == *fe));
+        g
+    }
 }
