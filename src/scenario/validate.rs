@@ -676,7 +676,7 @@ fn resolve_faults(
     vehicles: usize,
 ) -> Result<Vec<crate::faults::Fault>, ScenarioError> {
     use super::schema::FaultSection as F;
-    use crate::faults::{Fault, LinkModel, Wind};
+    use crate::faults::{Fault, LinkModel};
     at("faults").count(list.len(), 0, 10_000)?;
     let mut out = Vec::with_capacity(list.len());
     for (i, f) in list.iter().enumerate() {
@@ -742,56 +742,7 @@ fn resolve_faults(
                     },
                 }
             }
-            F::Wind {
-                time_s,
-                velocity_mps,
-                gust_mps,
-                gust_period_s,
-                turbulence_mps,
-                turbulence_time_s,
-                region,
-            } => {
-                let v = at(key("velocity_mps")).vec3(*velocity_mps)?;
-                at(key("velocity_mps")).at_most(v.length(), 50.0)?;
-                let g = at(key("gust_mps")).non_negative(*gust_mps)?;
-                at(key("gust_mps")).at_most(g, 50.0)?;
-                let tu = at(key("turbulence_mps")).non_negative(*turbulence_mps)?;
-                at(key("turbulence_mps")).at_most(tu, 20.0)?;
-                let region = match region {
-                    None => None,
-                    Some(r) => {
-                        let lo = at(key("region.min_m")).vec3(r.min_m)?;
-                        let hi = at(key("region.max_m")).vec3(r.max_m)?;
-                        if !lo.cmplt(hi).all() {
-                            return Err(ScenarioError::invalid(
-                                key("region"),
-                                format!(
-                                    "min_m must be below max_m on every axis, got {:?} and {:?}",
-                                    r.min_m, r.max_m
-                                ),
-                            ));
-                        }
-                        Some((lo, hi))
-                    }
-                };
-                Fault::Wind {
-                    tick: tick(*time_s)?,
-                    wind: Wind {
-                        velocity_mps: v,
-                        gust_mps: g,
-                        gust_period_s: at(key("gust_period_s"))
-                            .positive(*gust_period_s)
-                            .and_then(|v| at(key("gust_period_s")).at_most(v, MAX_DURATION_S))?,
-                        turbulence_mps: tu,
-                        turbulence_time_s: at(key("turbulence_time_s"))
-                            .positive(*turbulence_time_s)
-                            .and_then(|v| {
-                                at(key("turbulence_time_s")).at_most(v, MAX_DURATION_S)
-                            })?,
-                        region,
-                    },
-                }
-            }
+            F::Wind { .. } => resolve_wind(f, &key, &tick)?,
             F::SolverFailure {
                 time_s,
                 duration_s,
@@ -814,4 +765,64 @@ fn resolve_faults(
     }
     out.sort_by_key(|f| f.tick());
     Ok(out)
+}
+
+/// One `[[faults]]` wind entry (`key` names its fields, `tick` turns its time into a tick),
+/// checked in field order.
+fn resolve_wind(
+    f: &super::schema::FaultSection,
+    key: &dyn Fn(&str) -> String,
+    tick: &dyn Fn(f64) -> Result<u64, ScenarioError>,
+) -> Result<crate::faults::Fault, ScenarioError> {
+    use crate::faults::{Fault, Wind};
+    let super::schema::FaultSection::Wind {
+        time_s,
+        velocity_mps,
+        gust_mps,
+        gust_period_s,
+        turbulence_mps,
+        turbulence_time_s,
+        region,
+    } = f
+    else {
+        return Err(ScenarioError::invalid(key("kind"), "must be wind here"));
+    };
+    let v = at(key("velocity_mps")).vec3(*velocity_mps)?;
+    at(key("velocity_mps")).at_most(v.length(), 50.0)?;
+    let g = at(key("gust_mps")).non_negative(*gust_mps)?;
+    at(key("gust_mps")).at_most(g, 50.0)?;
+    let tu = at(key("turbulence_mps")).non_negative(*turbulence_mps)?;
+    at(key("turbulence_mps")).at_most(tu, 20.0)?;
+    let region = match region {
+        None => None,
+        Some(r) => {
+            let lo = at(key("region.min_m")).vec3(r.min_m)?;
+            let hi = at(key("region.max_m")).vec3(r.max_m)?;
+            if !lo.cmplt(hi).all() {
+                return Err(ScenarioError::invalid(
+                    key("region"),
+                    format!(
+                        "min_m must be below max_m on every axis, got {:?} and {:?}",
+                        r.min_m, r.max_m
+                    ),
+                ));
+            }
+            Some((lo, hi))
+        }
+    };
+    Ok(Fault::Wind {
+        tick: tick(*time_s)?,
+        wind: Wind {
+            velocity_mps: v,
+            gust_mps: g,
+            gust_period_s: at(key("gust_period_s"))
+                .positive(*gust_period_s)
+                .and_then(|v| at(key("gust_period_s")).at_most(v, MAX_DURATION_S))?,
+            turbulence_mps: tu,
+            turbulence_time_s: at(key("turbulence_time_s"))
+                .positive(*turbulence_time_s)
+                .and_then(|v| at(key("turbulence_time_s")).at_most(v, MAX_DURATION_S))?,
+            region,
+        },
+    })
 }
