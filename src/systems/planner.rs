@@ -77,18 +77,7 @@ pub fn plan_trajectories(
                 return;
             };
             let (p0, v0) = (body.0.position, body.0.velocity);
-            let role = match slot.0 {
-                0 => PlannerRole::Leader,
-                slot => PlannerRole::Follower {
-                    offset: formation.offsets[slot],
-                },
-            };
-            scratch.reference.clear();
-            if role == PlannerRole::Leader {
-                scratch.reference.extend(
-                    (1..=n).map(|s| formation.path.sample(t_k + s as f64 * params.dt_s).position),
-                );
-            }
+            let role = role_and_reference(formation, slot.0, t_k, params, &mut scratch.reference);
             let own_plan = &exchange.board.entries[me].plan;
             let leader_k = exchange
                 .index_of
@@ -108,11 +97,7 @@ pub fn plan_trajectories(
                 dt_s: params.dt_s,
             };
             let heard = comms.hear(&mut scratch.neighbours, &mut scratch.neighbour_plans);
-            if let Some(mut l) = links {
-                l.received += heard.received;
-                l.missed += heard.missed;
-                l.age_ticks_sum += heard.age_sum;
-            }
+            heard.count(links);
             let leader_plan = comms.leader_plan(leader_k, me, own_plan, &mut scratch.leader_plan);
             let ctx = TermContext {
                 me,
@@ -148,34 +133,62 @@ pub fn plan_trajectories(
             );
 
             let us = started.elapsed().as_secs_f64() * 1e6;
+            let linearization = if refined {
+                &scratch.relinearized
+            } else {
+                own_plan
+            };
             let priced_ctx = TermContext {
-                linearization: if refined {
-                    &scratch.relinearized
-                } else {
-                    own_plan
-                },
+                linearization,
                 ..ctx
             };
-            price_terms(
-                &mut scratch.pricing,
-                &mut scratch.x,
-                &terms.0,
-                &priced_ctx,
-                solver,
-                params,
-                &mut costs,
-            );
-            // Slack of the applied plan (`scratch.x`, set by `price_terms`) per kind of row,
-            // and its closest approach to the neighbours' plans.
-            plan.slack_m = slack_by_kind(solver.builder().soft_rows(), &scratch.x, kinds);
-            if let Some(mut sl) = slack {
-                sl.record(&plan.slack_m);
-                let closest = closest_planned(&plan.positions, &scratch.neighbour_plans, n);
-                sl.min_planned_separation_m = sl.min_planned_separation_m.min(closest);
-            }
+            let pricing = (&mut scratch.pricing, &mut scratch.x);
+            price_terms(pricing.0, pricing.1, &terms.0, &priced_ctx, solver, params, &mut costs);
+            record_slack(&mut plan, slack, solver, &scratch.x, kinds, &scratch.neighbour_plans, n);
             stats.0.record_plan(outcome, us, &solver.counts);
         },
     );
+}
+
+/// The vehicle's role from its slot, and (for a leader) its reference over the horizon.
+fn role_and_reference(
+    formation: &Formation,
+    slot: usize,
+    t_k: f64,
+    params: &crate::mpc::planner::PlannerParams,
+    reference: &mut Vec<DVec3>,
+) -> PlannerRole {
+    let role = match slot {
+        0 => PlannerRole::Leader,
+        slot => PlannerRole::Follower {
+            offset: formation.offsets[slot],
+        },
+    };
+    reference.clear();
+    if role == PlannerRole::Leader {
+        let at = |s: usize| formation.path.sample(t_k + s as f64 * params.dt_s).position;
+        reference.extend((1..=params.horizon).map(at));
+    }
+    role
+}
+
+/// The applied plan's slack per kind of row (`x`, the priced solution) and its closest
+/// approach to the neighbours' plans.
+fn record_slack(
+    plan: &mut Plan,
+    slack: Option<Mut<crate::components::PlannerSlack>>,
+    solver: &crate::mpc::planner::PlannerSolver,
+    x: &[f64],
+    kinds: &[RowKind],
+    neighbour_plans: &[DVec3],
+    n: usize,
+) {
+    plan.slack_m = slack_by_kind(solver.builder().soft_rows(), x, kinds);
+    if let Some(mut sl) = slack {
+        sl.record(&plan.slack_m);
+        let closest = closest_planned(&plan.positions, neighbour_plans, n);
+        sl.min_planned_separation_m = sl.min_planned_separation_m.min(closest);
+    }
 }
 
 /// What one vehicle hears of the others' plans this planner tick: the board, over the comm
@@ -197,6 +210,17 @@ struct Heard {
     received: u64,
     missed: u64,
     age_sum: u64,
+}
+
+impl Heard {
+    /// Adds this tick's counts to the vehicle's link statistics (when it keeps them).
+    fn count(&self, links: Option<Mut<crate::components::PlanLinkStats>>) {
+        if let Some(mut l) = links {
+            l.received += self.received;
+            l.missed += self.missed;
+            l.age_ticks_sum += self.age_sum;
+        }
+    }
 }
 
 impl<'a> Comms<'a> {
