@@ -46,6 +46,46 @@ fn vehicle_style(d: &FigureData, i: usize) -> (RGBColor, String) {
 /// Top view (x–y), equal scale.
 pub fn top_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureData) -> DrawResult {
     let ctx = &d.context;
+    let (w, h) = area.dim_in_pixel();
+    let (x0, x1, y0, y1) = top_view_ranges(d, (w, h));
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            format!("Fig. 3 — trajectories, top view ({})", ctx.name),
+            (FONT, 22),
+        )
+        .margin(12)
+        .x_label_area_size(48)
+        .y_label_area_size(64)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(fail)?;
+    chart
+        .configure_mesh()
+        .x_desc("x (east) [m]")
+        .y_desc("y (north) [m]")
+        .label_style((FONT, 14))
+        .axis_desc_style((FONT, 16))
+        .light_line_style(RGBColor(238, 238, 238))
+        .bold_line_style(RGBColor(210, 210, 210))
+        .draw()
+        .map_err(fail)?;
+    top_obstacles(&mut chart, &d.context)?;
+    top_paths(&mut chart, &d.context)?;
+    top_tracks(&mut chart, d)?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
+    // Marker key, below the legend's reach.
+    area.draw(&Text::new(
+        "○ start   ● end",
+        (w as i32 - 150, h as i32 - 20),
+        (FONT, 14),
+    ))
+    .map_err(fail)?;
+    Ok(())
+}
+
+/// The top view's x and y ranges: everything drawn, with equal metres per pixel on both axes
+/// (the tighter range widened) for a `(w, h)` pixel area.
+fn top_view_ranges(d: &FigureData, (w, h): (u32, u32)) -> (f64, f64, f64, f64) {
+    let ctx = &d.context;
     let shell = ctx.obstacle_danger_m.max(ctx.obstacle_min_m);
     // Everything drawn, along one horizontal axis (0 = x, 1 = y).
     let extent = |a: usize| {
@@ -67,7 +107,6 @@ pub fn top_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureDat
     let (mut x0, mut x1) = range(xs, 0.04);
     let (mut y0, mut y1) = range(ys, 0.04);
     // Equal metres per pixel on both axes: widen the tighter range.
-    let (w, h) = area.dim_in_pixel();
     let (pw, ph) = (
         (w as f64 - 24.0 - 64.0).max(1.0),
         (h as f64 - 24.0 - 48.0 - 36.0).max(1.0),
@@ -76,26 +115,20 @@ pub fn top_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureDat
     let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
     (x0, x1) = (cx - 0.5 * scale * pw, cx + 0.5 * scale * pw);
     (y0, y1) = (cy - 0.5 * scale * ph, cy + 0.5 * scale * ph);
-    let mut chart = ChartBuilder::on(area)
-        .caption(
-            format!("Fig. 3 — trajectories, top view ({})", ctx.name),
-            (FONT, 22),
-        )
-        .margin(12)
-        .x_label_area_size(48)
-        .y_label_area_size(64)
-        .build_cartesian_2d(x0..x1, y0..y1)
-        .map_err(fail)?;
-    chart
-        .configure_mesh()
-        .x_desc("x (east) [m]")
-        .y_desc("y (north) [m]")
-        .label_style((FONT, 14))
-        .axis_desc_style((FONT, 16))
-        .light_line_style(RGBColor(238, 238, 238))
-        .bold_line_style(RGBColor(210, 210, 210))
-        .draw()
-        .map_err(fail)?;
+    (x0, x1, y0, y1)
+}
+
+type TopChart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// The obstacles from above, with their l_M and l_D circles.
+fn top_obstacles<DB: DrawingBackend>(
+    chart: &mut TopChart<'_, DB>,
+    ctx: &crate::recording::RunContext,
+) -> DrawResult {
     for (k, o) in ctx.obstacles.iter().enumerate() {
         let c = (o.center_m.x, o.center_m.y);
         let body = chart
@@ -138,6 +171,14 @@ pub fn top_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureDat
                 });
         }
     }
+    Ok(())
+}
+
+/// Each formation's leader reference path and its goal.
+fn top_paths<DB: DrawingBackend>(
+    chart: &mut TopChart<'_, DB>,
+    ctx: &crate::recording::RunContext,
+) -> DrawResult {
     for (k, f) in ctx.formations.iter().enumerate() {
         let a = chart
             .draw_series(DashedLineSeries::new(
@@ -162,6 +203,11 @@ pub fn top_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureDat
                 .map_err(fail)?;
         }
     }
+    Ok(())
+}
+
+/// Every vehicle's track, its start (open) and end (filled).
+fn top_tracks<DB: DrawingBackend>(chart: &mut TopChart<'_, DB>, d: &FigureData) -> DrawResult {
     let mut seen_labels: Vec<String> = Vec::new();
     let many = d.vehicles.len() > NAMED_UP_TO;
     for (i, v) in d.vehicles.iter().enumerate() {
@@ -195,14 +241,6 @@ pub fn top_view<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureDat
                 .map_err(fail)?;
         }
     }
-    draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
-    // Marker key, below the legend's reach.
-    area.draw(&Text::new(
-        "○ start   ● end",
-        (w as i32 - 150, h as i32 - 20),
-        (FONT, 14),
-    ))
-    .map_err(fail)?;
     Ok(())
 }
 
