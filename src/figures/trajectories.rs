@@ -248,26 +248,7 @@ fn top_tracks<DB: DrawingBackend>(chart: &mut TopChart<'_, DB>, d: &FigureData) 
 /// vertical, so (x, y, z) is drawn as (x, z, −y), which keeps the view right-handed.
 pub fn view_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureData) -> DrawResult {
     let ctx = &d.context;
-    let shell = ctx.obstacle_danger_m.max(ctx.obstacle_min_m);
-    let pts = || d.vehicles.iter().flat_map(|v| v.position.iter().copied());
-    let ob_lo = ctx
-        .obstacles
-        .iter()
-        .map(|o| o.center_m - DVec3::splat(o.radius_m + shell));
-    let ob_hi = ctx
-        .obstacles
-        .iter()
-        .map(|o| o.center_m + DVec3::splat(o.radius_m + shell));
-    let all: Vec<DVec3> = pts().chain(ob_lo).chain(ob_hi).collect();
-    let (x0, x1) = range(all.iter().map(|p| p.x), 0.02);
-    let (y0, y1) = range(all.iter().map(|p| p.y), 0.02);
-    let (_, z1) = range(pts().map(|p| p.z), 0.1);
-    let z_top = ctx
-        .obstacles
-        .iter()
-        .map(|o| o.center_m.z + o.radius_m)
-        .fold(z1, f64::max);
-    let (z0, z1) = (0.0, z_top.max(1.0));
+    let (x0, x1, y0, y1, z0, z1) = view_3d_ranges(d);
     let mut chart = ChartBuilder::on(area)
         .caption(
             format!(
@@ -335,6 +316,59 @@ pub fn view_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureData
             .draw_series(std::iter::once(Text::new(label, at, (FONT, 15))))
             .map_err(fail)?;
     }
+    shells_3d(&mut chart, ctx, z0)?;
+    tracks_3d(&mut chart, d)?;
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+    if !note.is_empty() {
+        area.draw(&Text::new(note, (16, h as i32 - 24), (FONT, 14)))
+            .map_err(fail)?;
+    }
+    Ok(())
+}
+
+/// The 3D view's ranges: x and y over everything drawn, z from the ground to the highest
+/// vehicle or obstacle top (at least 1 m).
+fn view_3d_ranges(d: &FigureData) -> (f64, f64, f64, f64, f64, f64) {
+    let ctx = &d.context;
+    let shell = ctx.obstacle_danger_m.max(ctx.obstacle_min_m);
+    let pts = || d.vehicles.iter().flat_map(|v| v.position.iter().copied());
+    let ob_lo = ctx
+        .obstacles
+        .iter()
+        .map(|o| o.center_m - DVec3::splat(o.radius_m + shell));
+    let ob_hi = ctx
+        .obstacles
+        .iter()
+        .map(|o| o.center_m + DVec3::splat(o.radius_m + shell));
+    let all: Vec<DVec3> = pts().chain(ob_lo).chain(ob_hi).collect();
+    let (x0, x1) = range(all.iter().map(|p| p.x), 0.02);
+    let (y0, y1) = range(all.iter().map(|p| p.y), 0.02);
+    let (_, z1) = range(pts().map(|p| p.z), 0.1);
+    let z_top = ctx
+        .obstacles
+        .iter()
+        .map(|o| o.center_m.z + o.radius_m)
+        .fold(z1, f64::max);
+    let (z0, z1) = (0.0, z_top.max(1.0));
+    (x0, x1, y0, y1, z0, z1)
+}
+
+type Chart3d<'a, DB> = ChartContext<
+    'a,
+    DB,
+    plotters::coord::ranged3d::Cartesian3d<
+        plotters::coord::types::RangedCoordf64,
+        plotters::coord::types::RangedCoordf64,
+        plotters::coord::types::RangedCoordf64,
+    >,
+>;
+
+/// Each obstacle and its l_D shell as wire spheres (cut at the ground, `z0`).
+fn shells_3d<DB: DrawingBackend>(
+    chart: &mut Chart3d<'_, DB>,
+    ctx: &crate::recording::RunContext,
+    z0: f64,
+) -> DrawResult {
     for (k, o) in ctx.obstacles.iter().enumerate() {
         for (r, c, alpha, name) in [
             (o.radius_m, OBSTACLE_FILL, 0.8, "obstacle"),
@@ -362,6 +396,11 @@ pub fn view_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureData
             }
         }
     }
+    Ok(())
+}
+
+/// Every vehicle's track in 3D.
+fn tracks_3d<DB: DrawingBackend>(chart: &mut Chart3d<'_, DB>, d: &FigureData) -> DrawResult {
     let mut seen_labels: Vec<String> = Vec::new();
     for (i, v) in d.vehicles.iter().enumerate() {
         let (c, label) = vehicle_style(d, i);
@@ -380,11 +419,6 @@ pub fn view_3d<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureData
             });
             seen_labels.push(label);
         }
-    }
-    draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
-    if !note.is_empty() {
-        area.draw(&Text::new(note, (16, h as i32 - 24), (FONT, 14)))
-            .map_err(fail)?;
     }
     Ok(())
 }
