@@ -245,6 +245,40 @@ pub fn time_panel<DB: DrawingBackend>(
         .bold_line_style(RGBColor(205, 205, 205))
         .draw()
         .map_err(fail)?;
+    let mut labelled = draw_lines(&mut chart, times, lines)?;
+    for lv in levels {
+        let style = lv.color.stroke_width(2);
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(t0, lv.value), (t1, lv.value)],
+                10,
+                6,
+                style,
+            ))
+            .map_err(fail)?
+            .label(lv.label.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+        labelled = true;
+    }
+    draw_events(&mut chart, d, !title.is_empty(), (t0, t1), (lo, hi))?;
+    if labelled {
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+    }
+    Ok(())
+}
+
+type TimeChart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// The panel's series over `times`, broken at gaps; whether any has a legend entry.
+fn draw_lines<'a, DB: DrawingBackend + 'a>(
+    chart: &mut TimeChart<'a, DB>,
+    times: &[f64],
+    lines: &[Line],
+) -> Result<bool, String> {
     let mut labelled = false;
     for l in lines {
         let style = l.color.mix(l.alpha).stroke_width(l.width);
@@ -280,24 +314,21 @@ pub fn time_panel<DB: DrawingBackend>(
             first = false;
         }
     }
-    for lv in levels {
-        let style = lv.color.stroke_width(2);
-        chart
-            .draw_series(DashedLineSeries::new(
-                [(t0, lv.value), (t1, lv.value)],
-                10,
-                6,
-                style,
-            ))
-            .map_err(fail)?
-            .label(lv.label.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
-        labelled = true;
-    }
+    Ok(labelled)
+}
+
+/// The run's events as grey vertical lines over `t` and `y`, named on `titled` panels.
+fn draw_events<'a, DB: DrawingBackend + 'a>(
+    chart: &mut TimeChart<'a, DB>,
+    d: &FigureData,
+    titled: bool,
+    (t0, t1): (f64, f64),
+    (lo, hi): (f64, f64),
+) -> DrawResult {
     // The run's events as grey vertical lines, named on titled panels while few: events at
     // the same time share a label, labels of close events step down so they do not overlap.
     let grey = RGBColor(120, 120, 120);
-    let named = !title.is_empty() && d.events.len() <= MAX_NAMED_EVENTS;
+    let named = titled && d.events.len() <= MAX_NAMED_EVENTS;
     let mut groups: Vec<(f64, String)> = Vec::new();
     for e in d.events.iter().filter(|e| e.t_s >= t0 && e.t_s <= t1) {
         match groups.last_mut() {
@@ -334,9 +365,6 @@ pub fn time_panel<DB: DrawingBackend>(
                 )))
                 .map_err(fail)?;
         }
-    }
-    if labelled {
-        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     }
     Ok(())
 }
