@@ -200,6 +200,35 @@ fn draw<DB: DrawingBackend>(
             groups.push(g);
         }
     }
+    draw_key(&head, t, group_col, &groups, key_y)?;
+    for ((cols, y_desc), panel) in PANELS.iter().zip(body.split_evenly((2, 3)).iter()) {
+        let g = Grouping {
+            x_col,
+            axis: &axis,
+            group_col,
+            groups: &groups,
+        };
+        draw_panel(panel, t, cols, y_desc, &g)?;
+    }
+    Ok(())
+}
+
+/// How the runs are placed: the x column and its axis, and the colour groups.
+struct Grouping<'a> {
+    x_col: usize,
+    axis: &'a Axis,
+    group_col: Option<usize>,
+    groups: &'a [String],
+}
+
+/// The key under the title: what points and lines are, and the colour groups.
+fn draw_key<DB: DrawingBackend>(
+    head: &DrawingArea<DB, Shift>,
+    t: &SweepTable,
+    group_col: Option<usize>,
+    groups: &[String],
+    key_y: i32,
+) -> DrawResult {
     let (w, _) = head.dim_in_pixel();
     head.draw(&Text::new(
         "points: runs; lines: median per value",
@@ -225,88 +254,97 @@ fn draw<DB: DrawingBackend>(
             x += 30 + 9 * g.len() as i32;
         }
     }
-    for ((cols, y_desc), panel) in PANELS.iter().zip(body.split_evenly((2, 3)).iter()) {
-        let idx: Vec<usize> = cols.iter().filter_map(|c| t.col(c)).collect();
-        if idx.len() != cols.len() {
-            empty_panel(panel, y_desc, "column missing from the CSV")?;
-            continue;
+    Ok(())
+}
+
+/// One panel: the columns `cols` summed per run against the x column, a median line per group.
+fn draw_panel<DB: DrawingBackend>(
+    panel: &DrawingArea<DB, Shift>,
+    t: &SweepTable,
+    cols: &[&str],
+    y_desc: &str,
+    g: &Grouping<'_>,
+) -> DrawResult {
+    let idx: Vec<usize> = cols.iter().filter_map(|c| t.col(c)).collect();
+    if idx.len() != cols.len() {
+        empty_panel(panel, y_desc, "column missing from the CSV")?;
+        return Ok(());
+    }
+    let points: Vec<(f64, f64, usize)> = t
+        .ok_rows()
+        .map(|r| {
+            let y: f64 = idx
+                .iter()
+                .map(|&c| r[c].parse::<f64>().unwrap_or(f64::NAN))
+                .sum();
+            let group = g.group_col.map_or(String::new(), |c| r[c].clone());
+            let gi = g.groups.iter().position(|x| *x == group).unwrap_or(0);
+            (g.axis.value(&r[g.x_col]), y, gi)
+        })
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .collect();
+    if points.is_empty() {
+        empty_panel(panel, y_desc, "no finite values")?;
+        return Ok(());
+    }
+    let (x0, x1) = range(points.iter().map(|p| p.0), 0.08);
+    let (y0, y1) = range(points.iter().map(|p| p.1), 0.1);
+    let mut chart = ChartBuilder::on(panel)
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(fail)?;
+    let labels = g.axis.labels.clone();
+    let fmt = move |v: &f64| match &labels {
+        Some(l) => {
+            let k = v.round();
+            if (v - k).abs() < 1e-6 && k >= 0.0 {
+                l.get(k as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
         }
-        let points: Vec<(f64, f64, usize)> = t
-            .ok_rows()
-            .map(|r| {
-                let y: f64 = idx
-                    .iter()
-                    .map(|&c| r[c].parse::<f64>().unwrap_or(f64::NAN))
-                    .sum();
-                let g = group_col.map_or(String::new(), |c| r[c].clone());
-                let gi = groups.iter().position(|x| *x == g).unwrap_or(0);
-                (axis.value(&r[x_col]), y, gi)
-            })
-            .filter(|p| p.0.is_finite() && p.1.is_finite())
+        None => {
+            let s = format!("{v:.4}");
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        }
+    };
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(g.axis.name.as_str())
+        .y_desc(y_desc)
+        .label_style((FONT, 12))
+        .axis_desc_style((FONT, 14))
+        .light_line_style(RGBColor(238, 238, 238))
+        .bold_line_style(RGBColor(210, 210, 210))
+        .x_label_formatter(&fmt);
+    if let Some(l) = &g.axis.labels {
+        mesh.x_labels(l.len() * 4 + 1);
+    }
+    mesh.draw().map_err(fail)?;
+    for gi in 0..g.groups.len() {
+        let c = color(gi);
+        let mine: Vec<(f64, f64)> = points
+            .iter()
+            .filter(|p| p.2 == gi)
+            .map(|p| (p.0, p.1))
             .collect();
-        if points.is_empty() {
-            empty_panel(panel, y_desc, "no finite values")?;
-            continue;
-        }
-        let (x0, x1) = range(points.iter().map(|p| p.0), 0.08);
-        let (y0, y1) = range(points.iter().map(|p| p.1), 0.1);
-        let mut chart = ChartBuilder::on(panel)
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(56)
-            .build_cartesian_2d(x0..x1, y0..y1)
+        chart
+            .draw_series(mine.iter().map(|p| Circle::new(*p, 3, c.mix(0.6).filled())))
             .map_err(fail)?;
-        let labels = axis.labels.clone();
-        let fmt = move |v: &f64| match &labels {
-            Some(l) => {
-                let k = v.round();
-                if (v - k).abs() < 1e-6 && k >= 0.0 {
-                    l.get(k as usize).cloned().unwrap_or_default()
-                } else {
-                    String::new()
-                }
-            }
-            None => {
-                let s = format!("{v:.4}");
-                s.trim_end_matches('0').trim_end_matches('.').to_string()
-            }
-        };
-        let mut mesh = chart.configure_mesh();
-        mesh.x_desc(axis.name.as_str())
-            .y_desc(*y_desc)
-            .label_style((FONT, 12))
-            .axis_desc_style((FONT, 14))
-            .light_line_style(RGBColor(238, 238, 238))
-            .bold_line_style(RGBColor(210, 210, 210))
-            .x_label_formatter(&fmt);
-        if let Some(l) = &axis.labels {
-            mesh.x_labels(l.len() * 4 + 1);
-        }
-        mesh.draw().map_err(fail)?;
-        for gi in 0..groups.len() {
-            let c = color(gi);
-            let mine: Vec<(f64, f64)> = points
-                .iter()
-                .filter(|p| p.2 == gi)
-                .map(|p| (p.0, p.1))
-                .collect();
-            chart
-                .draw_series(mine.iter().map(|p| Circle::new(*p, 3, c.mix(0.6).filled())))
-                .map_err(fail)?;
-            let mut xs: Vec<f64> = mine.iter().map(|p| p.0).collect();
-            xs.sort_by(f64::total_cmp);
-            xs.dedup();
-            let med: Vec<(f64, f64)> = xs
-                .iter()
-                .map(|x| {
-                    let mut ys: Vec<f64> = mine.iter().filter(|p| p.0 == *x).map(|p| p.1).collect();
-                    (*x, median(&mut ys))
-                })
-                .collect();
-            chart
-                .draw_series(LineSeries::new(med, c.stroke_width(2)))
-                .map_err(fail)?;
-        }
+        let mut xs: Vec<f64> = mine.iter().map(|p| p.0).collect();
+        xs.sort_by(f64::total_cmp);
+        xs.dedup();
+        let med: Vec<(f64, f64)> = xs
+            .iter()
+            .map(|x| {
+                let mut ys: Vec<f64> = mine.iter().filter(|p| p.0 == *x).map(|p| p.1).collect();
+                (*x, median(&mut ys))
+            })
+            .collect();
+        chart
+            .draw_series(LineSeries::new(med, c.stroke_width(2)))
+            .map_err(fail)?;
     }
     Ok(())
 }
