@@ -3,7 +3,11 @@
 //! [`BATCH_SAMPLES`] samples or its first sample is [`BATCH_WALL_S`] old in wall time, so a
 //! paced live view is never more than that behind.
 
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, SyncSender};
 use std::time::Instant;
+
+use super::sample::Sample;
 
 /// Samples per batch.
 pub const BATCH_SAMPLES: usize = 10;
@@ -44,5 +48,60 @@ impl<T> Batcher<T> {
         self.first = None;
         (!self.pending.is_empty())
             .then(|| std::mem::replace(&mut self.pending, Vec::with_capacity(BATCH_SAMPLES)))
+    }
+}
+
+/// What a writer thread is sent: batches of samples, then at most once how to finish.
+pub enum Job<F> {
+    /// Samples in order.
+    Samples(Vec<Arc<Sample>>),
+    /// The last job: what the thread needs to finish (the summary, or nothing).
+    Finish(F),
+}
+
+/// The sending end of a writer thread's queue, with the batch being filled.
+pub struct Feed<F> {
+    batch: Batcher<Arc<Sample>>,
+    tx: Option<SyncSender<Job<F>>>,
+}
+
+impl<F> Feed<F> {
+    /// A queue of [`QUEUE_BATCHES`] batches: this end and the thread's.
+    pub fn new() -> (Self, Receiver<Job<F>>) {
+        let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE_BATCHES);
+        let feed = Self {
+            batch: Batcher::default(),
+            tx: Some(tx),
+        };
+        (feed, rx)
+    }
+
+    /// Queues a sample (in batches), waiting while the queue is full; false when the thread
+    /// has stopped or the feed is closed.
+    pub fn send(&mut self, sample: Arc<Sample>) -> bool {
+        match self.batch.push(sample) {
+            Some(batch) => self.send_job(Job::Samples(batch)),
+            None => self.tx.is_some(),
+        }
+    }
+
+    fn send_job(&self, job: Job<F>) -> bool {
+        self.tx.as_ref().is_some_and(|tx| tx.send(job).is_ok())
+    }
+
+    /// Hands over the last batch and then `finish` (if any), and closes the queue; false when
+    /// it was closed already.
+    pub fn close(&mut self, finish: Option<F>) -> bool {
+        if self.tx.is_none() {
+            return false;
+        }
+        if let Some(batch) = self.batch.take() {
+            self.send_job(Job::Samples(batch));
+        }
+        if let Some(f) = finish {
+            self.send_job(Job::Finish(f));
+        }
+        self.tx = None;
+        true
     }
 }

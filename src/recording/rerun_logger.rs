@@ -4,13 +4,13 @@
 
 use std::collections::VecDeque;
 use std::sync::Arc;
-use std::sync::mpsc::{Receiver, SyncSender};
+use std::sync::mpsc::Receiver;
 use std::thread::JoinHandle;
 
 use glam::DVec3;
 use rerun::RecordingStream;
 
-use super::batch::{Batcher, QUEUE_BATCHES};
+use super::batch::{Feed, Job};
 use super::rerun_columns::{Columns, FLUSH_SAMPLES, FLUSH_WALL_S};
 use crate::mpc::planner::SphereObstacle;
 use crate::recording::sample::{Sample, VehicleSnapshot};
@@ -60,17 +60,11 @@ struct Logger {
     columns: Columns,
 }
 
-enum Job {
-    Samples(Vec<Arc<Sample>>),
-    Finish,
-}
-
 /// The logger thread and the queue feeding it.
 pub struct RerunThread {
     /// The stream (file, viewer, or memory), for flushing.
     pub stream: RecordingStream,
-    batch: Batcher<Arc<Sample>>,
-    tx: Option<SyncSender<Job>>,
+    feed: Feed<()>,
     worker: Option<JoinHandle<()>>,
 }
 
@@ -90,14 +84,13 @@ impl RerunThread {
             samples: 0,
             columns: Columns::default(),
         };
-        let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE_BATCHES);
+        let (feed, rx) = Feed::new();
         let worker = std::thread::Builder::new()
             .name("quadswarm-rerun".into())
             .spawn(move || logger.serve(rx))?;
         Ok(Self {
             stream: rec,
-            batch: Batcher::default(),
-            tx: Some(tx),
+            feed,
             worker: Some(worker),
         })
     }
@@ -105,26 +98,12 @@ impl RerunThread {
     /// Queues a sample (in batches), waiting while the queue is full; false when the logger
     /// has stopped.
     pub fn send(&mut self, sample: Arc<Sample>) -> bool {
-        match self.batch.push(sample) {
-            Some(batch) => self.send_batch(batch),
-            None => self.tx.is_some(),
-        }
-    }
-
-    fn send_batch(&self, batch: Vec<Arc<Sample>>) -> bool {
-        self.tx
-            .as_ref()
-            .is_some_and(|tx| tx.send(Job::Samples(batch)).is_ok())
+        self.feed.send(sample)
     }
 
     /// Logs what is queued, ends the thread and flushes the stream.
     pub fn finish(&mut self) -> Result<(), String> {
-        if let Some(batch) = self.batch.take() {
-            self.send_batch(batch);
-        }
-        if let Some(tx) = self.tx.take() {
-            let _ = tx.send(Job::Finish);
-        }
+        self.feed.close(Some(()));
         let joined = self.worker.take().map(JoinHandle::join);
         self.stream.flush_blocking().map_err(|e| e.to_string())?;
         match joined {
@@ -136,10 +115,7 @@ impl RerunThread {
 
 impl Drop for RerunThread {
     fn drop(&mut self) {
-        if let Some(batch) = self.batch.take() {
-            self.send_batch(batch);
-        }
-        self.tx.take();
+        self.feed.close(None);
         if let Some(w) = self.worker.take() {
             let _ = w.join();
         }
@@ -159,7 +135,7 @@ fn role_color(slot: usize) -> rerun::Color {
 }
 
 impl Logger {
-    fn serve(mut self, rx: Receiver<Job>) {
+    fn serve(mut self, rx: Receiver<Job<()>>) {
         let mut flushed = std::time::Instant::now();
         for job in rx {
             match job {
@@ -176,7 +152,7 @@ impl Logger {
                         flushed = std::time::Instant::now();
                     }
                 }
-                Job::Finish => break,
+                Job::Finish(()) => break,
             }
         }
         // Finished or dropped: what is buffered is sent either way.

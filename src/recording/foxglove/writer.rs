@@ -7,7 +7,7 @@ use std::io::BufWriter;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::mpsc::{Receiver, SyncSender};
+use std::sync::mpsc::Receiver;
 use std::thread::JoinHandle;
 use std::time::Instant;
 
@@ -17,7 +17,7 @@ use foxglove::{Channel, ChannelId, Context, Encode, McapWriteOptions, McapWriter
 use super::live::LiveServer;
 use super::messages::{Plan, Scenario, Setpoint, VehicleState};
 use super::scene;
-use crate::recording::batch::{Batcher, QUEUE_BATCHES};
+use crate::recording::batch::{Feed, Job};
 use crate::recording::sample::Sample;
 use crate::recording::{RecordError, RunContext};
 use crate::summary::Summary;
@@ -34,11 +34,6 @@ pub struct Targets {
     pub mcap: Option<PathBuf>,
     /// A Foxglove WebSocket server on this address (port 0: any free port).
     pub live: Option<SocketAddr>,
-}
-
-enum Job {
-    Samples(Vec<Arc<Sample>>),
-    Finish(Box<Summary>),
 }
 
 struct VehicleChannels {
@@ -76,8 +71,7 @@ struct Writer {
 
 /// The writer thread and the queue feeding it.
 pub struct WriterThread {
-    batch: Batcher<Arc<Sample>>,
-    tx: Option<SyncSender<Job>>,
+    feed: Feed<Box<Summary>>,
     worker: Option<JoinHandle<Result<(), String>>>,
     live_addr: Option<SocketAddr>,
 }
@@ -147,14 +141,13 @@ impl WriterThread {
         };
         w.scenario.log_with_time(&w.statics.scenario, 0u64);
         w.obstacles.log_with_time(&w.statics.obstacles, 0u64);
-        let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE_BATCHES);
+        let (feed, rx) = Feed::new();
         let worker = std::thread::Builder::new()
             .name("quadswarm-foxglove".into())
             .spawn(move || w.serve(rx))
             .map_err(|e| RecordError::Option(format!("cannot start the writer thread: {e}")))?;
         Ok(Self {
-            batch: Batcher::default(),
-            tx: Some(tx),
+            feed,
             worker: Some(worker),
             live_addr,
         })
@@ -168,28 +161,14 @@ impl WriterThread {
     /// Queues a sample (in batches), waiting while the queue is full; false when the writer
     /// has stopped (its error comes from [`WriterThread::finish`]).
     pub fn send(&mut self, sample: Arc<Sample>) -> bool {
-        match self.batch.push(sample) {
-            Some(batch) => self.send_batch(batch),
-            None => self.tx.is_some(),
-        }
-    }
-
-    fn send_batch(&self, batch: Vec<Arc<Sample>>) -> bool {
-        self.tx
-            .as_ref()
-            .is_some_and(|tx| tx.send(Job::Samples(batch)).is_ok())
+        self.feed.send(sample)
     }
 
     /// Logs the summary message, closes the file, stops the server and ends the thread.
     pub fn finish(&mut self, summary: Summary) -> Result<(), String> {
-        if let Some(batch) = self.batch.take() {
-            self.send_batch(batch);
-        }
-        let Some(tx) = self.tx.take() else {
+        if !self.feed.close(Some(Box::new(summary))) {
             return Err("already finished".into());
-        };
-        let _ = tx.send(Job::Finish(Box::new(summary)));
-        drop(tx);
+        }
         match self.worker.take().map(JoinHandle::join) {
             Some(Ok(r)) => r,
             Some(Err(_)) => Err("the Foxglove writer thread panicked".into()),
@@ -202,10 +181,7 @@ impl Drop for WriterThread {
     /// Without `finish` (a panic upstream, a forgotten call) the file is still closed
     /// properly, without the summary message.
     fn drop(&mut self) {
-        if let Some(batch) = self.batch.take() {
-            self.send_batch(batch);
-        }
-        self.tx.take();
+        self.feed.close(None);
         if let Some(w) = self.worker.take() {
             let _ = w.join();
         }
@@ -234,7 +210,7 @@ impl Writer {
         })
     }
 
-    fn serve(mut self, rx: Receiver<Job>) -> Result<(), String> {
+    fn serve(mut self, rx: Receiver<Job<Box<Summary>>>) -> Result<(), String> {
         let mut summary = None;
         for job in rx {
             match job {
