@@ -319,20 +319,23 @@ pub struct PlannerSection {
     pub terms: Option<Vec<toml::Table>>,
 }
 
+/// The file's planner defaults are the planner's own (`PlannerParams::default()`, the one place
+/// they are written).
 impl Default for PlannerSection {
     fn default() -> Self {
+        let p = crate::mpc::planner::PlannerParams::default();
         Self {
             enabled: true,
-            period_s: 0.35,
-            horizon: 5,
-            tracking_weight: 10.0,
-            accel_weight: 1.0,
-            max_accel_mps2: 2.0,
-            max_speed_mps: 2.0,
-            ground_min_m: 0.3,
-            slack_weight: 1e4,
-            avoidance: Avoidance::Constraint,
-            sqp_iterations: 1,
+            period_s: p.dt_s,
+            horizon: p.horizon,
+            tracking_weight: p.tracking_weight,
+            accel_weight: p.accel_weight,
+            max_accel_mps2: p.max_accel_mps2,
+            max_speed_mps: p.max_speed_mps,
+            ground_min_m: p.ground_min_m,
+            slack_weight: p.slack_weight,
+            avoidance: p.avoidance,
+            sqp_iterations: p.sqp_iterations,
             obstacle: ObstacleTermSection::default(),
             vehicle: VehicleTermSection::default(),
             terms: None,
@@ -358,12 +361,13 @@ pub struct ObstacleTermSection {
 
 impl Default for ObstacleTermSection {
     fn default() -> Self {
+        let o = crate::mpc::planner::PlannerParams::default().obstacle;
         Self {
-            weight: 1e3,
-            danger_m: 4.0,
-            margin_m: 2.0,
-            buffer_m: 0.25,
-            tie_break_rad: 0.2,
+            weight: o.weight,
+            danger_m: o.danger_m,
+            margin_m: o.margin_m,
+            buffer_m: o.buffer_m,
+            tie_break_rad: o.tie_break_rad,
         }
     }
 }
@@ -399,15 +403,16 @@ pub struct VehicleTermSection {
 
 impl Default for VehicleTermSection {
     fn default() -> Self {
+        let v = crate::mpc::planner::PlannerParams::default().vehicle;
         Self {
-            weight: 500.0,
-            danger_m: 1.25,
-            margin_m: 0.5,
-            buffer_m: 0.5,
-            tie_break_rad: 0.4,
-            terminal: crate::mpc::planner::Terminal::NoClosing,
-            right_hand_rule: true,
-            segment_rows: false,
+            weight: v.weight,
+            danger_m: v.danger_m,
+            margin_m: v.margin_m,
+            buffer_m: v.buffer_m,
+            tie_break_rad: v.tie_break_rad,
+            terminal: v.terminal,
+            right_hand_rule: v.right_hand_rule,
+            segment_rows: v.segment_rows,
         }
     }
 }
