@@ -61,7 +61,7 @@ impl Simulation {
     ) -> Result<Self, ScenarioError> {
         let mut sim = Self::build(scenario, options);
         setup(&mut sim.app);
-        if scenario.scenario.planner.enabled {
+        if scenario.planner_enabled {
             sim.resolve_terms()?;
         }
         Ok(sim)
@@ -72,9 +72,7 @@ impl Simulation {
         let registry = world
             .remove_resource::<PlannerTermRegistry>()
             .unwrap_or_default();
-        let built = registry
-            .0
-            .build(self.scenario.scenario.planner.terms.as_deref());
+        let built = registry.0.build(self.scenario.planner_terms.as_deref());
         world.insert_resource(registry);
         let mut terms = built.map_err(|(key, message)| {
             if message.starts_with("planner.terms[") {
@@ -93,7 +91,7 @@ impl Simulation {
     fn build(scenario: &ValidScenario, options: &SimOptions) -> Self {
         init_task_pool(options.threads);
         let r = scenario.rates;
-        let dt = scenario.scenario.sim.dt_s;
+        let dt = scenario.dt_s;
         let mut app = App::empty();
         app.insert_resource(options.parallelism.unwrap_or_default());
         app.add_plugins(crate::plugins::SimulationPlugins {
@@ -204,14 +202,11 @@ impl Simulation {
         &mut self,
         opts: &crate::recording::RecordOptions,
     ) -> Result<(), crate::recording::RecordError> {
-        let every = opts.every_ticks(self.scenario.scenario.sim.dt_s)?;
+        let every = opts.every_ticks(self.scenario.dt_s)?;
         let rate = crate::recording::RecordRate { every };
         #[cfg(feature = "rerun")]
         if opts.rrd.is_some() || opts.spawn || opts.connect.is_some() {
-            let stream = crate::recording::rerun_stream(
-                opts,
-                self.scenario.scenario.name.as_deref().unwrap_or("unnamed"),
-            )?;
+            let stream = crate::recording::rerun_stream(opts, &self.scenario.name)?;
             self.add_rerun(stream, opts.danger_shells, rate)?;
         }
         #[cfg(not(feature = "rerun"))]

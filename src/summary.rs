@@ -253,11 +253,7 @@ impl Summary {
         let sim_time = clock.time_s();
         let wall_s = wall.as_secs_f64();
         let rms = |s: f64, n: u64| if n == 0 { 0.0 } else { (s / n as f64).sqrt() };
-        let name = scenario
-            .scenario
-            .name
-            .clone()
-            .unwrap_or_else(|| "unnamed".into());
+        let name = scenario.name.clone();
         Self {
             scenario: name,
             vehicles: layers.vehicles,

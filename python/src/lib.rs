@@ -63,7 +63,7 @@ impl PyScenario {
     /// Simulated time [s].
     #[getter]
     fn duration_s(&self) -> f64 {
-        self.inner.scenario.sim.duration_s
+        self.inner.duration_s
     }
 
     /// The scenario as TOML (defaults filled in).
@@ -156,7 +156,7 @@ impl PySimulation {
         )
         .map_err(bad)?;
         Ok(Self {
-            dt: scenario.inner.scenario.sim.dt_s,
+            dt: scenario.inner.dt_s,
             sim,
             py_terms: Vec::new(),
         })

@@ -74,7 +74,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
     } else {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
-    let dt = scenario.scenario.sim.dt_s;
+    let dt = scenario.dt_s;
     let started = std::time::Instant::now();
     let stopped = sim.run(Some(stop), |done, _| {
         // Show the bar only for runs that last more than ~2 s of wall time.

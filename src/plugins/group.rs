@@ -24,14 +24,14 @@ impl PluginGroup for SimulationPlugins {
         let v = self.scenario;
         let r = v.rates;
         let schedule = SimSchedulePlugin {
-            dt_s: v.scenario.sim.dt_s,
+            dt_s: v.dt_s,
             rates: SimRates {
                 attitude_every: r.attitude_every,
                 position_every: r.position_every,
                 planner_every: r.planner_every,
             },
         };
-        let planner = v.scenario.planner.enabled;
+        let planner = v.planner_enabled;
         let group = PluginGroupBuilder::start::<Self>()
             .add(schedule)
             .add(ScenarioPlugin(v))

@@ -18,10 +18,7 @@ pub struct ScenarioPlugin(pub ValidScenario);
 impl Plugin for ScenarioPlugin {
     fn build(&self, app: &mut App) {
         let v = &self.0;
-        let mut model = v.lower_model.clone();
-        model.position_limits = v.scenario.position_mpc.limits;
-        model.attitude_limits = v.scenario.attitude_mpc.limits;
-        model.qp_solver = v.scenario.sim.qp_solver;
+        let model = v.lower_model.clone();
         let world = app.world_mut();
         world.insert_resource(LowerLayer(model));
         world.insert_resource(PlannerConfig(v.planner));
@@ -37,7 +34,7 @@ impl Plugin for ScenarioPlugin {
             next: 0,
         });
         world.insert_resource(crate::resources::ActiveFaults {
-            seed: v.scenario.sim.seed,
+            seed: v.seed,
             ..Default::default()
         });
         world.init_resource::<crate::resources::EventLog>();
@@ -53,13 +50,12 @@ impl Plugin for ScenarioPlugin {
             let mut leader = formation;
             for (slot, offset) in f.offsets.iter().enumerate() {
                 let jitter = glam::DVec3::new(
-                    crate::faults::uniform(v.scenario.sim.seed, next_id as u64, 0, 0xF00D),
-                    crate::faults::uniform(v.scenario.sim.seed, next_id as u64, 1, 0xF00D),
-                    crate::faults::uniform(v.scenario.sim.seed, next_id as u64, 2, 0xF00D),
+                    crate::faults::uniform(v.seed, next_id as u64, 0, 0xF00D),
+                    crate::faults::uniform(v.seed, next_id as u64, 1, 0xF00D),
+                    crate::faults::uniform(v.seed, next_id as u64, 2, 0xF00D),
                 ) * 2.0
                     - glam::DVec3::ONE;
-                let state =
-                    QuadState::at_rest(start + *offset + jitter * v.scenario.sim.perturbation_m);
+                let state = QuadState::at_rest(start + *offset + jitter * v.perturbation_m);
                 let mut e = world.spawn((
                     Quadrotor,
                     VehicleId(next_id),
@@ -90,7 +86,7 @@ impl Plugin for ScenarioPlugin {
                         ..Default::default()
                     },
                 ));
-                if v.scenario.planner.enabled {
+                if v.planner_enabled {
                     e.insert((
                         PlannerState(PlannerSolver::new(&v.planner)),
                         crate::components::PlannerTermCosts::default(),

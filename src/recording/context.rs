@@ -49,11 +49,7 @@ impl RunContext {
     /// The context of a validated scenario.
     pub fn from_scenario(v: &ValidScenario) -> Self {
         Self {
-            name: v
-                .scenario
-                .name
-                .clone()
-                .unwrap_or_else(|| "unnamed".to_string()),
+            name: v.name.clone(),
             obstacles: v
                 .obstacles
                 .iter()

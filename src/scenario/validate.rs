@@ -41,11 +41,27 @@ pub struct ResolvedFormation {
     pub path: ReferencePath,
 }
 
-/// A scenario that passed every check, with its derived data.
+/// A scenario that passed every check, with its derived data: what a simulation is built from.
+/// Read the resolved fields; `scenario` is the file as written (defaults filled in), kept to
+/// echo or re-validate it.
 #[derive(Debug, Clone)]
 pub struct ValidScenario {
     /// The scenario as written (defaults filled in).
     pub scenario: Scenario,
+    /// Scenario name ("unnamed" when the file has none).
+    pub name: String,
+    /// Base tick [s].
+    pub dt_s: f64,
+    /// Simulated time of a run [s].
+    pub duration_s: f64,
+    /// Seed of every random draw (start jitter, wind, link losses).
+    pub seed: u64,
+    /// Start position jitter [m].
+    pub perturbation_m: f64,
+    /// Whether the planner flies the vehicles (otherwise they track the path directly).
+    pub planner_enabled: bool,
+    /// The `[[planner.terms]]` tables, for the term registry to resolve.
+    pub planner_terms: Option<Vec<toml::Table>>,
     /// Tick divisors.
     pub rates: Rates,
     /// Airframe.
@@ -402,9 +418,19 @@ impl Scenario {
         check_starts(&formations, &obstacles, body_radius_m)?;
         let total_ticks = (duration / dt).round() as u64;
         let faults = resolve_faults(&self.faults, dt, duration, vehicles)?;
-        let lower_model = lower_model(airframe, [z, xy, att], tilt.to_radians())?;
+        let mut lower_model = lower_model(airframe, [z, xy, att], tilt.to_radians())?;
+        lower_model.position_limits = self.position_mpc.limits;
+        lower_model.attitude_limits = self.attitude_mpc.limits;
+        lower_model.qp_solver = self.sim.qp_solver;
         Ok(ValidScenario {
             scenario: self.clone(),
+            name: self.name.clone().unwrap_or_else(|| "unnamed".into()),
+            dt_s: dt,
+            duration_s: duration,
+            seed: self.sim.seed,
+            perturbation_m: self.sim.perturbation_m,
+            planner_enabled: self.planner.enabled,
+            planner_terms: self.planner.terms.clone(),
             rates: Rates {
                 attitude_every,
                 position_every,
