@@ -124,6 +124,9 @@ pub enum RecordError {
         /// What failed.
         message: String,
     },
+    /// A writer thread could not be started.
+    #[error("cannot start the {0} writer thread")]
+    Thread(&'static str),
     /// The live view's server could not listen on its address (exit code 2).
     #[error("--foxglove {addr}: cannot serve the live view: {message}")]
     Live {

@@ -145,7 +145,7 @@ impl WriterThread {
         let worker = std::thread::Builder::new()
             .name("quadswarm-foxglove".into())
             .spawn(move || w.serve(rx))
-            .map_err(|e| RecordError::Option(format!("cannot start the writer thread: {e}")))?;
+            .map_err(|_| RecordError::Thread("Foxglove"))?;
         Ok(Self {
             feed,
             worker: Some(worker),
