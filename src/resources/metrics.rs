@@ -140,3 +140,18 @@ pub struct FlightMetrics {
     /// benchmarks' makespan).
     pub all_at_goal_s: Option<f64>,
 }
+
+impl FlightMetrics {
+    /// Adds one follower's formation error `e` [m], to the free-flight series too when its
+    /// formation is `free` (nobody near a danger distance).
+    pub fn add_formation_error(&mut self, e: f64, free: bool) {
+        self.formation_sq_sum += e * e;
+        self.formation_samples += 1;
+        self.formation_max_m = self.formation_max_m.max(e);
+        if free {
+            self.formation_free_sq_sum += e * e;
+            self.formation_free_samples += 1;
+            self.formation_free_max_m = self.formation_free_max_m.max(e);
+        }
+    }
+}

@@ -219,6 +219,33 @@ pub fn measure_separation(
     m.candidates_for = collect.then(|| index.ids.clone());
 }
 
+/// Whether point `k` (at `p`) is within the danger distance of an obstacle (among those near
+/// it at the last attitude tick) or of its nearest vehicle.
+fn in_danger_zone(
+    p: glam::DVec3,
+    k: usize,
+    last: &LastAttitudeTick,
+    separation: &Separation,
+    obstacles: &[crate::mpc::planner::SphereObstacle],
+    config: &CollisionConfig,
+) -> bool {
+    let near_obstacle = last
+        .near_offsets
+        .get(k..k + 2)
+        .map(|r| &last.near_obstacles[r[0] as usize..r[1] as usize])
+        .unwrap_or(&[])
+        .iter()
+        .any(|&o| {
+            let o = &obstacles[o as usize];
+            (p - o.center).length() - o.radius < config.obstacle_danger_m
+        });
+    let near_vehicle = separation
+        .nearest_m
+        .get(k)
+        .is_some_and(|d| *d < config.vehicle_danger_m);
+    near_obstacle || near_vehicle
+}
+
 /// Formation error (overall and in free flight), tilt, non-finite states and goal arrival.
 pub fn sample_flight_metrics(
     clock: Res<SimClock>,
@@ -251,21 +278,7 @@ pub fn sample_flight_metrics(
             .get(id.0 as usize)
             .copied()
             .unwrap_or(u32::MAX) as usize;
-        let near_obstacle = last
-            .near_offsets
-            .get(k..k + 2)
-            .map(|r| &last.near_obstacles[r[0] as usize..r[1] as usize])
-            .unwrap_or(&[])
-            .iter()
-            .any(|&o| {
-                (p - obstacles.0[o as usize].center).length() - obstacles.0[o as usize].radius
-                    < config.obstacle_danger_m
-            });
-        let near_vehicle = separation
-            .nearest_m
-            .get(k)
-            .is_some_and(|d| *d < config.vehicle_danger_m);
-        if near_obstacle || near_vehicle {
+        if in_danger_zone(p, k, &last, &separation, &obstacles.0, &config) {
             if let Ok(k) = in_danger.binary_search_by_key(&member.formation, |x| x.0) {
                 in_danger[k].1 = true;
             }
@@ -295,18 +308,11 @@ pub fn sample_flight_metrics(
         if !e.is_finite() {
             continue;
         }
-        m.formation_sq_sum += e * e;
-        m.formation_samples += 1;
-        m.formation_max_m = m.formation_max_m.max(e);
         let danger = in_danger
             .binary_search_by_key(&member.formation, |x| x.0)
             .map(|k| in_danger[k].1)
             .unwrap_or(false);
-        if !danger {
-            m.formation_free_sq_sum += e * e;
-            m.formation_free_samples += 1;
-            m.formation_free_max_m = m.formation_free_max_m.max(e);
-        }
+        m.add_formation_error(e, !danger);
     }
     if flying > 0 && at_goal == flying && m.all_at_goal_s.is_none() {
         m.all_at_goal_s = Some(clock.integrated_time_s());
