@@ -79,6 +79,41 @@ pub fn histogram<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureDa
         .bold_line_style(RGBColor(210, 210, 210))
         .draw()
         .map_err(fail)?;
+    draw_bars(&mut chart, &counts, &edge)?;
+    for (v, name, c) in [
+        (median, "median", RGBColor(30, 30, 30)),
+        (p99, "p99", RGBColor(200, 30, 30)),
+    ] {
+        let style = c.stroke_width(2);
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(v, 0.0), (v, top as f64 * 1.12)],
+                8,
+                5,
+                style,
+            ))
+            .map_err(fail)?
+            .label(format!("{name} {v:.1} µs"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+    }
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight)
+}
+
+type HistChart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<
+        plotters::coord::combinators::LogCoord<f64>,
+        plotters::coord::types::RangedCoordf64,
+    >,
+>;
+
+/// The stacked bars, one colour per outcome group, each with its count in the legend.
+fn draw_bars<'a, DB: DrawingBackend + 'a>(
+    chart: &mut HistChart<'a, DB>,
+    counts: &[[u32; BINS]; 3],
+    edge: &dyn Fn(usize) -> f64,
+) -> DrawResult {
     let names = [
         "closed form (no bound active)",
         "clarabel",
@@ -113,23 +148,7 @@ pub fn histogram<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureDa
             .label(format!("{} ({total})", names[g]))
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], c.filled()));
     }
-    for (v, name, c) in [
-        (median, "median", RGBColor(30, 30, 30)),
-        (p99, "p99", RGBColor(200, 30, 30)),
-    ] {
-        let style = c.stroke_width(2);
-        chart
-            .draw_series(DashedLineSeries::new(
-                [(v, 0.0), (v, top as f64 * 1.12)],
-                8,
-                5,
-                style,
-            ))
-            .map_err(fail)?
-            .label(format!("{name} {v:.1} µs"))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
-    }
-    draw_legend(&mut chart, SeriesLabelPosition::UpperRight)
+    Ok(())
 }
 
 #[cfg(test)]
