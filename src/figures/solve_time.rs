@@ -116,7 +116,7 @@ fn draw_bars<'a, DB: DrawingBackend + 'a>(
 ) -> DrawResult {
     let names = [
         "closed form (no bound active)",
-        "clarabel",
+        "QP solved (active set or clarabel)",
         "fallback (§3.11)",
     ];
     let colors = [color(0), color(1), color(3)];
