@@ -1,6 +1,7 @@
 //! Inserts a validated scenario's resources and spawns its entities.
 
 use bevy_app::prelude::*;
+use bevy_ecs::prelude::*;
 
 use crate::components::{
     Formation, MemberOf, Obstacle, Plan, PlannerState, PlannerStats, QuadParams, Quadrotor,
@@ -41,7 +42,6 @@ impl Plugin for ScenarioPlugin {
         for o in &v.obstacles {
             world.spawn(Obstacle(*o));
         }
-        let hover = Actuation::hover(&v.airframe);
         let mut next_id = 0u32;
         for (index, f) in v.formations.iter().enumerate() {
             let formation = world.spawn_empty().id();
@@ -49,51 +49,9 @@ impl Plugin for ScenarioPlugin {
             let leader_id = next_id;
             let mut leader = formation;
             for (slot, offset) in f.offsets.iter().enumerate() {
-                let jitter = glam::DVec3::new(
-                    crate::faults::uniform(v.seed, next_id as u64, 0, 0xF00D),
-                    crate::faults::uniform(v.seed, next_id as u64, 1, 0xF00D),
-                    crate::faults::uniform(v.seed, next_id as u64, 2, 0xF00D),
-                ) * 2.0
-                    - glam::DVec3::ONE;
-                let state = QuadState::at_rest(start + *offset + jitter * v.perturbation_m);
-                let mut e = world.spawn((
-                    Quadrotor,
-                    VehicleId(next_id),
-                    QuadParams(v.airframe),
-                    RigidBody(state),
-                    MemberOf { formation },
-                    Slot(slot),
-                    Plan::default(),
-                    PlannerStats::default(),
-                    crate::components::PlanLinkStats::default(),
-                    crate::components::PlannerSlack::default(),
-                ));
-                e.insert(crate::components::RotorCommand {
-                    u1_n: hover.u1_n,
-                    u2_n: 0.0,
-                    u3_n: 0.0,
-                    u4_nm: 0.0,
-                });
-                e.insert(crate::components::AttitudeSetpoint(
-                    crate::mpc::lower::AttitudeTarget {
-                        thrust_n: hover.u1_n,
-                        ..Default::default()
-                    },
-                ));
-                e.insert(crate::components::TrackingReference(
-                    crate::mpc::lower::TranslationalReference {
-                        position: state.position,
-                        ..Default::default()
-                    },
-                ));
-                if v.planner_enabled {
-                    e.insert((
-                        PlannerState(PlannerSolver::new(&v.planner)),
-                        crate::components::PlannerTermCosts::default(),
-                    ));
-                }
+                let e = spawn_vehicle(world, v, formation, slot, start + *offset, next_id);
                 if slot == 0 {
-                    leader = e.id();
+                    leader = e;
                 }
                 next_id += 1;
             }
@@ -107,4 +65,61 @@ impl Plugin for ScenarioPlugin {
             });
         }
     }
+}
+
+/// Spawns vehicle `id` in `slot` of `formation`, at rest near `at` (the scenario's start
+/// jitter), hovering, with the planner's state when the planner flies.
+fn spawn_vehicle(
+    world: &mut World,
+    v: &ValidScenario,
+    formation: Entity,
+    slot: usize,
+    at: glam::DVec3,
+    id: u32,
+) -> Entity {
+    let hover = Actuation::hover(&v.airframe);
+    let jitter = glam::DVec3::new(
+        crate::faults::uniform(v.seed, id as u64, 0, 0xF00D),
+        crate::faults::uniform(v.seed, id as u64, 1, 0xF00D),
+        crate::faults::uniform(v.seed, id as u64, 2, 0xF00D),
+    ) * 2.0
+        - glam::DVec3::ONE;
+    let state = QuadState::at_rest(at + jitter * v.perturbation_m);
+    let mut e = world.spawn((
+        Quadrotor,
+        VehicleId(id),
+        QuadParams(v.airframe),
+        RigidBody(state),
+        MemberOf { formation },
+        Slot(slot),
+        Plan::default(),
+        PlannerStats::default(),
+        crate::components::PlanLinkStats::default(),
+        crate::components::PlannerSlack::default(),
+    ));
+    e.insert(crate::components::RotorCommand {
+        u1_n: hover.u1_n,
+        u2_n: 0.0,
+        u3_n: 0.0,
+        u4_nm: 0.0,
+    });
+    e.insert(crate::components::AttitudeSetpoint(
+        crate::mpc::lower::AttitudeTarget {
+            thrust_n: hover.u1_n,
+            ..Default::default()
+        },
+    ));
+    e.insert(crate::components::TrackingReference(
+        crate::mpc::lower::TranslationalReference {
+            position: state.position,
+            ..Default::default()
+        },
+    ));
+    if v.planner_enabled {
+        e.insert((
+            PlannerState(PlannerSolver::new(&v.planner)),
+            crate::components::PlannerTermCosts::default(),
+        ));
+    }
+    e.id()
 }
