@@ -272,13 +272,11 @@ pub fn sample_flight_metrics(
             continue;
         }
         m.max_tilt_rad = m.max_tilt_rad.max(s.tilt_rad());
-        let p = s.position;
-        let k = index
-            .index_of
-            .get(id.0 as usize)
-            .copied()
-            .unwrap_or(u32::MAX) as usize;
-        if in_danger_zone(p, k, &last, &separation, &obstacles.0, &config) {
+        // A vehicle the index does not hold (lost) is near nothing.
+        let Some(k) = index.point_of(id.0) else {
+            continue;
+        };
+        if in_danger_zone(s.position, k, &last, &separation, &obstacles.0, &config) {
             if let Ok(k) = in_danger.binary_search_by_key(&member.formation, |x| x.0) {
                 in_danger[k].1 = true;
             }
