@@ -10,7 +10,7 @@ use crate::components::{
     AttitudeMpcStats, Formation, LayerStats, MemberOf, PlannerState, PlannerStats,
     PositionMpcStats, Quadrotor, RigidBody, Slot,
 };
-use crate::resources::{ContactMetrics, FlightMetrics, Separation, SimClock};
+use crate::resources::{ContactMetrics, ContactTotals, FlightMetrics, Separation, SimClock};
 use crate::scenario::ValidScenario;
 
 /// Tolerance of `goal_reached` [m].
@@ -241,11 +241,8 @@ impl Summary {
         // The contact checks see pairs within the contact distance every tick, the separation
         // pass every pair within the monitor range at the attitude rate.
         let min_vehicle_distance_m = c.min_contact_distance_m.min(sep.min_vehicle_distance_m);
-        let (vehicle_contacts, obstacle_contacts, min_obstacle_clearance_m) = (
-            c.vehicle_contacts,
-            c.obstacle_contacts,
-            c.min_obstacle_clearance_m,
-        );
+        let min_obstacle_clearance_m = c.min_obstacle_clearance_m;
+        let totals = *world.resource::<ContactTotals>();
         let m = world.resource::<FlightMetrics>().clone();
         let layers = Layers::collect(world);
         let planner_terms = term_costs(world, layers.planner.solves);
@@ -261,8 +258,8 @@ impl Summary {
             wall_time_s: wall_s,
             real_time_factor: if wall_s > 0.0 { sim_time / wall_s } else { 0.0 },
             collisions: Collisions {
-                vehicle_vehicle: vehicle_contacts,
-                vehicle_obstacle: obstacle_contacts,
+                vehicle_vehicle: totals.vehicle_contacts,
+                vehicle_obstacle: totals.obstacle_contacts,
             },
             min_vehicle_distance_m: min_vehicle_distance_m
                 .is_finite()

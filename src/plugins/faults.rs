@@ -5,24 +5,28 @@ use bevy_ecs::prelude::*;
 
 use super::schedule::{SimStep, SimSystems};
 use crate::resources::{SwarmEvent, every};
-use crate::systems::events::{log_events, update_events};
+use crate::systems::events::{log_events, update_messages};
 use crate::systems::faults::{
-    apply_faults, apply_wind, elect_leaders, ground_lost_vehicles, inject_solver_failures,
-    track_reformation,
+    apply_faults, apply_wind, ground_lost_vehicles, inject_solver_failures,
 };
+use crate::systems::formation::{end_reformation, fail_over, watch_reformation};
 
-/// Applies the scenario's `[[faults]]` at their ticks, and logs the run's [`SwarmEvent`]s. Needs
-/// the resources the scenario plugin inserts (`FaultSchedule`, `ActiveFaults`, `EventLog`).
+/// Applies the scenario's `[[faults]]` at their ticks, fails over the formations whose leader
+/// is lost (an observer on `Lost`), and logs the run's [`SwarmEvent`]s. Needs the resources the
+/// scenario plugin inserts (`FaultSchedule`, `ActiveFaults`, `EventLog`).
 pub struct FaultsPlugin;
 
 impl Plugin for FaultsPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<Messages<SwarmEvent>>();
+        app.add_observer(fail_over);
         app.add_systems(
             SimStep,
             (
+                end_reformation,
+                // Its commands (a vehicle marked `Lost`) are applied before the next system,
+                // which runs `fail_over` on this tick.
                 apply_faults,
-                elect_leaders,
                 inject_solver_failures,
                 apply_wind,
             )
@@ -38,7 +42,7 @@ impl Plugin for FaultsPlugin {
         .add_systems(
             SimStep,
             (
-                track_reformation
+                watch_reformation
                     .run_if(every(|r| r.attitude_every))
                     .after(crate::systems::monitor::sample_flight_metrics),
                 // Every tick, after the last writer and before the sinks read the log.
@@ -47,6 +51,9 @@ impl Plugin for FaultsPlugin {
                 .chain()
                 .in_set(SimSystems::Monitor),
         )
-        .add_systems(SimStep, update_events.in_set(SimSystems::Last));
+        .add_systems(
+            SimStep,
+            update_messages::<SwarmEvent>.in_set(SimSystems::First),
+        );
     }
 }

@@ -1,14 +1,16 @@
-//! The collision monitor and metrics.
+//! The collision monitor and metrics; contacts as [`CollisionStarted`] messages.
 
 use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 
 use super::schedule::{SimStep, SimSystems};
 use crate::resources::{
-    ContactMetrics, FlightMetrics, LastAttitudeTick, Separation, SwarmIndex, every,
+    CollisionStarted, ContactMetrics, ContactTotals, FlightMetrics, LastAttitudeTick, Separation,
+    SwarmIndex, every,
 };
+use crate::systems::events::update_messages;
 use crate::systems::monitor::{
-    detect_collisions, index_positions, measure_separation, sample_flight_metrics,
+    count_contacts, detect_collisions, index_positions, measure_separation, sample_flight_metrics,
 };
 
 /// Contacts every tick; separations and flight metrics at the attitude rate (10 ms by default).
@@ -18,6 +20,8 @@ impl Plugin for CollisionMonitorPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<SwarmIndex>()
             .init_resource::<ContactMetrics>()
+            .init_resource::<ContactTotals>()
+            .init_resource::<Messages<CollisionStarted>>()
             .init_resource::<Separation>()
             .init_resource::<LastAttitudeTick>()
             .init_resource::<FlightMetrics>();
@@ -26,12 +30,17 @@ impl Plugin for CollisionMonitorPlugin {
             (
                 index_positions,
                 detect_collisions,
+                count_contacts,
                 (measure_separation, sample_flight_metrics)
                     .chain()
                     .run_if(every(|r| r.attitude_every)),
             )
                 .chain()
                 .in_set(SimSystems::Monitor),
+        )
+        .add_systems(
+            SimStep,
+            update_messages::<CollisionStarted>.in_set(SimSystems::First),
         );
     }
 }

@@ -1,6 +1,6 @@
 //! One plugin for every recording sink: it takes an already opened sink (opening can fail; a
 //! plugin cannot report errors), adds it to the [`Sinks`], and the first one registers the
-//! snapshot system in the `Record` set at the record rate.
+//! snapshot system in the `Record` set (it samples at the record rate).
 
 use std::sync::Mutex;
 
@@ -8,7 +8,7 @@ use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 
 use super::schedule::{SimStep, SimSystems};
-use crate::recording::{RecordRate, Sink, on_record_tick};
+use crate::recording::{RecordRate, Sink};
 use crate::systems::record::{Sinks, record_sample};
 
 /// Records to a sink (MCAP and live view, rerun, figures, or one of one's own) at the record
@@ -44,9 +44,8 @@ impl Plugin for SinkPlugin {
         if first {
             app.add_systems(
                 SimStep,
-                record_sample
-                    .run_if(on_record_tick)
-                    .in_set(SimSystems::Record),
+                // Every tick: it reads the run's messages, and samples on record ticks.
+                record_sample.in_set(SimSystems::Record),
             );
         }
     }

@@ -14,6 +14,9 @@ pub struct SimStep;
 /// The stages of one tick, chained in this order.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum SimSystems {
+    /// Message buffers' rotation (what bevy's `First` schedule does): a message written on a
+    /// tick is readable until the end of the next.
+    First,
     /// Scheduled faults, leader failover, wind (every tick).
     Events,
     /// Plan exchange: the board of last tick's plans and the neighbour grid (planner ticks).
@@ -69,6 +72,7 @@ impl Plugin for SimSchedulePlugin {
             .configure_sets(
                 SimStep,
                 (
+                    SimSystems::First,
                     SimSystems::Events,
                     SimSystems::Prepare,
                     SimSystems::Plan,

@@ -172,9 +172,11 @@ pub struct RecordRate {
     pub every: u64,
 }
 
-/// Run condition: this tick ends on a sample time.
-pub fn on_record_tick(clock: Res<SimClock>, rate: Option<Res<RecordRate>>) -> bool {
-    rate.is_some_and(|r| (clock.tick + 1).is_multiple_of(r.every))
+impl RecordRate {
+    /// Whether this tick ends on a sample time.
+    pub fn is_sample_tick(&self, clock: &SimClock) -> bool {
+        (clock.tick + 1).is_multiple_of(self.every.max(1))
+    }
 }
 
 /// Simulation time at the end of this tick [ns] (the state the Record set sees).

@@ -153,3 +153,25 @@ impl SwarmEvent {
         }
     }
 }
+
+/// What a vehicle touched.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ContactWith {
+    /// Another vehicle (its id; the pair is written once, lower id first).
+    Vehicle(u32),
+    /// An obstacle (its index in the scenario's obstacle list).
+    Obstacle(u32),
+}
+
+/// A contact began this tick (the twin of avian's `CollisionStart`): written by
+/// `detect_collisions` once per contact on entry, counted into
+/// [`ContactTotals`](super::ContactTotals) by `count_contacts`.
+#[derive(Message, Debug, Clone, Copy, PartialEq)]
+pub struct CollisionStarted {
+    /// When [s].
+    pub time_s: f64,
+    /// The vehicle (for a vehicle pair, the lower id).
+    pub vehicle: u32,
+    /// What it touched.
+    pub with: ContactWith,
+}

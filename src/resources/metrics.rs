@@ -3,7 +3,8 @@
 //! | resource | written by | read by |
 //! |---|---|---|
 //! | [`SwarmIndex`] | `index_positions` (every tick) | the monitor, the recorder |
-//! | [`ContactMetrics`] | `detect_collisions` (every tick) | the summary, the recorder |
+//! | [`ContactMetrics`] | `detect_collisions` (every tick) | the summary |
+//! | [`ContactTotals`] | `count_contacts` (every tick, from the `CollisionStarted` messages) | the summary, the recorder |
 //! | [`Separation`] | `measure_separation` (attitude ticks) | flight metrics, summary, recorder |
 //! | [`LastAttitudeTick`] | `measure_separation` (attitude ticks) | `detect_collisions` on the ticks after, flight metrics |
 //! | [`FlightMetrics`] | `sample_flight_metrics` (attitude ticks) | the summary |
@@ -37,13 +38,18 @@ impl SwarmIndex {
     }
 }
 
-/// Contacts (counted on entry) and the closest approaches the contact checks saw.
-#[derive(Resource, Debug, Clone)]
-pub struct ContactMetrics {
+/// Contacts so far, counted on entry from the `CollisionStarted` messages.
+#[derive(Resource, Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ContactTotals {
     /// Vehicle pairs that came closer than two body radii.
     pub vehicle_contacts: u64,
     /// Vehicle-obstacle contacts.
     pub obstacle_contacts: u64,
+}
+
+/// The contact checks' state: who touches whom now, and the closest approaches they saw.
+#[derive(Resource, Debug, Clone)]
+pub struct ContactMetrics {
     /// Smallest vehicle-vehicle centre distance among pairs within the contact distance [m].
     pub min_contact_distance_m: f64,
     /// Smallest distance from a vehicle centre to an obstacle surface [m].
@@ -59,8 +65,6 @@ pub struct ContactMetrics {
 impl Default for ContactMetrics {
     fn default() -> Self {
         Self {
-            vehicle_contacts: 0,
-            obstacle_contacts: 0,
             min_contact_distance_m: f64::INFINITY,
             min_obstacle_clearance_m: f64::INFINITY,
             touching_pairs: Vec::new(),

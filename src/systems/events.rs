@@ -1,5 +1,5 @@
-//! The run's events: this tick's [`SwarmEvent`] messages into the [`EventLog`], and the message
-//! buffers' rotation.
+//! The run's messages: this tick's [`SwarmEvent`]s into the [`EventLog`] (which the summary
+//! keeps), and the message buffers' rotation.
 
 use bevy_ecs::prelude::*;
 
@@ -10,8 +10,9 @@ pub fn log_events(mut events: MessageReader<SwarmEvent>, mut log: ResMut<EventLo
     log.0.extend(events.read().map(SwarmEvent::record));
 }
 
-/// Rotates the message buffers once a tick, after every reader has run (what bevy's
-/// `message_update_system` does in an app's `First` schedule, which this schedule replaces).
-pub fn update_events(mut events: ResMut<Messages<SwarmEvent>>) {
-    events.update();
+/// Rotates a message type's buffers once a tick, before any writer (what bevy's
+/// `message_update_system` does in an app's `First` schedule): a message is readable on the
+/// tick it was written and the next, so readers in any set (`Last` included) see it once.
+pub fn update_messages<M: Message>(mut messages: ResMut<Messages<M>>) {
+    messages.update();
 }

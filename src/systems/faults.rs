@@ -3,8 +3,8 @@
 use bevy_ecs::prelude::*;
 
 use crate::components::{
-    Disturbance, Formation, FormationMembers, Lost, MemberOf, Plan, PlannerState, QuadParams,
-    Quadrotor, RigidBody, RotorLimits, Slot, Turbulence, VehicleId,
+    Disturbance, Lost, MemberOf, Plan, PlannerState, QuadParams, Quadrotor, RigidBody, RotorLimits,
+    Turbulence, VehicleId,
 };
 use crate::faults::{Fault, normals, wind_acceleration};
 use crate::resources::{ActiveFaults, FaultSchedule, SimClock, SwarmEvent, SwarmEventKind};
@@ -86,55 +86,6 @@ pub fn apply_faults(
     }
 }
 
-/// Leader failover: a formation whose leader is lost makes its lowest remaining slot the
-/// leader on the same tick. Slots are re-based on the new leader so the shape is kept with one
-/// vehicle fewer, and the reference path moves with it (every survivor keeps its goal).
-pub fn elect_leaders(
-    clock: Res<SimClock>,
-    mut log: MessageWriter<SwarmEvent>,
-    mut formations: Query<(&mut Formation, Option<&FormationMembers>)>,
-    mut members: Query<(&VehicleId, &mut Slot), Without<Lost>>,
-) {
-    for (mut f, roster) in formations.iter_mut() {
-        if members.get(f.leader).is_ok() {
-            continue;
-        }
-        // The surviving member with the lowest slot (a lost vehicle has left the roster).
-        let next = roster
-            .map_or(&[][..], FormationMembers::vehicles)
-            .iter()
-            .filter_map(|&e| members.get(e).ok().map(|(id, s)| (e, id.0, s.0)))
-            .min_by_key(|m| m.2);
-        let Some((e, id, slot)) = next else {
-            if f.reforming_since.is_none() {
-                let kind = SwarmEventKind::FormationLost { formation: f.index };
-                log.write(event(&clock, kind));
-                f.reforming_since = Some(f64::INFINITY);
-            }
-            continue;
-        };
-        let shift = f.offsets[slot];
-        for o in &mut f.offsets {
-            *o -= shift;
-        }
-        // The new leader moves to slot 0 (offset zero); its old slot stays empty.
-        f.offsets[0] = glam::DVec3::ZERO;
-        f.path = f.path.shifted(shift);
-        f.leader = e;
-        f.leader_id = id;
-        f.reforming_since = Some(clock.time_s());
-        if let Ok((_, mut s)) = members.get_mut(e) {
-            s.0 = 0;
-        }
-        let kind = SwarmEventKind::LeaderChanged {
-            formation: f.index,
-            vehicle: id,
-            slot,
-        };
-        log.write(event(&clock, kind));
-    }
-}
-
 /// Marks the planner solvers of the vehicles inside a solver-failure window.
 pub fn inject_solver_failures(
     clock: Res<SimClock>,
@@ -195,39 +146,6 @@ pub fn ground_lost_vehicles(mut lost: Query<&mut RigidBody, With<Lost>>) {
             body.0.position.z = 0.0;
             body.0.velocity = glam::DVec3::ZERO;
             body.0.rates = glam::DVec3::ZERO;
-        }
-    }
-}
-
-/// Logs when a formation that lost its leader is back in shape: every follower within
-/// 0.25 m of its slot.
-pub fn track_reformation(
-    clock: Res<SimClock>,
-    mut log: MessageWriter<SwarmEvent>,
-    mut formations: Query<(&mut Formation, Option<&FormationMembers>)>,
-    members: Query<(&RigidBody, &Slot), Without<Lost>>,
-) {
-    for (mut f, roster) in formations.iter_mut() {
-        let Some(since) = f.reforming_since.filter(|s| s.is_finite()) else {
-            continue;
-        };
-        let Ok((leader, _)) = members.get(f.leader) else {
-            continue;
-        };
-        let worst = roster
-            .map_or(&[][..], FormationMembers::vehicles)
-            .iter()
-            .filter_map(|&e| members.get(e).ok())
-            .filter(|(_, s)| s.0 != 0)
-            .map(|(b, s)| (b.0.position - (leader.0.position + f.offsets[s.0])).length())
-            .fold(0.0, f64::max);
-        if worst < 0.25 {
-            let kind = SwarmEventKind::Reformed {
-                formation: f.index,
-                after_s: clock.time_s() - since,
-            };
-            log.write(event(&clock, kind));
-            f.reforming_since = None;
         }
     }
 }

@@ -20,6 +20,7 @@ pub mod dynamics;
 pub mod events;
 pub mod exchange;
 pub mod faults;
+pub mod formation;
 pub mod lower_layer;
 pub mod monitor;
 pub mod pace;

@@ -4,8 +4,8 @@ use bevy_ecs::prelude::*;
 
 use crate::components::{Formation, MemberOf, Quadrotor, RigidBody, Slot, VehicleId};
 use crate::resources::{
-    CollisionConfig, ContactMetrics, FlightMetrics, LastAttitudeTick, MONITOR_RANGE_M,
-    ObstacleList, Separation, SimClock, SwarmIndex,
+    CollisionConfig, CollisionStarted, ContactMetrics, ContactTotals, ContactWith, FlightMetrics,
+    LastAttitudeTick, MONITOR_RANGE_M, ObstacleList, Separation, SimClock, SwarmIndex,
 };
 
 /// Extra acceleration allowed for in the closing bound [m/s²]: covers the change of a wind
@@ -56,9 +56,12 @@ pub fn detect_collisions(
     obstacles: Res<ObstacleList>,
     index: Res<SwarmIndex>,
     last: Res<LastAttitudeTick>,
+    clock: Res<SimClock>,
     mut metrics: ResMut<ContactMetrics>,
+    mut started: MessageWriter<CollisionStarted>,
     mut touching: Local<Vec<(u32, u32)>>,
 ) {
+    let time_s = clock.integrated_time_s();
     let m = &mut *metrics;
     let SwarmIndex { ids, points, .. } = &*index;
     let contact = 2.0 * config.body_radius_m;
@@ -85,7 +88,14 @@ pub fn detect_collisions(
         grid.rebuild(points.iter().copied(), contact);
         grid.for_each_pair(contact, visit);
     }
-    m.vehicle_contacts += count_new_contacts(&mut touching, &mut m.touching_pairs);
+    for (a, b) in new_contacts(&mut touching, &mut m.touching_pairs) {
+        let with = ContactWith::Vehicle(b);
+        started.write(CollisionStarted {
+            time_s,
+            vehicle: a,
+            with,
+        });
+    }
 
     touching.clear();
     // Obstacles near each vehicle as of the last attitude tick: in 5 ticks a vehicle moves
@@ -116,17 +126,38 @@ pub fn detect_collisions(
             }
         }
     }
-    m.obstacle_contacts += count_new_contacts(&mut touching, &mut m.touching_obstacles);
+    for (v, k) in new_contacts(&mut touching, &mut m.touching_obstacles) {
+        let with = ContactWith::Obstacle(k);
+        started.write(CollisionStarted {
+            time_s,
+            vehicle: v,
+            with,
+        });
+    }
 }
 
-/// Sorts this tick's contacts, counts the ones that were not in contact on the last check
+/// Counts the contacts that began this tick into the [`ContactTotals`].
+pub fn count_contacts(
+    mut started: MessageReader<CollisionStarted>,
+    mut totals: ResMut<ContactTotals>,
+) {
+    for c in started.read() {
+        match c.with {
+            ContactWith::Vehicle(_) => totals.vehicle_contacts += 1,
+            ContactWith::Obstacle(_) => totals.obstacle_contacts += 1,
+        }
+    }
+}
+
+/// Sorts this tick's contacts, returns the ones that were not in contact on the last check
 /// (contacts count on entry), and makes them the new "last check".
-fn count_new_contacts(now: &mut Vec<(u32, u32)>, before: &mut Vec<(u32, u32)>) -> u64 {
+fn new_contacts(now: &mut Vec<(u32, u32)>, before: &mut Vec<(u32, u32)>) -> Vec<(u32, u32)> {
     now.sort_unstable();
     let new = now
         .iter()
         .filter(|p| before.binary_search(p).is_err())
-        .count() as u64;
+        .copied()
+        .collect();
     std::mem::swap(before, now);
     new
 }

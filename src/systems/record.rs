@@ -12,8 +12,8 @@ use crate::components::{
     RotorCommand, RotorSpeeds, Slot, TrackingReference, VehicleId,
 };
 use crate::recording::sample::{PlanSnapshot, Sample, VehicleSnapshot};
-use crate::recording::{PlanTicks, Sink, sample_time_ns};
-use crate::resources::{ContactMetrics, EventLog, PlannerTerms, Separation, SimClock, SwarmIndex};
+use crate::recording::{PlanTicks, RecordRate, Sink, sample_time_ns};
+use crate::resources::{ContactTotals, PlannerTerms, Separation, SimClock, SwarmEvent, SwarmIndex};
 
 /// The sinks, in the order they were added; [`crate::sim::Simulation::finish`] finishes them.
 #[derive(Resource, Default)]
@@ -38,7 +38,8 @@ type VehicleRow<'a> = (
 pub struct SampleSeen {
     plans: PlanTicks,
     term_names: Option<Arc<[String]>>,
-    events: usize,
+    /// The events since the last sample, in the order they were written.
+    events: Vec<crate::resources::Event>,
 }
 
 /// The planner's totals over the swarm: solves, their wall time [s], fallbacks.
@@ -83,21 +84,27 @@ fn plan_snapshot(
     }
 }
 
-/// Takes one sample of every vehicle and the run-wide counters and gives it to every sink.
+/// Every tick: reads the run's events; at each record tick, takes one sample of every vehicle,
+/// the run-wide counters and the events since the last sample, and gives it to every sink.
 #[allow(clippy::too_many_arguments, reason = "one query or resource per input")]
 pub fn record_sample(
     clock: Res<SimClock>,
+    rate: Res<RecordRate>,
     mut sinks: ResMut<Sinks>,
     index: Res<SwarmIndex>,
     separation: Res<Separation>,
-    contacts: Res<ContactMetrics>,
+    contacts: Option<Res<ContactTotals>>,
     terms: Option<Res<PlannerTerms>>,
-    events: Option<Res<EventLog>>,
+    mut events: MessageReader<SwarmEvent>,
     vehicles: Query<VehicleRow>,
     formations: Query<&Formation>,
     mut seen: Local<SampleSeen>,
 ) {
     let seen = &mut *seen;
+    seen.events.extend(events.read().map(SwarmEvent::record));
+    if !rate.is_sample_tick(&clock) {
+        return;
+    }
     let names = seen
         .term_names
         .get_or_insert_with(|| terms.map(|t| t.names()).unwrap_or_default().into())
@@ -151,9 +158,8 @@ pub fn record_sample(
         }
         sums
     });
-    let log = events.as_deref().map_or(&[][..], |l| &l.0[..]);
-    let new_events = log.get(seen.events..).unwrap_or_default().to_vec();
-    seen.events = log.len();
+    let new_events = std::mem::take(&mut seen.events);
+    let contacts = contacts.map_or((0, 0), |c| (c.vehicle_contacts, c.obstacle_contacts));
     let sample = Arc::new(Sample {
         ns,
         t_s: ns as f64 * 1e-9,
@@ -164,7 +170,7 @@ pub fn record_sample(
         formations: formations.iter().count(),
         plans_changed,
         term_cost_sums,
-        contacts: (contacts.vehicle_contacts, contacts.obstacle_contacts),
+        contacts,
         new_events,
     });
     for sink in &mut sinks.0 {

@@ -1,0 +1,120 @@
+//! The run's typed messages: `CollisionStarted` once per contact on entry (what the summary
+//! counts), and failover by the observer on `Lost` when a leader and its successor are lost
+//! on the same tick.
+
+mod common;
+
+use bevy_ecs::prelude::*;
+use quadswarm::prelude::*;
+use quadswarm::resources::{CollisionStarted, ContactWith};
+
+/// Every contact message a user system saw.
+#[derive(Resource, Default)]
+struct Seen(Vec<CollisionStarted>);
+
+fn collect(mut started: MessageReader<CollisionStarted>, mut seen: ResMut<Seen>) {
+    seen.0.extend(started.read().copied());
+}
+
+/// Two vehicles flying through each other with no planner: they touch.
+fn head_on_without_planner() -> ValidScenario {
+    common::scenario(
+        r#"
+        [sim]
+        duration_s = 14.0
+        [planner]
+        enabled = false
+        [[formations]]
+        offsets_m = [[0.0, 0.0, 0.0]]
+        start_m = [0.0, 0.0, 2.0]
+        waypoints_m = [[12.0, 0.0, 2.0]]
+        cruise_speed_mps = 1.0
+        ramp_s = 0.0
+        [[formations]]
+        offsets_m = [[0.0, 0.0, 0.0]]
+        start_m = [12.0, 0.0, 2.0]
+        waypoints_m = [[0.0, 0.0, 2.0]]
+        cruise_speed_mps = 1.0
+        ramp_s = 0.0
+        "#,
+    )
+}
+
+#[test]
+fn every_contact_is_one_collision_started_message_and_the_summary_counts_them() {
+    let v = head_on_without_planner();
+    let mut sim = Simulation::with_plugins(&v, &SimOptions::default(), |app| {
+        app.init_resource::<Seen>()
+            .add_systems(SimStep, collect.in_set(SimSystems::Last));
+    })
+    .unwrap();
+    sim.run(None, |_, _| {});
+    let seen = sim.world().resource::<Seen>().0.clone();
+    let s = sim.summary();
+    println!("{seen:?}\n{}", s.table());
+    assert!(s.collisions.vehicle_vehicle >= 1, "{:?}", s.collisions);
+    let pairs = seen
+        .iter()
+        .filter(|c| matches!(c.with, ContactWith::Vehicle(_)))
+        .count() as u64;
+    assert_eq!(pairs, s.collisions.vehicle_vehicle);
+    for c in &seen {
+        assert_eq!(c.vehicle, 0, "the lower id first: {c:?}");
+        assert_eq!(c.with, ContactWith::Vehicle(1));
+        // Head-on at 1 m/s each from 12 m apart: they meet near 6 s.
+        assert!((4.0..9.0).contains(&c.time_s), "{c:?}");
+    }
+}
+
+#[test]
+fn a_leader_and_its_successor_lost_together_leave_the_next_slot_leading() {
+    let text = std::fs::read_to_string(format!(
+        "{}/scenarios/leader_loss.toml",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    let extra = r#"
+[[faults]]
+kind = "vehicle_loss"
+time_s = 20.0
+vehicle = 1
+"#;
+    let v = common::scenario(&format!("{text}\n{extra}"));
+    let mut sim = Simulation::new(&v, &SimOptions::default()).unwrap();
+    let before: Vec<glam::DVec3> = {
+        let w = sim.app_mut().world_mut();
+        let mut q = w.query::<&Formation>();
+        q.iter(w).next().unwrap().offsets.clone()
+    };
+    sim.step_n((20.1 / v.dt_s).round() as u64);
+    let w = sim.app_mut().world_mut();
+    let f = w.query::<&Formation>().iter(w).next().unwrap().clone();
+    assert_eq!(f.leader_id, 2, "the lowest surviving slot leads");
+    assert_eq!(f.offsets[0], glam::DVec3::ZERO);
+    for (k, o) in f.offsets.iter().enumerate().skip(1) {
+        let want = before[k] - before[2];
+        assert!((*o - want).length() < 1e-12, "slot {k}: {o} vs {want}");
+    }
+    let leader = w
+        .query::<(&VehicleId, &Slot)>()
+        .iter(w)
+        .find(|(id, _)| id.0 == 2)
+        .map(|(_, s)| s.0);
+    assert_eq!(leader, Some(0));
+    let s = sim.summary();
+    println!("{:#?}", s.events);
+    let what: Vec<&str> = s.events.iter().map(|e| e.what.as_str()).collect();
+    assert_eq!(what[..2], ["vehicle_loss", "vehicle_loss"]);
+    // The losses are applied in order: vehicle 1 leads for no time, then vehicle 2.
+    let failovers: Vec<&str> = s
+        .events
+        .iter()
+        .filter(|e| e.what == "leader_failover")
+        .map(|e| e.detail.as_str())
+        .collect();
+    assert_eq!(
+        failovers,
+        ["vehicle 1 (slot 1) leads", "vehicle 2 (slot 2) leads"]
+    );
+    assert!(s.events.iter().all(|e| e.time_s <= 20.1 + 1e-9));
+}
