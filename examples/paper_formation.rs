@@ -33,7 +33,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 }
 
 fn write_trace(sim: &mut Simulation, f: &mut impl Write) -> std::io::Result<()> {
-    let t = sim.tick() as f64 * sim.scenario().scenario.sim.dt_s;
+    let t = sim.tick() as f64 * sim.scenario().dt_s;
     let world = sim.app_mut().world_mut();
     let mut q = world.query::<(&VehicleId, &RigidBody, &MemberOf, &Slot)>();
     let rows: Vec<_> = q

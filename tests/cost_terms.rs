@@ -361,9 +361,7 @@ fn term_weights_in_the_scenario_file_change_the_flight() {
                  [[planner.terms]]\nname = \"obstacle_avoidance\"\n\
                  [[planner.terms]]\nname = \"vehicle_avoidance\"\n";
     let short = |t: String| {
-        let mut v = common::scenario(&t);
-        v.scenario.sim.duration_s = 20.0;
-        v.rates.total_ticks = (20.0 / v.scenario.sim.dt_s).round() as u64;
+        let v = common::scenario(&t).with_duration_s(20.0).unwrap();
         common::run(&v)
     };
     let plain = short(text.clone());

@@ -74,9 +74,7 @@ fn fifty_vehicles_stay_collision_free_with_20_percent_drops_and_a_tick_of_delay(
     ))
     .unwrap();
     let clean = &text[..text.find("[[faults]]").unwrap()];
-    let mut v = common::scenario(clean);
-    v.scenario.sim.duration_s = 10.0;
-    v.rates.total_ticks = (10.0 / v.scenario.sim.dt_s).round() as u64;
+    let v = common::scenario(clean).with_duration_s(10.0).unwrap();
     let perfect = common::run(&v);
     assert_eq!(
         perfect.plan_exchange.missed, 0,
@@ -116,7 +114,7 @@ fn injected_solver_failures_fall_back_without_nan_and_are_counted() {
         "[[faults]]\nkind = \"solver_failure\"\ntime_s = 12.0\nduration_s = 2.0\n",
     );
     let mut sim = Simulation::new(&v, &SimOptions::default()).unwrap();
-    let dt = v.scenario.sim.dt_s;
+    let dt = v.dt_s;
     let (mut fell_back_inside, mut fell_back_outside) = (0, 0);
     while sim.tick() < sim.total_ticks() {
         sim.step();
@@ -167,7 +165,7 @@ fn a_weak_motor_is_flown_around() {
     let limit = 0.75 * v.airframe.rotor_speed_max_radps;
     assert!(limit > v.airframe.hover_rotor_speed_radps());
     let mut sim = Simulation::new(&v, &SimOptions::default()).unwrap();
-    let dt = v.scenario.sim.dt_s;
+    let dt = v.dt_s;
     let (mut at_limit, mut above_limit, mut before_above) = (0u64, 0u64, 0u64);
     while sim.tick() < sim.total_ticks() {
         sim.step();

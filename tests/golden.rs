@@ -22,7 +22,7 @@ fn every_ready_scenario_matches_its_golden_summary() {
     let bless = std::env::var_os("QUADSWARM_BLESS").is_some();
     let mut differ = Vec::new();
     for name in &names {
-        let full = common::scenario_file(name).scenario.sim.duration_s;
+        let full = common::scenario_file(name).duration_s;
         let got = common::summary_without_timing(name, 2, duration(name).unwrap_or(full));
         let path = format!("{root}/tests/golden/{}", name.replace(".toml", ".json"));
         if bless {

@@ -84,7 +84,7 @@ fn three_vehicles_follow_a_ramped_straight_reference_within_10_cm() {
     );
     let mut sim = Simulation::new(&v, &SimOptions::default()).expect("simulation builds");
     let mut worst: f64 = 0.0;
-    let dt = v.scenario.sim.dt_s;
+    let dt = v.dt_s;
     while sim.tick() < sim.total_ticks() {
         sim.step_n(45);
         let t = sim.tick() as f64 * dt;

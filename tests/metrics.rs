@@ -11,7 +11,7 @@ const ONE: &str = "[sim]\nduration_s = 12.0\n[[formations]]\noffsets_m = [[0.0, 
 fn time_to_goal_is_the_time_of_the_first_state_within_0_1_m() {
     let v = common::scenario(ONE);
     let goal = v.formations[0].path.goal();
-    let dt = v.scenario.sim.dt_s;
+    let dt = v.dt_s;
     let mut sim = Simulation::new(&v, &SimOptions::default()).unwrap();
     let mut first = None;
     while sim.tick() < sim.total_ticks() {

@@ -9,10 +9,9 @@ use quadswarm::prelude::*;
 use quadswarm::recording::{RecordOptions, RecordRate};
 
 fn short_paper(duration_s: f64) -> ValidScenario {
-    let mut v = common::scenario_file("paper_constraint.toml");
-    v.scenario.sim.duration_s = duration_s;
-    v.rates.total_ticks = (duration_s / v.scenario.sim.dt_s).round() as u64;
-    v
+    common::scenario_file("paper_constraint.toml")
+        .with_duration_s(duration_s)
+        .unwrap()
 }
 
 /// Every message decoded with its channel's protobuf schema (stored in the file): log times
@@ -111,8 +110,9 @@ fn rerun_memory_sink_holds_every_entity_path_and_row() {
 /// Beyond 8 vehicles the rerun sink logs the swarm as batches and aggregate series.
 #[test]
 fn rerun_swarm_is_batched_and_aggregated() {
-    let mut v = common::scenario_file("swarm50.toml");
-    v.rates.total_ticks = (2.0 / v.scenario.sim.dt_s).round() as u64;
+    let v = common::scenario_file("swarm50.toml")
+        .with_duration_s(2.0)
+        .unwrap();
     let mut sim = Simulation::new(&v, &SimOptions::default()).expect("simulation builds");
     let (rec, storage) = rerun::RecordingStreamBuilder::new("quadswarm-swarm")
         .memory()

@@ -11,7 +11,7 @@ use quadswarm::mpc::QpSolver;
 use quadswarm::prelude::*;
 
 fn flown(name: &str, solver: QpSolver) -> Summary {
-    let mut raw = common::scenario_file(name).scenario.clone();
+    let mut raw = common::scenario_file(name).source().clone();
     raw.sim.qp_solver = solver;
     let v = raw.validate().expect("still valid");
     let duration_s = (name == "swarm1000.toml").then_some(5.0);

@@ -47,11 +47,7 @@ impl PyScenario {
     /// The scenario's name ("unnamed" when it has none).
     #[getter]
     fn name(&self) -> String {
-        self.inner
-            .scenario
-            .name
-            .clone()
-            .unwrap_or_else(|| "unnamed".into())
+        self.inner.name.clone()
     }
 
     /// Vehicles in all formations.
@@ -82,7 +78,7 @@ impl PyScenario {
 }
 
 fn toml_text(v: &ValidScenario) -> PyResult<String> {
-    toml::to_string(&v.scenario).map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    toml::to_string(v.source()).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
 /// Loads and validates a scenario file.

@@ -47,6 +47,31 @@ fn run_case(
     Ok(())
 }
 
+/// The suite's ranges: speeds in (0, 20] m/s, sizes 2..=10000, jitter in [0, 30] degrees.
+fn check_ranges(a: &DenseArgs) -> Result<(), String> {
+    if let Some(v) = a
+        .speeds
+        .iter()
+        .find(|v| !(v.is_finite() && **v > 0.0 && **v <= 20.0))
+    {
+        return Err(format!("--speeds must be in (0, 20], got {v}"));
+    }
+    if let Some(n) = a
+        .swap
+        .iter()
+        .chain(&a.transitions)
+        .find(|n| **n < 2 || **n > 10_000)
+    {
+        return Err(format!(
+            "--swap / --transitions sizes must be between 2 and 10000, got {n}"
+        ));
+    }
+    if let Some(j) = a.jitter_deg.iter().find(|j| !(0.0..=30.0).contains(*j)) {
+        return Err(format!("--jitter-deg must be in [0, 30], got {j}"));
+    }
+    Ok(())
+}
+
 /// Runs the suite and prints the table.
 pub fn dense(a: &DenseArgs, threads: Option<usize>) -> ExitCode {
     let avoidance = match super::generate::parse_avoidance(&a.avoidance) {
@@ -56,25 +81,8 @@ pub fn dense(a: &DenseArgs, threads: Option<usize>) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    if let Some(v) = a
-        .speeds
-        .iter()
-        .find(|v| !(v.is_finite() && **v > 0.0 && **v <= 20.0))
-    {
-        eprintln!("error: --speeds must be in (0, 20], got {v}");
-        return ExitCode::from(2);
-    }
-    if let Some(n) = a
-        .swap
-        .iter()
-        .chain(&a.transitions)
-        .find(|n| **n < 2 || **n > 10_000)
-    {
-        eprintln!("error: --swap / --transitions sizes must be between 2 and 10000, got {n}");
-        return ExitCode::from(2);
-    }
-    if let Some(j) = a.jitter_deg.iter().find(|j| !(0.0..=30.0).contains(*j)) {
-        eprintln!("error: --jitter-deg must be in [0, 30], got {j}");
+    if let Err(e) = check_ranges(a) {
+        eprintln!("error: {e}");
         return ExitCode::from(2);
     }
     let mut rows = Vec::new();

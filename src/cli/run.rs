@@ -63,17 +63,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         );
     }
     let show_bar = !quiet && std::io::stderr().is_terminal();
-    let bar = indicatif::ProgressBar::new(sim.total_ticks());
-    if show_bar {
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:40}] {percent:>3}% sim {msg} eta {eta}",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-    } else {
-        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
-    }
+    let bar = progress_bar(sim.total_ticks(), show_bar);
     let dt = scenario.dt_s;
     let started = std::time::Instant::now();
     let stopped = sim.run(Some(stop), |done, _| {
@@ -99,6 +89,35 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
         eprint!("{}", s.table());
     }
     write_summary(&s, summary.as_deref())?;
+    check_finite(&s)?;
+    if !record_errors.is_empty() {
+        return Err(CliError::Failed(None));
+    }
+    if stopped {
+        Err(CliError::Interrupted)
+    } else {
+        Ok(())
+    }
+}
+
+/// The progress bar over `ticks` (hidden unless `show`).
+fn progress_bar(ticks: u64, show: bool) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(ticks);
+    if show {
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:40}] {percent:>3}% sim {msg} eta {eta}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+    } else {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    bar
+}
+
+/// A run that produced non-finite states, or a summary with non-finite values, failed.
+fn check_finite(s: &quadswarm::summary::Summary) -> Result<(), CliError> {
     if s.nonfinite_states > 0 {
         return Err(CliError::failed("the run produced non-finite states"));
     }
@@ -109,14 +128,7 @@ pub fn run(a: RunArgs) -> Result<(), CliError> {
             nonfinite.join(", ")
         )));
     }
-    if !record_errors.is_empty() {
-        return Err(CliError::Failed(None));
-    }
-    if stopped {
-        Err(CliError::Interrupted)
-    } else {
-        Ok(())
-    }
+    Ok(())
 }
 
 /// The JSON summary to standard output (`-`) or a file.

@@ -127,17 +127,7 @@ pub fn sweep(a: SweepArgs) -> ExitCode {
         .iter()
         .filter(|r| !skip.contains(&r.index))
         .count();
-    let bar = indicatif::ProgressBar::new(todo as u64);
-    if a.quiet || !std::io::stderr().is_terminal() {
-        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
-    } else {
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:40}] {pos}/{len} runs, eta {eta}",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-    }
+    let bar = progress_bar(todo, a.quiet);
     let rows = Mutex::new(OrderedRows::new(out));
     let write_error: Mutex<Option<std::io::Error>> = Mutex::new(None);
     if write_header {
@@ -180,12 +170,33 @@ pub fn sweep(a: SweepArgs) -> ExitCode {
     if !a.quiet {
         eprintln!("{} runs, {} failed", rows.written, rows.failed);
     }
+    stopped_or_done(interrupted, rows.written, todo)
+}
+
+/// The progress bar over `todo` runs (hidden when quiet or not on a terminal).
+fn progress_bar(todo: usize, quiet: bool) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(todo as u64);
+    if quiet || !std::io::stderr().is_terminal() {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    } else {
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:40}] {pos}/{len} runs, eta {eta}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+    }
+    bar
+}
+
+/// Success, or the signal's exit code with how far the sweep got.
+fn stopped_or_done(interrupted: bool, written: usize, todo: usize) -> ExitCode {
     match quadswarm::signals::received().filter(|_| interrupted) {
         Some(sig) => {
             eprintln!(
                 "stopped by {}: {} of {} runs finished and written; rerun with --resume to finish",
                 quadswarm::signals::name(sig),
-                rows.written,
+                written,
                 todo
             );
             ExitCode::from(quadswarm::signals::exit_code(sig))

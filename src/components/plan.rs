@@ -107,6 +107,16 @@ pub struct PlannerTermCosts {
     pub total: Vec<f64>,
 }
 
+impl PlannerTermCosts {
+    /// Adds the last tick's costs to the run's totals.
+    pub fn add_last_to_total(&mut self) {
+        self.total.resize(self.last.len(), 0.0);
+        for (t, c) in self.total.iter_mut().zip(&self.last) {
+            *t += c;
+        }
+    }
+}
+
 /// One vehicle's planner QP solver (built once, updated each tick).
 #[derive(Component)]
 pub struct PlannerState(pub PlannerSolver);

@@ -153,9 +153,18 @@ pub fn leader_attitude<DB: DrawingBackend>(
 /// l_D (bottom). Up to [`NAMED_UP_TO`] vehicles every pair and vehicle is drawn; beyond that
 /// each vehicle's nearest neighbour (faint) and the swarm minimum.
 pub fn distances<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureData) -> DrawResult {
+    let panels = area.split_evenly((2, 1));
+    pair_distances(&panels[0], d)?;
+    obstacle_clearances(&panels[1], d)
+}
+
+/// The top panel of [`distances`].
+fn pair_distances<DB: DrawingBackend>(
+    panel: &DrawingArea<DB, Shift>,
+    d: &FigureData,
+) -> DrawResult {
     let ctx = &d.context;
     let n = d.times.len();
-    let panels = area.split_evenly((2, 1));
     let many = d.vehicles.len() > NAMED_UP_TO;
     let mut lines = Vec::new();
     if many {
@@ -185,18 +194,29 @@ pub fn distances<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureDa
     ];
     let title = format!("Fig. 5 — distances between vehicles ({})", ctx.name);
     if d.vehicles.len() < 2 {
-        empty_panel(&panels[0], &title, "one vehicle: no pairs")?;
+        empty_panel(panel, &title, "one vehicle: no pairs")?;
     } else {
         let y = if many {
             "nearest neighbour [m]"
         } else {
             "distance [m]"
         };
-        time_panel(&panels[0], &title, y, d, &lines, &levels, Some(0.0))?;
+        time_panel(panel, &title, y, d, &lines, &levels, Some(0.0))?;
     }
+    Ok(())
+}
+
+/// The bottom panel of [`distances`].
+fn obstacle_clearances<DB: DrawingBackend>(
+    panel: &DrawingArea<DB, Shift>,
+    d: &FigureData,
+) -> DrawResult {
+    let ctx = &d.context;
+    let n = d.times.len();
+    let many = d.vehicles.len() > NAMED_UP_TO;
     let title = "obstacle clearance (distance from the nearest surface)";
     if ctx.obstacles.is_empty() {
-        return empty_panel(&panels[1], title, "no obstacles in this scenario");
+        return empty_panel(panel, title, "no obstacles in this scenario");
     }
     let clear = derive::clearances(d);
     let mut lines = Vec::new();
@@ -225,15 +245,7 @@ pub fn distances<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, d: &FigureDa
             color: DANGER_LINE,
         },
     ];
-    time_panel(
-        &panels[1],
-        title,
-        "clearance [m]",
-        d,
-        &lines,
-        &levels,
-        Some(0.0),
-    )
+    time_panel(panel, title, "clearance [m]", d, &lines, &levels, Some(0.0))
 }
 
 /// Formation error ‖p − (p_leader + offset)‖ per follower, or its maximum and RMS over the

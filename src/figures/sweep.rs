@@ -257,6 +257,41 @@ fn draw_key<DB: DrawingBackend>(
     Ok(())
 }
 
+/// Each good run's (x, sum of the columns `idx`, group index), finite ones only.
+fn panel_points(t: &SweepTable, idx: &[usize], g: &Grouping<'_>) -> Vec<(f64, f64, usize)> {
+    t.ok_rows()
+        .map(|r| {
+            let y: f64 = idx
+                .iter()
+                .map(|&c| r[c].parse::<f64>().unwrap_or(f64::NAN))
+                .sum();
+            let group = g.group_col.map_or(String::new(), |c| r[c].clone());
+            let gi = g.groups.iter().position(|x| *x == group).unwrap_or(0);
+            (g.axis.value(&r[g.x_col]), y, gi)
+        })
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .collect()
+}
+
+/// The x tick labels: a category's name at whole values (when the axis has names), the value
+/// without trailing zeros otherwise.
+fn tick_label(labels: Option<Vec<String>>) -> impl Fn(&f64) -> String {
+    move |v: &f64| match &labels {
+        Some(l) => {
+            let k = v.round();
+            if (v - k).abs() < 1e-6 && k >= 0.0 {
+                l.get(k as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        }
+        None => {
+            let s = format!("{v:.4}");
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        }
+    }
+}
+
 /// One panel: the columns `cols` summed per run against the x column, a median line per group.
 fn draw_panel<DB: DrawingBackend>(
     panel: &DrawingArea<DB, Shift>,
@@ -270,19 +305,7 @@ fn draw_panel<DB: DrawingBackend>(
         empty_panel(panel, y_desc, "column missing from the CSV")?;
         return Ok(());
     }
-    let points: Vec<(f64, f64, usize)> = t
-        .ok_rows()
-        .map(|r| {
-            let y: f64 = idx
-                .iter()
-                .map(|&c| r[c].parse::<f64>().unwrap_or(f64::NAN))
-                .sum();
-            let group = g.group_col.map_or(String::new(), |c| r[c].clone());
-            let gi = g.groups.iter().position(|x| *x == group).unwrap_or(0);
-            (g.axis.value(&r[g.x_col]), y, gi)
-        })
-        .filter(|p| p.0.is_finite() && p.1.is_finite())
-        .collect();
+    let points = panel_points(t, &idx, g);
     if points.is_empty() {
         empty_panel(panel, y_desc, "no finite values")?;
         return Ok(());
@@ -295,21 +318,7 @@ fn draw_panel<DB: DrawingBackend>(
         .y_label_area_size(56)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(fail)?;
-    let labels = g.axis.labels.clone();
-    let fmt = move |v: &f64| match &labels {
-        Some(l) => {
-            let k = v.round();
-            if (v - k).abs() < 1e-6 && k >= 0.0 {
-                l.get(k as usize).cloned().unwrap_or_default()
-            } else {
-                String::new()
-            }
-        }
-        None => {
-            let s = format!("{v:.4}");
-            s.trim_end_matches('0').trim_end_matches('.').to_string()
-        }
-    };
+    let fmt = tick_label(g.axis.labels.clone());
     let mut mesh = chart.configure_mesh();
     mesh.x_desc(g.axis.name.as_str())
         .y_desc(y_desc)

@@ -275,22 +275,7 @@ pub fn translational_step(
     let u1 = ((ff + dz) / tilt_cos).clamp(0.0, u1_max);
 
     // xy loop (§2.3): β = U1/m, gain cached on a β grid.
-    let k = ((u1 / m) / model.beta_resolution).round().max(1.0);
-    let beta_q = k * model.beta_resolution;
-    let table = &model.xy_table;
-    let shared = (table.resolution == model.beta_resolution)
-        .then(|| table.get(&model.xy_weights, k, beta_q))
-        .flatten();
-    let xy = match shared {
-        Some(xy) => xy,
-        None => {
-            let cached = state.xy_cache.as_ref().is_some_and(|c| c.beta == beta_q);
-            if !cached {
-                state.xy_cache = AxisMpc::new(&model.xy_weights, beta_q);
-            }
-            state.xy_cache.as_ref()
-        }
-    };
+    let xy = xy_gain(model, &mut state.xy_cache, u1 / m);
     let limit = model.tilt_max_rad.sin();
     let u1_safe = u1.max(1e-3);
     let ffx = (m * r.acceleration.x / u1_safe).clamp(-1.0, 1.0);
@@ -325,6 +310,31 @@ pub fn translational_step(
         attitude_rad: DVec3::new(roll, pitch, 0.0),
     };
     (target, [z_path, xy_path])
+}
+
+/// The xy loop's MPC for thrust over mass `beta`, on the model's β grid: from the shared
+/// table, or built into the vehicle's own cache (None when it cannot be built).
+fn xy_gain<'a>(
+    model: &'a LowerLayerModel,
+    xy_cache: &'a mut Option<AxisMpc>,
+    beta: f64,
+) -> Option<&'a AxisMpc> {
+    let k = (beta / model.beta_resolution).round().max(1.0);
+    let beta_q = k * model.beta_resolution;
+    let table = &model.xy_table;
+    let shared = (table.resolution == model.beta_resolution)
+        .then(|| table.get(&model.xy_weights, k, beta_q))
+        .flatten();
+    match shared {
+        Some(xy) => xy,
+        None => {
+            let cached = xy_cache.as_ref().is_some_and(|c| c.beta == beta_q);
+            if !cached {
+                *xy_cache = AxisMpc::new(&model.xy_weights, beta_q);
+            }
+            xy_cache.as_ref()
+        }
+    }
 }
 
 fn xy_moves(

@@ -238,6 +238,17 @@ impl Logger {
         if !per_vehicle {
             swarm_bodies(&mut self.columns, s.t_s, rows);
         }
+        self.strips(&rec, s, trail_now);
+        self.distances(s, per_vehicle, (min_clear, min_near, max_form));
+        formation_links(&mut self.columns, s);
+        self.planner_series(&rec, s);
+        self.contacts(&rec, s);
+    }
+
+    /// The trails (every `TRAIL_EVERY` samples) and the current plans (when they changed) as
+    /// line strips.
+    fn strips(&self, rec: &RecordingStream, s: &Sample, trail_now: bool) {
+        let rows = &s.vehicles;
         if trail_now {
             let strips: Vec<Vec<[f32; 3]>> = rows
                 .iter()
@@ -262,10 +273,6 @@ impl Logger {
                     .with_colors([rerun::Color::from_rgb(250, 200, 30)]),
             );
         }
-        self.distances(s, per_vehicle, (min_clear, min_near, max_form));
-        formation_links(&mut self.columns, s);
-        self.planner_series(&rec, s);
-        self.contacts(&rec, s);
     }
 
     /// A vehicle's pose and body (few vehicles) and its attitude series (few, or a leader).

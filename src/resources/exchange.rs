@@ -22,6 +22,16 @@ pub struct PlanExchange {
     pub history: Vec<std::collections::VecDeque<Published>>,
 }
 
+impl PlanExchange {
+    /// The board entry of vehicle `id`, if it is on the board.
+    pub fn point_of(&self, id: u32) -> Option<usize> {
+        self.index_of
+            .get(id as usize)
+            .filter(|k| **k != u32::MAX)
+            .map(|&k| k as usize)
+    }
+}
+
 /// One published plan, as sent.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Published {

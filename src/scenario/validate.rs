@@ -42,12 +42,12 @@ pub struct ResolvedFormation {
 }
 
 /// A scenario that passed every check, with its derived data: what a simulation is built from.
-/// Read the resolved fields; `scenario` is the file as written (defaults filled in), kept to
-/// echo or re-validate it.
+/// Read the resolved fields; the file as written is [`ValidScenario::source`], to echo it or
+/// change and re-validate it.
 #[derive(Debug, Clone)]
 pub struct ValidScenario {
     /// The scenario as written (defaults filled in).
-    pub scenario: Scenario,
+    source: Scenario,
     /// Scenario name ("unnamed" when the file has none).
     pub name: String,
     /// Base tick [s].
@@ -83,6 +83,21 @@ pub struct ValidScenario {
     pub obstacles: Vec<SphereObstacle>,
     /// Faults, sorted by tick.
     pub faults: Vec<crate::faults::Fault>,
+}
+
+impl ValidScenario {
+    /// The scenario as written, defaults filled in (change a copy and `validate` it again).
+    pub fn source(&self) -> &Scenario {
+        &self.source
+    }
+
+    /// The same scenario run for `duration_s` seconds (validated again: a bad duration is a
+    /// [`ScenarioError`] naming `sim.duration_s`, faults after the end are refused as in a file).
+    pub fn with_duration_s(&self, duration_s: f64) -> Result<Self, ScenarioError> {
+        let mut s = self.source.clone();
+        s.sim.duration_s = duration_s;
+        s.validate()
+    }
 }
 
 struct Check {
@@ -423,7 +438,7 @@ impl Scenario {
         lower_model.attitude_limits = self.attitude_mpc.limits;
         lower_model.qp_solver = self.sim.qp_solver;
         Ok(ValidScenario {
-            scenario: self.clone(),
+            source: self.clone(),
             name: self.name.clone().unwrap_or_else(|| "unnamed".into()),
             dt_s: dt,
             duration_s: duration,
@@ -701,8 +716,6 @@ fn resolve_faults(
     duration: f64,
     vehicles: usize,
 ) -> Result<Vec<crate::faults::Fault>, ScenarioError> {
-    use super::schema::FaultSection as F;
-    use crate::faults::{Fault, LinkModel};
     at("faults").count(list.len(), 0, 10_000)?;
     let mut out = Vec::with_capacity(list.len());
     for (i, f) in list.iter().enumerate() {
@@ -725,72 +738,86 @@ fn resolve_faults(
                 ))
             }
         };
-        out.push(match f {
-            F::VehicleLoss { time_s, vehicle: v } => Fault::VehicleLoss {
-                tick: tick(*time_s)?,
-                vehicle: vehicle(*v)?,
-            },
-            F::MotorFailure {
-                time_s,
-                vehicle: v,
-                rotor,
-                fraction,
-            } => {
-                at(key("rotor")).count(*rotor as usize, 1, 4)?;
-                let fr = at(key("fraction")).non_negative(*fraction)?;
-                at(key("fraction")).at_most(fr, 1.0)?;
-                Fault::MotorFailure {
-                    tick: tick(*time_s)?,
-                    vehicle: vehicle(*v)?,
-                    rotor: *rotor as usize - 1,
-                    fraction: fr,
-                }
-            }
-            F::Comm {
-                time_s,
-                delay_ticks,
-                drop_probability,
-                range_m,
-            } => {
-                at(key("delay_ticks")).count(*delay_ticks as usize, 0, 20)?;
-                let p = at(key("drop_probability")).non_negative(*drop_probability)?;
-                at(key("drop_probability")).at_most(p, 1.0)?;
-                let range = match range_m {
-                    Some(r) => at(key("range_m")).positive(*r)?,
-                    None => f64::INFINITY,
-                };
-                Fault::Comm {
-                    tick: tick(*time_s)?,
-                    link: LinkModel {
-                        delay_ticks: *delay_ticks,
-                        drop_probability: p,
-                        range_m: range,
-                    },
-                }
-            }
-            F::Wind { .. } => resolve_wind(f, &key, &tick)?,
-            F::SolverFailure {
-                time_s,
-                duration_s,
-                vehicle: v,
-            } => {
-                let d = at(key("duration_s")).positive(*duration_s)?;
-                at(key("duration_s")).at_most(d, MAX_DURATION_S)?;
-                let start = tick(*time_s)?;
-                let vehicle = match v {
-                    Some(v) => Some(vehicle(*v)?),
-                    None => None,
-                };
-                Fault::SolverFailure {
-                    tick: start,
-                    until: start.saturating_add((d / dt).round() as u64),
-                    vehicle,
-                }
-            }
-        });
+        out.push(resolve_fault(f, dt, &key, &tick, &vehicle)?);
     }
     out.sort_by_key(|f| f.tick());
     Ok(out)
+}
+
+/// One `[[faults]]` entry, checked in field order (`key` names its fields, `tick` turns a time
+/// into a tick, `vehicle` checks a vehicle id).
+fn resolve_fault(
+    f: &super::schema::FaultSection,
+    dt: f64,
+    key: &dyn Fn(&str) -> String,
+    tick: &dyn Fn(f64) -> Result<u64, ScenarioError>,
+    vehicle: &dyn Fn(u32) -> Result<u32, ScenarioError>,
+) -> Result<crate::faults::Fault, ScenarioError> {
+    use super::schema::FaultSection as F;
+    use crate::faults::{Fault, LinkModel};
+    Ok(match f {
+        F::VehicleLoss { time_s, vehicle: v } => Fault::VehicleLoss {
+            tick: tick(*time_s)?,
+            vehicle: vehicle(*v)?,
+        },
+        F::MotorFailure {
+            time_s,
+            vehicle: v,
+            rotor,
+            fraction,
+        } => {
+            at(key("rotor")).count(*rotor as usize, 1, 4)?;
+            let fr = at(key("fraction")).non_negative(*fraction)?;
+            at(key("fraction")).at_most(fr, 1.0)?;
+            Fault::MotorFailure {
+                tick: tick(*time_s)?,
+                vehicle: vehicle(*v)?,
+                rotor: *rotor as usize - 1,
+                fraction: fr,
+            }
+        }
+        F::Comm {
+            time_s,
+            delay_ticks,
+            drop_probability,
+            range_m,
+        } => {
+            at(key("delay_ticks")).count(*delay_ticks as usize, 0, 20)?;
+            let p = at(key("drop_probability")).non_negative(*drop_probability)?;
+            at(key("drop_probability")).at_most(p, 1.0)?;
+            let range = match range_m {
+                Some(r) => at(key("range_m")).positive(*r)?,
+                None => f64::INFINITY,
+            };
+            Fault::Comm {
+                tick: tick(*time_s)?,
+                link: LinkModel {
+                    delay_ticks: *delay_ticks,
+                    drop_probability: p,
+                    range_m: range,
+                },
+            }
+        }
+        F::Wind { .. } => resolve_wind(f, &key, &tick)?,
+        F::SolverFailure {
+            time_s,
+            duration_s,
+            vehicle: v,
+        } => {
+            let d = at(key("duration_s")).positive(*duration_s)?;
+            at(key("duration_s")).at_most(d, MAX_DURATION_S)?;
+            let start = tick(*time_s)?;
+            let vehicle = match v {
+                Some(v) => Some(vehicle(*v)?),
+                None => None,
+            };
+            Fault::SolverFailure {
+                tick: start,
+                until: start.saturating_add((d / dt).round() as u64),
+                vehicle,
+            }
+        }
+    })
 }
 
 /// One `[[faults]]` wind entry (`key` names its fields, `tick` turns its time into a tick),

@@ -97,35 +97,14 @@ pub fn detect_collisions(
         });
     }
 
-    touching.clear();
-    // Obstacles near each vehicle as of the last attitude tick: in 5 ticks a vehicle moves
-    // centimetres, far less than the 6 m margin, so no contact can be missed.
-    let n = points.len();
-    // Before the first attitude tick (or after the swarm changed) every obstacle is a
-    // candidate; that list is not materialised (n × obstacles entries).
-    let near_ready = last.near_offsets.len() == n + 1;
-    let every: Vec<u32> = if near_ready {
-        Vec::new()
-    } else {
-        (0..u32::try_from(obstacles.0.len()).unwrap_or(u32::MAX)).collect()
-    };
-    for (i, p) in points.iter().enumerate() {
-        let candidates = if near_ready {
-            &last.near_obstacles[last.near_offsets[i] as usize..last.near_offsets[i + 1] as usize]
-        } else {
-            &every[..]
-        };
-        for &k in candidates {
-            let o = &obstacles.0[k as usize];
-            let clearance = (*p - o.center).length() - o.radius;
-            if clearance.is_finite() {
-                m.min_obstacle_clearance_m = m.min_obstacle_clearance_m.min(clearance);
-            }
-            if clearance < config.body_radius_m {
-                touching.push((ids[i], k));
-            }
-        }
-    }
+    obstacle_contacts(
+        &index,
+        &obstacles.0,
+        &last,
+        config.body_radius_m,
+        m,
+        &mut touching,
+    );
     for (v, k) in new_contacts(&mut touching, &mut m.touching_obstacles) {
         let with = ContactWith::Obstacle(k);
         started.write(CollisionStarted {
@@ -149,6 +128,48 @@ pub fn count_contacts(
     }
 }
 
+/// This tick's vehicle-obstacle contacts into `touching` (vehicle id, obstacle index), and
+/// the closest clearance. Obstacles near each vehicle as of the last attitude tick are the
+/// candidates: in 5 ticks a vehicle moves centimetres, far less than the 6 m margin, so no
+/// contact can be missed.
+fn obstacle_contacts(
+    index: &SwarmIndex,
+    obstacles: &[crate::mpc::planner::SphereObstacle],
+    last: &LastAttitudeTick,
+    body_radius_m: f64,
+    m: &mut ContactMetrics,
+    touching: &mut Vec<(u32, u32)>,
+) {
+    touching.clear();
+    let SwarmIndex { ids, points, .. } = index;
+    let n = points.len();
+    // Before the first attitude tick (or after the swarm changed) every obstacle is a
+    // candidate; that list is not materialised (n × obstacles entries).
+    let near_ready = last.near_offsets.len() == n + 1;
+    let every: Vec<u32> = if near_ready {
+        Vec::new()
+    } else {
+        (0..u32::try_from(obstacles.len()).unwrap_or(u32::MAX)).collect()
+    };
+    for (i, p) in points.iter().enumerate() {
+        let candidates = if near_ready {
+            &last.near_obstacles[last.near_offsets[i] as usize..last.near_offsets[i + 1] as usize]
+        } else {
+            &every[..]
+        };
+        for &k in candidates {
+            let o = &obstacles[k as usize];
+            let clearance = (*p - o.center).length() - o.radius;
+            if clearance.is_finite() {
+                m.min_obstacle_clearance_m = m.min_obstacle_clearance_m.min(clearance);
+            }
+            if clearance < body_radius_m {
+                touching.push((ids[i], k));
+            }
+        }
+    }
+}
+
 /// Sorts this tick's contacts, returns the ones that were not in contact on the last check
 /// (contacts count on entry), and makes them the new "last check".
 fn new_contacts(now: &mut Vec<(u32, u32)>, before: &mut Vec<(u32, u32)>) -> Vec<(u32, u32)> {
@@ -160,6 +181,36 @@ fn new_contacts(now: &mut Vec<(u32, u32)>, before: &mut Vec<(u32, u32)>) -> Vec<
         .collect();
     std::mem::swap(before, now);
     new
+}
+
+/// The obstacles within the monitor range of each point (CSR: `near_offsets` into
+/// `near_obstacles`), for the contact checks until the next attitude tick.
+fn index_near_obstacles(
+    m: &mut LastAttitudeTick,
+    obstacles: &[crate::mpc::planner::SphereObstacle],
+    points: &[glam::DVec3],
+    near: &mut Vec<usize>,
+) {
+    let max_r = obstacles.iter().map(|o| o.radius).fold(0.0, f64::max);
+    let reach = max_r + MONITOR_RANGE_M;
+    let og = m.obstacle_grid.get_or_insert_with(|| {
+        let mut g = crate::spatial::SpatialGrid::default();
+        g.rebuild(obstacles.iter().map(|o| o.center), reach);
+        g
+    });
+    m.near_obstacles.clear();
+    m.near_offsets.clear();
+    m.near_offsets.push(0);
+    for p in points {
+        og.query(*p, reach, near);
+        for &k in near.iter() {
+            let o = &obstacles[k];
+            if (*p - o.center).length() - o.radius < MONITOR_RANGE_M {
+                m.near_obstacles.push(k as u32);
+            }
+        }
+        m.near_offsets.push(m.near_obstacles.len() as u32);
+    }
 }
 
 /// Pair distances up to the monitor range (6 m): the run's minimum and each vehicle's nearest
@@ -185,26 +236,7 @@ pub fn measure_separation(
     mut near: Local<Vec<usize>>,
 ) {
     let (m, sep) = (&mut *last, &mut *separation);
-    let max_r = obstacles.0.iter().map(|o| o.radius).fold(0.0, f64::max);
-    let reach = max_r + MONITOR_RANGE_M;
-    let og = m.obstacle_grid.get_or_insert_with(|| {
-        let mut g = crate::spatial::SpatialGrid::default();
-        g.rebuild(obstacles.0.iter().map(|o| o.center), reach);
-        g
-    });
-    m.near_obstacles.clear();
-    m.near_offsets.clear();
-    m.near_offsets.push(0);
-    for p in &index.points {
-        og.query(*p, reach, &mut near);
-        for &k in near.iter() {
-            let o = &obstacles.0[k];
-            if (*p - o.center).length() - o.radius < MONITOR_RANGE_M {
-                m.near_obstacles.push(k as u32);
-            }
-        }
-        m.near_offsets.push(m.near_obstacles.len() as u32);
-    }
+    index_near_obstacles(m, &obstacles.0, &index.points, &mut near);
     let mut points = std::mem::take(&mut sep.range_points);
     points.clear();
     points.extend_from_slice(&index.points);

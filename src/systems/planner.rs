@@ -10,7 +10,10 @@ use crate::components::{
     Slot, VehicleId,
 };
 use crate::faults::{LinkModel, dropped};
-use crate::mpc::planner::{PlanOutcome, PlannerRole, QpBuilder, TermContext};
+use crate::mpc::planner::{
+    PlanOutcome, PlannerParams, PlannerRole, PlannerTerm, SqpScratch, TermContext, price_terms,
+    solve_with_sqp,
+};
 use crate::resources::{
     ActiveFaults, ObstacleList, PlanExchange, PlannerConfig, PlannerTerms, SimClock, SimRates,
 };
@@ -20,19 +23,39 @@ use crate::resources::{
 struct Scratch {
     reference: Vec<DVec3>,
     neighbours: Vec<usize>,
-    /// Rebuilds one term at a time to price it at the chosen plan.
-    pricing: Option<QpBuilder>,
-    x: Vec<f64>,
-    /// The linearisation the accepted SQP pass was solved about.
-    relinearized: Vec<DVec3>,
-    /// The next pass's linearisation.
-    candidate: Vec<DVec3>,
     neighbour_plans: Vec<DVec3>,
     leader_plan: Vec<DVec3>,
+    sqp: SqpScratch,
 }
+
+/// What every vehicle's planning reads this tick.
+struct Inputs<'a> {
+    clock: &'a SimClock,
+    params: &'a PlannerParams,
+    terms: &'a [Box<dyn PlannerTerm>],
+    kinds: &'a [RowKind],
+    exchange: &'a PlanExchange,
+    obstacles: &'a [crate::mpc::planner::SphereObstacle],
+    active: &'a ActiveFaults,
+    planner_every: u64,
+}
+
+type PlannerRow = (
+    &'static VehicleId,
+    &'static RigidBody,
+    &'static MemberOf,
+    &'static Slot,
+    &'static mut PlannerState,
+    &'static mut Plan,
+    &'static mut PlannerStats,
+    &'static mut PlannerTermCosts,
+    Option<&'static mut crate::components::PlanLinkStats>,
+    Option<&'static mut crate::components::PlannerSlack>,
+);
 
 /// Builds and solves every vehicle's planner QP from the registered terms, and publishes the
 /// resulting plan (accelerations and the eq. 17 prediction).
+#[allow(clippy::too_many_arguments, reason = "one query or resource per input")]
 pub fn plan_trajectories(
     clock: Res<SimClock>,
     config: Res<PlannerConfig>,
@@ -42,112 +65,102 @@ pub fn plan_trajectories(
     active: Res<ActiveFaults>,
     rates: Res<SimRates>,
     formations: Query<&Formation>,
-    mut vehicles: Query<(
-        &VehicleId,
-        &RigidBody,
-        &MemberOf,
-        &Slot,
-        &mut PlannerState,
-        &mut Plan,
-        &mut PlannerStats,
-        &mut PlannerTermCosts,
-        Option<&mut crate::components::PlanLinkStats>,
-        Option<&mut crate::components::PlannerSlack>,
-    )>,
+    mut vehicles: Query<PlannerRow>,
 ) {
-    let params = &config.0;
-    let n = params.horizon;
     let kinds: Vec<RowKind> = terms.0.iter().map(|t| RowKind::of_term(t.name())).collect();
-    let kinds = &kinds;
-    let t_k = clock.time_s();
-    let range = params.neighbour_range_m();
-    vehicles.par_iter_mut().for_each_init(
-        Scratch::default,
-        |scratch, (id, body, member, slot, mut solver, mut plan, mut stats, mut costs, links, slack)| {
-            let started = Instant::now();
-            let Some(&me) = exchange
-                .index_of
-                .get(id.0 as usize)
-                .filter(|i| **i != u32::MAX)
-            else {
-                return;
-            };
-            let me = me as usize;
-            let Ok(formation) = formations.get(member.formation) else {
-                return;
-            };
-            let (p0, v0) = (body.0.position, body.0.velocity);
-            let role = role_and_reference(formation, slot.0, t_k, params, &mut scratch.reference);
-            let own_plan = &exchange.board.entries[me].plan;
-            let leader_k = exchange
-                .index_of
-                .get(formation.leader_id as usize)
-                .copied()
-                .filter(|k| *k != u32::MAX);
-            exchange.grid.query(p0, range, &mut scratch.neighbours);
-            scratch.neighbours.retain(|j| *j != me);
-            let comms = Comms {
-                exchange: &exchange,
-                link: active.link,
-                seed: active.seed,
-                tick: clock.tick,
-                every: rates.planner_every,
-                receiver: id.0,
-                horizon: n,
-                dt_s: params.dt_s,
-            };
-            let heard = comms.hear(&mut scratch.neighbours, &mut scratch.neighbour_plans);
-            heard.count(links);
-            let leader_plan = comms.leader_plan(leader_k, me, own_plan, &mut scratch.leader_plan);
-            let ctx = TermContext {
-                me,
-                role,
-                position: p0,
-                velocity: v0,
-                reference: &scratch.reference,
-                leader_plan,
-                linearization: own_plan,
-                board: &exchange.board,
-                neighbours: &scratch.neighbours,
-                neighbour_plans: &scratch.neighbour_plans,
-                obstacles: &obstacles.0,
-                params,
-            };
-            let solver = &mut solver.0;
-            let (outcome, refined) = solve_with_sqp(
-                solver,
-                &terms.0,
-                &ctx,
-                params,
-                &mut scratch.candidate,
-                &mut scratch.relinearized,
-            );
-            write_plan(
-                &mut plan,
-                clock.tick,
-                p0,
-                v0,
-                &solver.accelerations,
-                params.dt_s,
-                outcome,
-            );
+    let inputs = Inputs {
+        clock: &clock,
+        params: &config.0,
+        terms: &terms.0,
+        kinds: &kinds,
+        exchange: &exchange,
+        obstacles: &obstacles.0,
+        active: &active,
+        planner_every: rates.planner_every,
+    };
+    vehicles
+        .par_iter_mut()
+        .for_each_init(Scratch::default, |scratch, row| {
+            if let Ok(formation) = formations.get(row.2.formation) {
+                plan_vehicle(&inputs, formation, scratch, row);
+            }
+        });
+}
 
-            let us = started.elapsed().as_secs_f64() * 1e6;
-            let linearization = if refined {
-                &scratch.relinearized
-            } else {
-                own_plan
-            };
-            let priced_ctx = TermContext {
-                linearization,
-                ..ctx
-            };
-            let pricing = (&mut scratch.pricing, &mut scratch.x);
-            price_terms(pricing.0, pricing.1, &terms.0, &priced_ctx, solver, params, &mut costs);
-            record_slack(&mut plan, slack, solver, &scratch.x, kinds, &scratch.neighbour_plans, n);
-            stats.0.record_plan(outcome, us, &solver.counts);
-        },
+/// One vehicle's planner tick: what it hears, its QP (with SQP passes), the plan it
+/// publishes, the terms' costs, its slack and stats.
+fn plan_vehicle(
+    inputs: &Inputs,
+    formation: &Formation,
+    scratch: &mut Scratch,
+    row: bevy_ecs::query::QueryItem<'_, '_, PlannerRow>,
+) {
+    let (id, body, _, slot, mut solver, mut plan, mut stats, mut costs, links, slack) = row;
+    let started = Instant::now();
+    let Inputs {
+        clock,
+        params,
+        exchange,
+        ..
+    } = *inputs;
+    let Some(me) = exchange.point_of(id.0) else {
+        return;
+    };
+    let (p0, v0) = (body.0.position, body.0.velocity);
+    let t_k = clock.time_s();
+    let role = role_and_reference(formation, slot.0, t_k, params, &mut scratch.reference);
+    let own_plan = &exchange.board.entries[me].plan;
+    exchange
+        .grid
+        .query(p0, params.neighbour_range_m(), &mut scratch.neighbours);
+    scratch.neighbours.retain(|j| *j != me);
+    let comms = Comms::to(id.0, inputs);
+    let heard = comms.hear(&mut scratch.neighbours, &mut scratch.neighbour_plans);
+    heard.count(links);
+    let leader_k = exchange.point_of(formation.leader_id);
+    let leader_plan = comms.leader_plan(leader_k, me, own_plan, &mut scratch.leader_plan);
+    let ctx = TermContext {
+        me,
+        role,
+        position: p0,
+        velocity: v0,
+        reference: &scratch.reference,
+        leader_plan,
+        linearization: own_plan,
+        board: &exchange.board,
+        neighbours: &scratch.neighbours,
+        neighbour_plans: &scratch.neighbour_plans,
+        obstacles: inputs.obstacles,
+        params,
+    };
+    let solver = &mut solver.0;
+    let (outcome, refined) = solve_with_sqp(solver, inputs.terms, &ctx, params, &mut scratch.sqp);
+    let acc = &solver.accelerations;
+    write_plan(&mut plan, clock.tick, p0, v0, acc, params.dt_s, outcome);
+    let us = started.elapsed().as_secs_f64() * 1e6;
+    let sqp = &mut scratch.sqp;
+    price_terms(
+        inputs.terms,
+        &ctx,
+        refined,
+        solver,
+        params,
+        sqp,
+        &mut costs.last,
     );
+    costs.add_last_to_total();
+    let x = sqp.priced_solution();
+    let n = params.horizon;
+    record_slack(
+        &mut plan,
+        slack,
+        solver,
+        x,
+        inputs.kinds,
+        &scratch.neighbour_plans,
+        n,
+    );
+    stats.0.record_plan(outcome, us, &solver.counts);
 }
 
 /// The vehicle's role from its slot, and (for a leader) its reference over the horizon.
@@ -188,6 +201,22 @@ fn record_slack(
         sl.record(&plan.slack_m);
         let closest = closest_planned(&plan.positions, neighbour_plans, n);
         sl.min_planned_separation_m = sl.min_planned_separation_m.min(closest);
+    }
+}
+
+impl<'a> Comms<'a> {
+    /// What vehicle `receiver` hears this tick.
+    fn to(receiver: u32, inputs: &Inputs<'a>) -> Self {
+        Self {
+            exchange: inputs.exchange,
+            link: inputs.active.link,
+            seed: inputs.active.seed,
+            tick: inputs.clock.tick,
+            every: inputs.planner_every,
+            receiver,
+            horizon: inputs.params.horizon,
+            dt_s: inputs.params.dt_s,
+        }
     }
 }
 
@@ -261,7 +290,7 @@ impl<'a> Comms<'a> {
     /// leader), else the leader's plan as received, else the leader's measured position, held.
     fn leader_plan<'s>(
         &self,
-        leader_k: Option<u32>,
+        leader_k: Option<usize>,
         me: usize,
         own_plan: &'a [DVec3],
         buffer: &'s mut Vec<DVec3>,
@@ -271,11 +300,11 @@ impl<'a> Comms<'a> {
     {
         buffer.clear();
         match leader_k {
-            Some(k) if k as usize == me => own_plan,
+            Some(k) if k == me => own_plan,
             Some(k) => {
-                if self.receive(k as usize, buffer).is_none() {
+                if self.receive(k, buffer).is_none() {
                     buffer.clear();
-                    let held = self.exchange.board.entries[k as usize].position;
+                    let held = self.exchange.board.entries[k].position;
                     buffer.extend(std::iter::repeat_n(held, self.horizon));
                 }
                 buffer
@@ -334,61 +363,6 @@ impl<'a> Comms<'a> {
     }
 }
 
-/// Adds every term to the QP, each row tagged with its term's index.
-fn add_terms(
-    qp: &mut QpBuilder,
-    terms: &[Box<dyn crate::mpc::planner::PlannerTerm>],
-    ctx: &TermContext<'_>,
-) {
-    for (k, term) in terms.iter().enumerate() {
-        qp.set_tag(k as u16);
-        term.add_to(ctx, qp);
-    }
-}
-
-/// Solves the vehicle's QP, then the optional SQP refinement passes (spec §3.6): re-linearise
-/// about the new plan, solve again. A failed pass keeps the last solved one. Returns the
-/// outcome and whether a refinement was accepted (then `relinearized` holds the
-/// linearisation it was solved about, for pricing).
-fn solve_with_sqp(
-    solver: &mut crate::mpc::planner::PlannerSolver,
-    terms: &[Box<dyn crate::mpc::planner::PlannerTerm>],
-    ctx: &TermContext<'_>,
-    params: &crate::mpc::planner::PlannerParams,
-    candidate: &mut Vec<DVec3>,
-    relinearized: &mut Vec<DVec3>,
-) -> (PlanOutcome, bool) {
-    add_terms(solver.begin(ctx.position, ctx.velocity), terms, ctx);
-    let mut outcome = solver.finish(params);
-    let mut refined = false;
-    for _ in 1..params.sqp_iterations {
-        if !outcome.is_solved() {
-            break;
-        }
-        candidate.clear();
-        let (mut p, mut v) = (ctx.position, ctx.velocity);
-        for a in &solver.accelerations {
-            p += v * params.dt_s;
-            v += *a * params.dt_s;
-            candidate.push(p);
-        }
-        let again = TermContext {
-            linearization: candidate,
-            ..*ctx
-        };
-        add_terms(solver.begin(ctx.position, ctx.velocity), terms, &again);
-        match solver.refine(params) {
-            Some(o) => {
-                outcome = o;
-                refined = true;
-                std::mem::swap(relinearized, candidate);
-            }
-            None => break,
-        }
-    }
-    (outcome, refined)
-}
-
 /// The smallest distance between `mine` and any neighbour's plan (chunks of `n`) at the
 /// same step [m] (`INFINITY` with no neighbour).
 fn closest_planned(mine: &[DVec3], neighbour_plans: &[DVec3], n: usize) -> f64 {
@@ -416,37 +390,7 @@ fn slack_by_kind(rows: &[crate::mpc::planner::Row], x: &[f64], kinds: &[RowKind]
     out
 }
 
-/// Each term's cost at the accelerations applied this tick.
-fn price_terms(
-    pricing: &mut Option<QpBuilder>,
-    x: &mut Vec<f64>,
-    terms: &[Box<dyn crate::mpc::planner::PlannerTerm>],
-    ctx: &TermContext<'_>,
-    solver: &crate::mpc::planner::PlannerSolver,
-    params: &crate::mpc::planner::PlannerParams,
-    costs: &mut PlannerTermCosts,
-) {
-    let pricing =
-        pricing.get_or_insert_with(|| QpBuilder::new(solver.builder().prediction().clone()));
-    let n = params.horizon;
-    x.clear();
-    x.resize(3 * n, 0.0);
-    for (m, a) in solver.accelerations.iter().enumerate().take(n) {
-        for axis in 0..3 {
-            x[axis * n + m] = a[axis];
-        }
-    }
-    costs.last.resize(terms.len(), 0.0);
-    costs.total.resize(terms.len(), 0.0);
-    for (k, term) in terms.iter().enumerate() {
-        pricing.reset(ctx.position, ctx.velocity);
-        term.add_to(ctx, pricing);
-        let c = pricing.value(x, params.slack_weight);
-        costs.last[k] = c;
-        costs.total[k] += c;
-    }
-}
-
+/// The plan the vehicle publishes: the accelerations and their rollout from `p0`, `v0`.
 fn write_plan(
     plan: &mut Plan,
     tick: u64,

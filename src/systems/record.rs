@@ -84,6 +84,43 @@ fn plan_snapshot(
     }
 }
 
+/// One vehicle's row of the sample: its plan only when some vehicle's plan changed
+/// (any vehicle's changed, this one's is new), its formation slot and nearest neighbour.
+fn vehicle_snapshot(
+    row: &VehicleRow,
+    (changed, is_new): (bool, bool),
+    (formations, index, separation): (&Query<&Formation>, &SwarmIndex, &Separation),
+    dt_s: f64,
+) -> VehicleSnapshot {
+    let &(id, body, rotors, reference, setpoint, command, plan, costs, member, slot, stats) = row;
+    let (formation, slot_offset) = formations
+        .get(member.formation)
+        .map_or((usize::MAX, DVec3::NAN), |f| {
+            (f.index, f.slot_offset(slot.0))
+        });
+    let nearest_m = index
+        .point_of(id.0)
+        .and_then(|k| separation.nearest_m.get(k).copied())
+        .unwrap_or(f64::INFINITY);
+    let plan = plan
+        .filter(|pl| changed && pl.tick.is_some())
+        .map(|pl| plan_snapshot(pl, is_new, costs, stats, dt_s));
+    VehicleSnapshot {
+        id: id.0,
+        state: body.0,
+        rotors: rotors.omega_radps,
+        reference: reference.0,
+        thrust_n: setpoint.0.thrust_n,
+        attitude_setpoint: setpoint.0.attitude_rad,
+        torques: DVec3::new(command.u2_n, command.u3_n, command.u4_nm),
+        formation,
+        slot: slot.0,
+        slot_offset,
+        nearest_m,
+        plan,
+    }
+}
+
 /// Every tick: reads the run's events; at each record tick, takes one sample of every vehicle,
 /// the run-wide counters and the events since the last sample, and gives it to every sink.
 #[allow(clippy::too_many_arguments, reason = "one query or resource per input")]
@@ -118,37 +155,15 @@ pub fn record_sample(
         .map(|r| r.6.is_some_and(|pl| seen.plans.is_new(r.0.0, pl.tick)))
         .collect();
     let plans_changed = new.iter().any(|&n| n);
-    let mut snaps = Vec::with_capacity(rows.len());
-    for (row, &is_new) in rows.iter().zip(&new) {
-        let &(id, body, rotors, reference, setpoint, command, plan, costs, member, slot, stats) =
-            row;
-        let (formation, slot_offset) = formations
-            .get(member.formation)
-            .map_or((usize::MAX, DVec3::NAN), |f| {
-                (f.index, f.slot_offset(slot.0))
-            });
-        let nearest_m = index
-            .point_of(id.0)
-            .and_then(|k| separation.nearest_m.get(k).copied())
-            .unwrap_or(f64::INFINITY);
-        let plan = plan
-            .filter(|pl| plans_changed && pl.tick.is_some())
-            .map(|pl| plan_snapshot(pl, is_new, costs, stats, clock.dt_s));
-        snaps.push(VehicleSnapshot {
-            id: id.0,
-            state: body.0,
-            rotors: rotors.omega_radps,
-            reference: reference.0,
-            thrust_n: setpoint.0.thrust_n,
-            attitude_setpoint: setpoint.0.attitude_rad,
-            torques: DVec3::new(command.u2_n, command.u3_n, command.u4_nm),
-            formation,
-            slot: slot.0,
-            slot_offset,
-            nearest_m,
-            plan,
-        });
-    }
+    let snaps: Vec<VehicleSnapshot> = rows
+        .iter()
+        .zip(&new)
+        .map(|(row, &is_new)| {
+            let plan_new = (plans_changed, is_new);
+            let seen_from = (&formations, &*index, &*separation);
+            vehicle_snapshot(row, plan_new, seen_from, clock.dt_s)
+        })
+        .collect();
     let term_cost_sums = plans_changed.then(|| {
         let mut sums = vec![0.0; names.len()];
         for c in rows.iter().filter_map(|r| r.7) {

@@ -6,6 +6,7 @@ pub mod builder;
 pub mod prediction;
 pub mod registry;
 pub mod solver;
+pub mod sqp;
 pub mod terms;
 
 use glam::DVec3;
@@ -14,6 +15,7 @@ pub use builder::{QpBuilder, Quantity, Row};
 pub use prediction::Prediction;
 pub use registry::{TermFactory, TermParams, TermRegistry};
 pub use solver::{PlanOutcome, PlannerSolver, QpCounts};
+pub use sqp::{SqpScratch, price_terms, solve_with_sqp};
 pub use terms::{PlannerRole, PlannerTerm, TermContext};
 
 /// Which avoidance formulation the planner uses (spec §3.6 / §3.7).

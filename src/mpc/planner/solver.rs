@@ -325,11 +325,33 @@ impl PlannerSolver {
     }
 
     fn solve_clarabel(&mut self, params: &PlannerParams) -> Result<(), QpFailure> {
+        let (n, m) = self.clarabel_data(params);
+        self.clarabel_setup(n, m)?;
+        let nv = self.builder.prediction().vars();
+        let solver = &mut self.cached.as_mut().expect("set up above").solver;
+        solver.solve();
+        self.iterations += solver.solution.iterations as u64;
+        let status = solver.solution.status;
+        if !qp::accepted(status) {
+            return Err(QpFailure::Status(status));
+        }
+        let x = &solver.solution.x[..nv];
+        if !x.iter().all(|v| v.is_finite()) {
+            return Err(QpFailure::NonFinite);
+        }
+        debug_assert_eq!(solver.solution.x.len(), n);
+        self.x.copy_from_slice(x);
+        Ok(())
+    }
+
+    /// The QP in clarabel's form (variables: accelerations, then one slack per soft row;
+    /// rows: hard, soft, slack non-negativity): the sparsity patterns, their values, q and b.
+    /// Returns (variables, rows).
+    fn clarabel_data(&mut self, params: &PlannerParams) -> (usize, usize) {
         let b = &self.builder;
         let nv = b.prediction().vars();
         let (hard, soft) = (b.hard_rows(), b.soft_rows());
         let (nh, ns) = (hard.len(), soft.len());
-        let (n, m) = (nv + ns, nh + 2 * ns);
         // Only structural nonzeros: dense columns with explicit zeros (the box rows would
         // otherwise look full) make the KKT factor fill in completely.
         let (p_pat, a_pat) = (&mut self.p_pattern, &mut self.a_pattern);
@@ -379,7 +401,13 @@ impl PlannerSolver {
         self.b.clear();
         self.b.extend(hard.iter().chain(soft).map(|r| r.h));
         self.b.extend(std::iter::repeat_n(0.0, ns));
+        (nv + ns, nh + 2 * ns)
+    }
 
+    /// The cached clarabel solver updated with this QP's values when its patterns are the
+    /// same, or a new one.
+    fn clarabel_setup(&mut self, n: usize, m: usize) -> Result<(), QpFailure> {
+        let (p_pat, a_pat) = (&self.p_pattern, &self.a_pattern);
         let reuse = self
             .cached
             .as_ref()
@@ -396,45 +424,32 @@ impl PlannerSolver {
                 return Err(QpFailure::Setup);
             }
             self.updates += 1;
-        } else {
-            let pm = CscMatrix::new(
-                n,
-                n,
-                p_pat.colptr.clone(),
-                p_pat.rowval.clone(),
-                self.p_nz.clone(),
-            );
-            let am = CscMatrix::new(
-                m,
-                n,
-                a_pat.colptr.clone(),
-                a_pat.rowval.clone(),
-                self.a_nz.clone(),
-            );
-            let cones = [SupportedConeT::NonnegativeConeT(m)];
-            let solver = DefaultSolver::new(&pm, &self.q, &am, &self.b, &cones, qp::settings())
-                .map_err(|_| QpFailure::Setup)?;
-            self.cached = Some(CachedSolver {
-                m,
-                p: p_pat.clone(),
-                a: a_pat.clone(),
-                solver,
-            });
-            self.rebuilds += 1;
+            return Ok(());
         }
-        let solver = &mut self.cached.as_mut().expect("set above").solver;
-        solver.solve();
-        self.iterations += solver.solution.iterations as u64;
-        let status = solver.solution.status;
-        if !qp::accepted(status) {
-            return Err(QpFailure::Status(status));
-        }
-        let x = &solver.solution.x[..nv];
-        if !x.iter().all(|v| v.is_finite()) {
-            return Err(QpFailure::NonFinite);
-        }
-        debug_assert_eq!(solver.solution.x.len(), n);
-        self.x.copy_from_slice(x);
+        let pm = CscMatrix::new(
+            n,
+            n,
+            p_pat.colptr.clone(),
+            p_pat.rowval.clone(),
+            self.p_nz.clone(),
+        );
+        let am = CscMatrix::new(
+            m,
+            n,
+            a_pat.colptr.clone(),
+            a_pat.rowval.clone(),
+            self.a_nz.clone(),
+        );
+        let cones = [SupportedConeT::NonnegativeConeT(m)];
+        let solver = DefaultSolver::new(&pm, &self.q, &am, &self.b, &cones, qp::settings())
+            .map_err(|_| QpFailure::Setup)?;
+        self.cached = Some(CachedSolver {
+            m,
+            p: p_pat.clone(),
+            a: a_pat.clone(),
+            solver,
+        });
+        self.rebuilds += 1;
         Ok(())
     }
 

@@ -1,0 +1,124 @@
+//! One vehicle's plan from its terms (ECS-free): the QP, the optional SQP refinement passes
+//! (spec §3.6), the plan's rollout, and each term's cost at the applied accelerations.
+
+use glam::DVec3;
+
+use super::{PlanOutcome, PlannerParams, PlannerSolver, PlannerTerm, QpBuilder, TermContext};
+
+/// One worker's buffers for [`solve_with_sqp`] and [`price_terms`], reused across vehicles.
+#[derive(Default)]
+pub struct SqpScratch {
+    /// Rebuilds one term at a time to price it at the chosen plan.
+    pricing: Option<QpBuilder>,
+    /// The priced solution (stacked per axis).
+    x: Vec<f64>,
+    /// The linearisation the accepted SQP pass was solved about.
+    relinearized: Vec<DVec3>,
+    /// The next pass's linearisation.
+    candidate: Vec<DVec3>,
+}
+
+impl SqpScratch {
+    /// The solution [`price_terms`] priced, stacked per axis (x over the horizon, then y, z).
+    pub fn priced_solution(&self) -> &[f64] {
+        &self.x
+    }
+}
+
+/// Adds every term to the QP, each row tagged with its term's index.
+fn add_terms(qp: &mut QpBuilder, terms: &[Box<dyn PlannerTerm>], ctx: &TermContext<'_>) {
+    for (k, term) in terms.iter().enumerate() {
+        qp.set_tag(k as u16);
+        term.add_to(ctx, qp);
+    }
+}
+
+/// The positions of a double integrator from `p`, `v` under `acc`, one per step.
+fn roll_out(p: DVec3, v: DVec3, acc: &[DVec3], dt_s: f64, out: &mut Vec<DVec3>) {
+    out.clear();
+    let (mut p, mut v) = (p, v);
+    for a in acc {
+        p += v * dt_s;
+        v += *a * dt_s;
+        out.push(p);
+    }
+}
+
+/// Solves the vehicle's QP, then the optional SQP refinement passes: re-linearise about the
+/// new plan, solve again. A failed pass keeps the last solved one. Returns the outcome and
+/// whether a refinement was accepted (then [`price_terms`] prices about its linearisation).
+pub fn solve_with_sqp(
+    solver: &mut PlannerSolver,
+    terms: &[Box<dyn PlannerTerm>],
+    ctx: &TermContext<'_>,
+    params: &PlannerParams,
+    scratch: &mut SqpScratch,
+) -> (PlanOutcome, bool) {
+    add_terms(solver.begin(ctx.position, ctx.velocity), terms, ctx);
+    let mut outcome = solver.finish(params);
+    let mut refined = false;
+    for _ in 1..params.sqp_iterations {
+        if !outcome.is_solved() {
+            break;
+        }
+        let (p, v, dt) = (ctx.position, ctx.velocity, params.dt_s);
+        roll_out(p, v, &solver.accelerations, dt, &mut scratch.candidate);
+        let again = TermContext {
+            linearization: &scratch.candidate,
+            ..*ctx
+        };
+        add_terms(solver.begin(ctx.position, ctx.velocity), terms, &again);
+        match solver.refine(params) {
+            Some(o) => {
+                outcome = o;
+                refined = true;
+                std::mem::swap(&mut scratch.relinearized, &mut scratch.candidate);
+            }
+            None => break,
+        }
+    }
+    (outcome, refined)
+}
+
+/// Each term's cost at the accelerations the solver holds, into `last` (one per term),
+/// linearised as the accepted pass was (`refined`, from [`solve_with_sqp`]).
+pub fn price_terms(
+    terms: &[Box<dyn PlannerTerm>],
+    ctx: &TermContext<'_>,
+    refined: bool,
+    solver: &PlannerSolver,
+    params: &PlannerParams,
+    scratch: &mut SqpScratch,
+    last: &mut Vec<f64>,
+) {
+    let SqpScratch {
+        pricing,
+        x,
+        relinearized,
+        ..
+    } = scratch;
+    let ctx = TermContext {
+        linearization: if refined {
+            relinearized
+        } else {
+            ctx.linearization
+        },
+        ..*ctx
+    };
+    let pricing =
+        pricing.get_or_insert_with(|| QpBuilder::new(solver.builder().prediction().clone()));
+    let n = params.horizon;
+    x.clear();
+    x.resize(3 * n, 0.0);
+    for (m, a) in solver.accelerations.iter().enumerate().take(n) {
+        for axis in 0..3 {
+            x[axis * n + m] = a[axis];
+        }
+    }
+    last.clear();
+    for term in terms {
+        pricing.reset(ctx.position, ctx.velocity);
+        term.add_to(&ctx, pricing);
+        last.push(pricing.value(x, params.slack_weight));
+    }
+}
