@@ -118,3 +118,104 @@ vehicle = 1
     );
     assert!(s.events.iter().all(|e| e.time_s <= 20.1 + 1e-9));
 }
+
+#[cfg(feature = "mcap")]
+/// The `/events` messages of an MCAP file, decoded with the schema it stores: (level, text,
+/// stamp [s]).
+fn mcap_events(path: &std::path::Path) -> Vec<(i32, String, f64)> {
+    use prost_reflect::{DescriptorPool, DynamicMessage, Value};
+    let bytes = std::fs::read(path).unwrap();
+    let mut out = Vec::new();
+    for msg in mcap::MessageStream::new(&bytes).unwrap() {
+        let msg = msg.unwrap();
+        if msg.channel.topic != "/events" {
+            continue;
+        }
+        let schema = msg.channel.schema.as_ref().unwrap();
+        assert_eq!(schema.name, "foxglove.Log");
+        let pool = DescriptorPool::decode(schema.data.as_ref()).unwrap();
+        let desc = pool.get_message_by_name(&schema.name).unwrap();
+        let m = DynamicMessage::decode(desc, msg.data.as_ref()).unwrap();
+        let get = |f: &str| m.get_field_by_name(f).unwrap().into_owned();
+        let (Value::EnumNumber(level), Value::String(text), Value::Message(stamp)) =
+            (get("level"), get("message"), get("timestamp"))
+        else {
+            panic!("unexpected Log fields");
+        };
+        let part = |f: &str| match stamp.get_field_by_name(f).unwrap().into_owned() {
+            Value::I64(v) => v as f64,
+            Value::I32(v) => v as f64,
+            other => panic!("{other:?}"),
+        };
+        out.push((level, text, part("seconds") + part("nanos") * 1e-9));
+    }
+    out
+}
+
+#[cfg(feature = "mcap")]
+fn record_to(v: &ValidScenario, name: &str) -> (Summary, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(format!("quadswarm-messages-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    let mut sim = Simulation::new(v, &SimOptions::default()).unwrap();
+    sim.record(&quadswarm::recording::RecordOptions {
+        mcap: Some(path.clone()),
+        hz: 50.0,
+        ..Default::default()
+    })
+    .unwrap();
+    sim.run(None, |_, _| {});
+    let (s, errors) = sim.finish();
+    assert!(errors.is_empty(), "{errors:?}");
+    (s, path)
+}
+
+#[cfg(feature = "mcap")]
+#[test]
+fn contacts_and_events_reach_the_mcap_as_foxglove_logs() {
+    let (s, path) = record_to(&head_on_without_planner(), "head_on.mcap");
+    let logs = mcap_events(&path);
+    println!("{logs:?}");
+    assert_eq!(logs.len() as u64, s.collisions.vehicle_vehicle);
+    for (level, text, t) in &logs {
+        assert_eq!(*level, 3, "warning");
+        assert_eq!(text, "contact: vehicle 0 touched vehicle 1");
+        assert!((4.0..9.0).contains(t), "{t}");
+    }
+
+    let (s, path) = record_to(
+        &common::scenario_file("leader_loss.toml"),
+        "leader_loss.mcap",
+    );
+    let logs = mcap_events(&path);
+    println!("{logs:?}");
+    assert_eq!(logs.len(), s.events.len());
+    for ((level, text, t), e) in logs.iter().zip(&s.events) {
+        assert_eq!(*level, 2, "info");
+        assert_eq!(*text, format!("{}: {}, {}", e.what, e.who, e.detail));
+        assert!((t - e.time_s).abs() < 1e-9, "{t} vs {}", e.time_s);
+    }
+    let _ = std::fs::remove_dir_all(path.parent().unwrap());
+}
+
+#[cfg(feature = "rerun")]
+#[test]
+fn contacts_and_events_reach_rerun_as_text_logs() {
+    let v = head_on_without_planner();
+    let mut sim = Simulation::new(&v, &SimOptions::default()).unwrap();
+    let (rec, storage) = rerun::RecordingStreamBuilder::new("quadswarm-messages")
+        .memory()
+        .unwrap();
+    sim.add_rerun(rec, true, quadswarm::recording::RecordRate { every: 10 })
+        .unwrap();
+    sim.run(None, |_, _| {});
+    let (s, errors) = sim.finish();
+    assert!(errors.is_empty(), "{errors:?}");
+    let rows = common::chunks_of(storage.take());
+    assert!(s.collisions.vehicle_vehicle >= 1);
+    assert_eq!(
+        rows.get("/events/contacts").copied().unwrap_or(0) as u64,
+        s.collisions.vehicle_vehicle
+    );
+    assert!(!rows.contains_key("/events/swarm"), "no fault, no event");
+}

@@ -9,6 +9,7 @@ use bevy_ecs::prelude::*;
 
 use super::schedule::{SimStep, SimSystems};
 use crate::recording::{RecordRate, Sink};
+use crate::resources::{CollisionStarted, SwarmEvent};
 use crate::systems::record::{Sinks, record_sample};
 
 /// Records to a sink (MCAP and live view, rerun, figures, or one of one's own) at the record
@@ -37,6 +38,9 @@ impl Plugin for SinkPlugin {
         if first {
             world.insert_resource(Sinks::default());
             world.insert_resource(self.rate);
+            // The recorder reads these even when no plugin writes them.
+            world.init_resource::<Messages<SwarmEvent>>();
+            world.init_resource::<Messages<CollisionStarted>>();
         }
         if let Some(sink) = sink {
             world.resource_mut::<Sinks>().0.push(sink);

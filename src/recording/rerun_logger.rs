@@ -52,7 +52,6 @@ struct Logger {
     trails: Vec<VecDeque<[f32; 3]>>,
     logged_bodies: Vec<bool>,
     pair_paths: Vec<((u32, u32), String)>,
-    contacts_seen: (u64, u64),
     planner_seen: (u64, f64, u64),
     term_paths: Vec<String>,
     samples: u64,
@@ -78,7 +77,6 @@ impl RerunThread {
             trails: Vec::new(),
             logged_bodies: Vec::new(),
             pair_paths: Vec::new(),
-            contacts_seen: (0, 0),
             planner_seen: (0, 0.0, 0),
             term_paths: Vec::new(),
             samples: 0,
@@ -242,7 +240,7 @@ impl Logger {
         self.distances(s, per_vehicle, (min_clear, min_near, max_form));
         formation_links(&mut self.columns, s);
         self.planner_series(&rec, s);
-        self.contacts(&rec, s);
+        self.events(&rec, s);
     }
 
     /// The trails (every `TRAIL_EVERY` samples) and the current plans (when they changed) as
@@ -394,24 +392,30 @@ impl Logger {
     }
 
     /// A warning line whenever the contact counts grew.
-    fn contacts(&mut self, rec: &RecordingStream, s: &Sample) {
-        let c = s.contacts;
-        if c == self.contacts_seen {
-            return;
+    /// The run's events (`events/swarm`) and each contact that began (`events/contacts`,
+    /// with the totals so far) since the last sample, as text logs.
+    fn events(&self, rec: &RecordingStream, s: &Sample) {
+        for e in &s.new_events {
+            let text = format!("t = {:.3} s: {}: {}, {}", e.time_s, e.what, e.who, e.detail);
+            let _ = rec.log(
+                "events/swarm",
+                &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::INFO),
+            );
         }
-        let text = format!(
-            "contact at t = {:.3} s: vehicle-vehicle {} (+{}), vehicle-obstacle {} (+{})",
-            s.t_s,
-            c.0,
-            c.0 - self.contacts_seen.0,
-            c.1,
-            c.1 - self.contacts_seen.1
-        );
-        let _ = rec.log(
-            "events/contacts",
-            &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::WARN),
-        );
-        self.contacts_seen = c;
+        let c = s.contacts;
+        for contact in &s.new_contacts {
+            let text = format!(
+                "contact at t = {:.3} s: {} (so far: vehicle-vehicle {}, vehicle-obstacle {})",
+                contact.time_s,
+                contact.describe(),
+                c.0,
+                c.1
+            );
+            let _ = rec.log(
+                "events/contacts",
+                &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::WARN),
+            );
+        }
     }
 }
 

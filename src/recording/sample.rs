@@ -90,4 +90,6 @@ pub struct Sample {
     pub contacts: (u64, u64),
     /// The run's events logged since the last sample.
     pub new_events: Vec<Event>,
+    /// The contacts that began since the last sample.
+    pub new_contacts: Vec<crate::resources::CollisionStarted>,
 }

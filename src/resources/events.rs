@@ -175,3 +175,13 @@ pub struct CollisionStarted {
     /// What it touched.
     pub with: ContactWith,
 }
+
+impl CollisionStarted {
+    /// The contact in words ("vehicle 3 touched vehicle 7", "vehicle 3 touched obstacle 0").
+    pub fn describe(&self) -> String {
+        match self.with {
+            ContactWith::Vehicle(b) => format!("vehicle {} touched vehicle {b}", self.vehicle),
+            ContactWith::Obstacle(k) => format!("vehicle {} touched obstacle {k}", self.vehicle),
+        }
+    }
+}

@@ -13,7 +13,9 @@ use crate::components::{
 };
 use crate::recording::sample::{PlanSnapshot, Sample, VehicleSnapshot};
 use crate::recording::{PlanTicks, RecordRate, Sink, sample_time_ns};
-use crate::resources::{ContactTotals, PlannerTerms, Separation, SimClock, SwarmEvent, SwarmIndex};
+use crate::resources::{
+    CollisionStarted, ContactTotals, PlannerTerms, Separation, SimClock, SwarmEvent, SwarmIndex,
+};
 
 /// The sinks, in the order they were added; [`crate::sim::Simulation::finish`] finishes them.
 #[derive(Resource, Default)]
@@ -40,6 +42,8 @@ pub struct SampleSeen {
     term_names: Option<Arc<[String]>>,
     /// The events since the last sample, in the order they were written.
     events: Vec<crate::resources::Event>,
+    /// The contacts that began since the last sample.
+    contacts: Vec<CollisionStarted>,
 }
 
 /// The planner's totals over the swarm: solves, their wall time [s], fallbacks.
@@ -121,7 +125,7 @@ fn vehicle_snapshot(
     }
 }
 
-/// Every tick: reads the run's events; at each record tick, takes one sample of every vehicle,
+/// Every tick: reads the run's events and contacts; at each record tick, takes one sample of every vehicle,
 /// the run-wide counters and the events since the last sample, and gives it to every sink.
 #[allow(clippy::too_many_arguments, reason = "one query or resource per input")]
 pub fn record_sample(
@@ -132,13 +136,14 @@ pub fn record_sample(
     separation: Res<Separation>,
     contacts: Option<Res<ContactTotals>>,
     terms: Option<Res<PlannerTerms>>,
-    mut events: MessageReader<SwarmEvent>,
+    (mut events, mut started): (MessageReader<SwarmEvent>, MessageReader<CollisionStarted>),
     vehicles: Query<VehicleRow>,
     formations: Query<&Formation>,
     mut seen: Local<SampleSeen>,
 ) {
     let seen = &mut *seen;
     seen.events.extend(events.read().map(SwarmEvent::record));
+    seen.contacts.extend(started.read().copied());
     if !rate.is_sample_tick(&clock) {
         return;
     }
@@ -174,6 +179,7 @@ pub fn record_sample(
         sums
     });
     let new_events = std::mem::take(&mut seen.events);
+    let new_contacts = std::mem::take(&mut seen.contacts);
     let contacts = contacts.map_or((0, 0), |c| (c.vehicle_contacts, c.obstacle_contacts));
     let sample = Arc::new(Sample {
         ns,
@@ -187,6 +193,7 @@ pub fn record_sample(
         term_cost_sums,
         contacts,
         new_events,
+        new_contacts,
     });
     for sink in &mut sinks.0 {
         sink.write(&sample);

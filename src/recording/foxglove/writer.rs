@@ -11,7 +11,7 @@ use std::sync::mpsc::Receiver;
 use std::thread::JoinHandle;
 use std::time::Instant;
 
-use foxglove::messages::{FrameTransforms, SceneUpdate};
+use foxglove::messages::{FrameTransforms, Log, SceneUpdate};
 use foxglove::{Channel, ChannelId, Context, Encode, McapWriteOptions, McapWriterHandle, SinkId};
 
 use super::live::LiveServer;
@@ -62,6 +62,8 @@ struct Writer {
     obstacles: Channel<SceneUpdate>,
     scenario: Channel<Scenario>,
     summary: Channel<Summary>,
+    /// `/events` (`foxglove.Log`), opened at the run's first event or contact.
+    events: Option<Channel<Log>>,
     vehicles: Vec<Option<VehicleChannels>>,
     statics: Statics,
     last_flush_wall: Instant,
@@ -125,6 +127,7 @@ impl WriterThread {
             obstacles: channel("/scene/obstacles").build(),
             scenario: channel("/scenario").build(),
             summary: channel("/summary").build(),
+            events: None,
             vehicles: Vec::new(),
             statics: Statics {
                 scenario: Scenario::of(context),
@@ -285,6 +288,7 @@ impl Writer {
             self.tf.log_with_time(&scene::transforms(sample), ns);
         }
         self.log_scene(sample);
+        self.log_events(sample);
         if self.links.has_sinks()
             && let Some(links) = scene::links(sample)
         {
@@ -292,6 +296,42 @@ impl Writer {
         }
         self.last_ns = ns;
         self.flush_now_and_then(ns);
+    }
+
+    /// `/events`: the run's events (info), each contact that began (warning) since the last
+    /// sample, stamped with their own time and logged at the sample's; and a planner tick
+    /// whose plans relaxed a vehicle-separation row by more than 1 cm (warning).
+    fn log_events(&mut self, sample: &Sample) {
+        // Same threshold as rerun's `events/slack`.
+        let slack = sample.slack_m.map_or(0.0, |s| s[0]).max(0.0);
+        if sample.new_events.is_empty() && sample.new_contacts.is_empty() && slack <= 0.01 {
+            return;
+        }
+        let ctx = &self.ctx;
+        let channel = self
+            .events
+            .get_or_insert_with(|| ctx.channel_builder("/events").build());
+        let log = |level: foxglove::messages::log::Level, time_s: f64, message: String| Log {
+            timestamp: Some(scene::stamp((time_s * 1e9).round().max(0.0) as u64)),
+            level: level as i32,
+            message,
+            name: "quadswarm".into(),
+            file: String::new(),
+            line: 0,
+        };
+        use foxglove::messages::log::Level;
+        for e in &sample.new_events {
+            let text = format!("{}: {}, {}", e.what, e.who, e.detail);
+            channel.log_with_time(&log(Level::Info, e.time_s, text), sample.ns);
+        }
+        for c in &sample.new_contacts {
+            let text = format!("contact: {}", c.describe());
+            channel.log_with_time(&log(Level::Warning, c.time_s, text), sample.ns);
+        }
+        if slack > 0.01 {
+            let text = format!("planner relaxed vehicle-separation rows by up to {slack:.3} m");
+            channel.log_with_time(&log(Level::Warning, sample.t_s, text), sample.ns);
+        }
     }
 
     /// `/scene`: the bodies of vehicles seen for the first time, and the new plans.
