@@ -4,12 +4,15 @@
 pub mod active_set;
 pub mod axis;
 pub mod dense;
+pub mod lanes;
 pub mod lower;
 pub mod path;
 pub mod planner;
+pub mod plant_batch;
 pub mod qp;
 pub mod qp_capture;
 pub mod quadrotor;
+pub mod sincos;
 pub mod tilt_cone;
 
 /// Which solver answers the QPs whose unconstrained optimum violates a row.

@@ -172,6 +172,23 @@ pub fn rotor_speeds_from_commands(
     })
 }
 
+/// The step's input for [`super::plant_batch`] (the one implementation of the dynamics).
+fn plant_input(
+    frame: &Airframe,
+    s: &QuadState,
+    u: &Actuation,
+    dist_lin: DVec3,
+    dist_ang: DVec3,
+) -> super::plant_batch::PlantInput {
+    super::plant_batch::PlantInput {
+        state: *s,
+        actuation: *u,
+        dist_lin,
+        dist_ang,
+        coeffs: super::plant_batch::PlantCoeffs::of(frame),
+    }
+}
+
 /// Time derivative of the state under the held actuation and an additive acceleration
 /// disturbance on the translational rows (`dist_lin`) and the rotational rows (`dist_ang`).
 pub fn derivative(
@@ -181,46 +198,11 @@ pub fn derivative(
     dist_lin: DVec3,
     dist_ang: DVec3,
 ) -> QuadState {
-    let i = frame.inertia_kgm2;
-    let jr = frame.rotor_inertia_kgm2;
-    let (a1, a2) = ((i.y - i.z) / i.x, jr / i.x);
-    let (a3, a4) = ((i.z - i.x) / i.y, jr / i.y);
-    let a5 = (i.x - i.y) / i.z;
-    let (b1, b2, b3) = (frame.arm_m / i.x, frame.arm_m / i.y, 1.0 / i.z);
-    let (dphi, dtheta, dpsi) = (s.rates.x, s.rates.y, s.rates.z);
-    let wr = u.omega_r_radps;
-    let ang_acc = DVec3::new(
-        dtheta * dpsi * a1 + dtheta * a2 * wr + b1 * u.u2_n,
-        dphi * dpsi * a3 - dphi * a4 * wr + b2 * u.u3_n,
-        dtheta * dphi * a5 + b3 * u.u4_nm,
-    );
-    let (sphi, cphi) = s.attitude.x.sin_cos();
-    let (sth, cth) = s.attitude.y.sin_cos();
-    let (spsi, cpsi) = s.attitude.z.sin_cos();
-    let thrust_dir = DVec3::new(
-        cphi * sth * cpsi + sphi * spsi,
-        cphi * sth * spsi - sphi * cpsi,
-        cphi * cth,
-    );
-    let lin_acc = thrust_dir * (u.u1_n / frame.mass_kg) - DVec3::Z * GRAVITY;
-    QuadState {
-        position: s.velocity,
-        velocity: lin_acc + dist_lin,
-        attitude: s.rates,
-        rates: ang_acc + dist_ang,
-    }
-}
-
-fn axpy(s: &QuadState, k: &QuadState, h: f64) -> QuadState {
-    QuadState {
-        position: s.position + k.position * h,
-        velocity: s.velocity + k.velocity * h,
-        attitude: s.attitude + k.attitude * h,
-        rates: s.rates + k.rates * h,
-    }
+    super::plant_batch::derivative_one(&plant_input(frame, s, u, dist_lin, dist_ang))
 }
 
 /// One classic RK4 step of length `h` with the actuation and disturbances held constant.
+/// The same bits as a step of a batch (`plant_batch::rk4_step_batch`).
 pub fn rk4_step(
     frame: &Airframe,
     s: &QuadState,
@@ -229,15 +211,7 @@ pub fn rk4_step(
     dist_ang: DVec3,
     h: f64,
 ) -> QuadState {
-    let f = |x: &QuadState| derivative(frame, x, u, dist_lin, dist_ang);
-    let k1 = f(s);
-    let k2 = f(&axpy(s, &k1, 0.5 * h));
-    let k3 = f(&axpy(s, &k2, 0.5 * h));
-    let k4 = f(&axpy(s, &k3, h));
-    let mut sum = axpy(&k1, &k2, 2.0);
-    sum = axpy(&sum, &k3, 2.0);
-    sum = axpy(&sum, &k4, 1.0);
-    axpy(s, &sum, h / 6.0)
+    super::plant_batch::rk4_one(&plant_input(frame, s, u, dist_lin, dist_ang), h)
 }
 
 #[cfg(test)]

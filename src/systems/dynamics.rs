@@ -5,7 +5,10 @@ use bevy_ecs::prelude::*;
 use crate::components::{
     Disturbance, QuadParams, RigidBody, RotorCommand, RotorLimits, RotorSpeeds,
 };
-use crate::mpc::quadrotor::{actuation_from_rotor_speeds, rk4_step, rotor_speeds_from_commands};
+use crate::mpc::plant_batch::{PlantCoeffs, PlantInput, rk4_step_batch};
+use crate::mpc::quadrotor::{
+    QuadState, actuation_from_rotor_speeds, rk4_step, rotor_speeds_from_commands,
+};
 use crate::resources::{Parallelism, SimClock};
 
 /// Inverse rotor map with clamping (spec §1.2): commanded U1..U4 → rotor speeds → the
@@ -32,27 +35,48 @@ pub fn map_rotor_commands(
     });
 }
 
-/// One RK4 step of the nonlinear plant per vehicle, inputs held over the step.
+/// Per-thread buffers of the batched plant step.
+#[derive(Default)]
+pub struct PlantScratch {
+    inputs: Vec<PlantInput>,
+    states: Vec<QuadState>,
+}
+
+/// One RK4 step of the nonlinear plant per vehicle, inputs held over the step: batched over
+/// [`crate::mpc::plant_batch::LANES`] vehicles at a time on one thread, or one vehicle per
+/// task in parallel for large swarms; both give the same bits.
 pub fn integrate_rigid_bodies(
     clock: Res<SimClock>,
     par: Res<Parallelism>,
     mut vehicles: Query<(&QuadParams, &RotorSpeeds, &Disturbance, &mut RigidBody)>,
+    mut scratch: Local<PlantScratch>,
 ) {
     let h = clock.dt_s;
-    super::for_each_vehicle!(vehicles, par.cheap_min, |(
-        params,
-        speeds,
-        dist,
-        mut body,
-    )| {
-        let next = rk4_step(
-            &params.0,
-            &body.0,
-            &speeds.actuation,
-            dist.linear_mps2,
-            dist.angular_radps2,
-            h,
-        );
-        body.0 = next;
-    });
+    if vehicles.iter().len() >= par.cheap_min {
+        vehicles
+            .par_iter_mut()
+            .for_each(|(params, speeds, dist, mut body)| {
+                let (p, u, d) = (&params.0, &speeds.actuation, dist);
+                body.0 = rk4_step(p, &body.0, u, d.linear_mps2, d.angular_radps2, h);
+            });
+        return;
+    }
+    let PlantScratch { inputs, states } = &mut *scratch;
+    inputs.clear();
+    inputs.extend(
+        vehicles
+            .iter()
+            .map(|(params, speeds, dist, body)| PlantInput {
+                state: body.0,
+                actuation: speeds.actuation,
+                dist_lin: dist.linear_mps2,
+                dist_ang: dist.angular_radps2,
+                coeffs: PlantCoeffs::of(&params.0),
+            }),
+    );
+    rk4_step_batch(inputs, h, states);
+    // Same query, same order: nothing was spawned or removed in between.
+    for ((_, _, _, mut body), next) in vehicles.iter_mut().zip(states.iter()) {
+        body.0 = *next;
+    }
 }
