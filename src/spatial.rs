@@ -127,17 +127,27 @@ impl SpatialGrid {
         }
         let c = cell_of(at, self.cell_m);
         let r2 = radius * radius;
-        // The 27 neighbour keys are distinct: ±1 never wraps a 21-bit axis onto itself.
+        // The 27 neighbour keys are distinct: ±1 never wraps a 21-bit axis onto itself. z is
+        // the key's lowest field, so the three cells along z are one key range (one binary
+        // search instead of three) unless the z field wraps there.
+        let mut near = |lo: u64, hi: u64| {
+            let start = self.keyed.partition_point(|e| e.0 < lo);
+            for e in self.keyed[start..].iter().take_while(|e| e.0 <= hi) {
+                let i = e.1 as usize;
+                if (self.points[i] - at).length_squared() <= r2 {
+                    out.push(i);
+                }
+            }
+        };
         for dx in -1..=1 {
             for dy in -1..=1 {
-                for dz in -1..=1 {
-                    let k = key([c[0] + dx, c[1] + dy, c[2] + dz]);
-                    let start = self.keyed.partition_point(|e| e.0 < k);
-                    for e in self.keyed[start..].iter().take_while(|e| e.0 == k) {
-                        let i = e.1 as usize;
-                        if (self.points[i] - at).length_squared() <= r2 {
-                            out.push(i);
-                        }
+                let cell = |dz| key([c[0] + dx, c[1] + dy, c[2] + dz]);
+                let (lo, hi) = (cell(-1), cell(1));
+                if lo <= hi {
+                    near(lo, hi);
+                } else {
+                    for dz in -1..=1 {
+                        near(cell(dz), cell(dz));
                     }
                 }
             }
