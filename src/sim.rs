@@ -197,76 +197,21 @@ impl Simulation {
         self.wall
     }
 
-    /// Adds the sinks `opts` asks for (rerun file/viewer, MCAP). Call before the first step.
+    /// Adds the sinks `opts` asks for (rerun file or viewer, MCAP and the live view, figures;
+    /// `recording::open_sinks`) and the real-time pacing. Call before the first step.
     pub fn record(
         &mut self,
         opts: &crate::recording::RecordOptions,
     ) -> Result<(), crate::recording::RecordError> {
         let every = opts.every_ticks(self.scenario.dt_s)?;
         let rate = crate::recording::RecordRate { every };
-        #[cfg(feature = "rerun")]
-        if opts.rrd.is_some() || opts.spawn || opts.connect.is_some() {
-            let stream = crate::recording::rerun_stream(opts, &self.scenario.name)?;
-            self.add_rerun(stream, opts.danger_shells, rate)?;
-        }
-        #[cfg(not(feature = "rerun"))]
-        if opts.rrd.is_some() || opts.spawn || opts.connect.is_some() {
-            return Err(crate::recording::RecordError::Option(
-                "this build has no rerun support (built without the `rerun` feature)".into(),
-            ));
-        }
-        #[cfg(feature = "mcap")]
-        if opts.mcap.is_some() || opts.foxglove.is_some() {
-            let danger = if opts.danger_shells {
-                self.scenario.planner.obstacle.danger_m
-            } else {
-                0.0
-            };
-            let targets = crate::recording::foxglove::Targets {
-                mcap: opts.mcap.clone(),
-                live: opts.foxglove,
-            };
-            let sink = crate::recording::foxglove::FoxgloveSink::create(
-                &targets,
-                &crate::recording::RunContext::from_scenario(&self.scenario),
-                danger,
-            )?;
-            self.live_addr = sink.live_addr();
-            self.add_sink(sink, rate);
+        for opened in crate::recording::open_sinks(opts, &self.scenario)? {
+            self.live_addr = self.live_addr.or(opened.live_addr);
+            self.app
+                .add_plugins(crate::plugins::SinkPlugin::boxed(opened.sink, rate));
         }
         if opts.realtime {
             self.pace_realtime();
-        }
-        #[cfg(feature = "figures")]
-        if let Some(dir) = &opts.figures {
-            // Fail now, not after the run, when the folder cannot be made.
-            std::fs::create_dir_all(dir).map_err(|e| {
-                crate::recording::RecordError::Option(format!(
-                    "--figures {}: cannot create the folder: {e}",
-                    dir.display()
-                ))
-            })?;
-            let data = crate::figures::FigureData::new(
-                crate::recording::RunContext::from_scenario(&self.scenario),
-            );
-            let options = crate::figures::FigureOptions {
-                size: opts.figure_size,
-                svg: true,
-            };
-            let sink = crate::recording::FigureSink::new(data, dir.clone(), options);
-            self.add_sink(sink, rate);
-        }
-        #[cfg(not(feature = "figures"))]
-        if opts.figures.is_some() {
-            return Err(crate::recording::RecordError::Option(
-                "this build has no figure support (built without the `figures` feature)".into(),
-            ));
-        }
-        #[cfg(not(feature = "mcap"))]
-        if opts.mcap.is_some() || opts.foxglove.is_some() {
-            return Err(crate::recording::RecordError::Option(
-                "this build has no MCAP or live view (built without the `mcap` feature)".into(),
-            ));
         }
         Ok(())
     }
@@ -312,24 +257,7 @@ impl Simulation {
         danger_shells: bool,
         rate: crate::recording::RecordRate,
     ) -> Result<(), crate::recording::RecordError> {
-        use crate::recording::{RerunSink, log_static_scene, send_blueprint};
-        send_blueprint(&stream);
-        let obstacles = crate::resources::ObstacleList(self.scenario.obstacles.clone());
-        let paths: Vec<Vec<glam::DVec3>> = self
-            .scenario
-            .formations
-            .iter()
-            .map(|f| {
-                let n = 64;
-                let t_end = f.path.arrival_time_s();
-                (0..=n)
-                    .map(|k| f.path.sample(t_end * k as f64 / n as f64).position)
-                    .collect()
-            })
-            .collect();
-        let danger = danger_shells.then_some(self.scenario.planner.obstacle.danger_m);
-        log_static_scene(&stream, &obstacles, danger, &paths);
-        let sink = RerunSink::new(stream, &obstacles)?;
+        let sink = crate::recording::rerun_on(stream, &self.scenario, danger_shells)?;
         self.add_sink(sink, rate);
         Ok(())
     }

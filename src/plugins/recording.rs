@@ -23,8 +23,13 @@ pub struct SinkPlugin {
 impl SinkPlugin {
     /// A plugin that will own `sink` and sample every `rate.every` ticks.
     pub fn new(sink: impl Sink, rate: RecordRate) -> Self {
+        Self::boxed(Box::new(sink), rate)
+    }
+
+    /// The same for a sink already boxed (as `recording::open_sinks` gives them).
+    pub fn boxed(sink: Box<dyn Sink>, rate: RecordRate) -> Self {
         Self {
-            sink: Mutex::new(Some(Box::new(sink))),
+            sink: Mutex::new(Some(sink)),
             rate,
         }
     }

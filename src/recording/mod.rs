@@ -7,6 +7,7 @@ mod context;
 mod figures_sink;
 #[cfg(feature = "mcap")]
 pub mod foxglove;
+mod open;
 #[cfg(feature = "rerun")]
 mod rerun_columns;
 #[cfg(feature = "rerun")]
@@ -19,6 +20,9 @@ mod sink;
 pub use context::{FormationInfo, ObstacleInfo, RunContext};
 #[cfg(feature = "figures")]
 pub use figures_sink::FigureSink;
+#[cfg(feature = "rerun")]
+pub use open::rerun_on;
+pub use open::{Opened, open_sinks};
 #[cfg(feature = "rerun")]
 pub use rerun_sink::{RerunSink, log_static_scene, send_blueprint};
 pub use sink::Sink;
