@@ -181,42 +181,47 @@ mod batched {
         }
     }
 
-    /// Every full batch of four; the rest one at a time.
-    #[target_feature(enable = "avx2")]
-    pub fn steps(inputs: &[PlantInput], h: f64, out: &mut Vec<QuadState>) {
+    /// Four vehicles (a short batch repeats its last vehicle in the spare lanes; those
+    /// results are dropped).
+    #[inline(always)]
+    fn four(chunk: &[PlantInput], h: f64, out: &mut Vec<QuadState>) {
         let zero = F64x4::splat(0.0);
-        let mut chunks = inputs.chunks_exact(LANES);
-        for chunk in &mut chunks {
-            let (mut u, mut dist, mut c) =
-                ([[0.0; 5]; LANES], [[0.0; 6]; LANES], [[0.0; 9]; LANES]);
-            let mut rows = [[0.0; 12]; LANES];
+        let (mut u, mut dist, mut c) = ([[0.0; 5]; LANES], [[0.0; 6]; LANES], [[0.0; 9]; LANES]);
+        let mut rows = [[0.0; 12]; LANES];
+        for k in 0..LANES {
+            let v = &chunk[k.min(chunk.len() - 1)];
+            let held = v.held();
+            (u[k], dist[k], c[k]) = (held.u, held.dist, held.c);
+            rows[k] = v.state_array();
+        }
+        let mut held = Held {
+            u: [zero; 5],
+            dist: [zero; 6],
+            c: [zero; 9],
+        };
+        gather(&u, &mut held.u);
+        gather(&dist, &mut held.dist);
+        gather(&c, &mut held.c);
+        let mut s = [zero; 12];
+        gather(&rows, &mut s);
+        let next = rk4(&held, &s, h);
+        for (c, v) in next.iter().enumerate() {
+            let lane = v.store();
             for k in 0..LANES {
-                let held = chunk[k].held();
-                (u[k], dist[k], c[k]) = (held.u, held.dist, held.c);
-                rows[k] = chunk[k].state_array();
-            }
-            let mut held = Held {
-                u: [zero; 5],
-                dist: [zero; 6],
-                c: [zero; 9],
-            };
-            gather(&u, &mut held.u);
-            gather(&dist, &mut held.dist);
-            gather(&c, &mut held.c);
-            let mut s = [zero; 12];
-            gather(&rows, &mut s);
-            let next = rk4(&held, &s, h);
-            for (c, v) in next.iter().enumerate() {
-                let lane = v.store();
-                for k in 0..LANES {
-                    rows[k][c] = lane[k];
-                }
-            }
-            for row in &rows {
-                out.push(to_state(row));
+                rows[k][c] = lane[k];
             }
         }
-        out.extend(chunks.remainder().iter().map(|v| rk4_one(v, h)));
+        for row in &rows[..chunk.len()] {
+            out.push(to_state(row));
+        }
+    }
+
+    /// Every batch of four (the last one possibly short).
+    #[target_feature(enable = "avx2")]
+    pub fn steps(inputs: &[PlantInput], h: f64, out: &mut Vec<QuadState>) {
+        for chunk in inputs.chunks(LANES) {
+            four(chunk, h, out);
+        }
     }
 }
 
