@@ -37,23 +37,47 @@ impl PlantCoeffs {
     }
 }
 
-/// One vehicle's step: its state, the actuation and disturbances held over the step.
+/// One vehicle's step: its state, and the actuation, disturbances and constants held over
+/// the step, flat (what a batch loads into its lanes).
 #[derive(Debug, Clone, Copy)]
 pub struct PlantInput {
-    /// State at the start of the step.
-    pub state: QuadState,
-    /// Actuation the rotors produce.
-    pub actuation: Actuation,
-    /// Translational disturbance [m/s²].
-    pub dist_lin: DVec3,
-    /// Rotational disturbance [rad/s²].
-    pub dist_ang: DVec3,
-    /// The airframe's constants.
-    pub coeffs: PlantCoeffs,
+    state: State<f64>,
+    held: Held<f64>,
+}
+
+impl PlantInput {
+    /// The step of a vehicle in `state` under `actuation`, with translational and rotational
+    /// disturbances [m/s², rad/s²], for an airframe with constants `coeffs`.
+    pub fn new(
+        state: &QuadState,
+        actuation: &Actuation,
+        dist_lin: DVec3,
+        dist_ang: DVec3,
+        coeffs: &PlantCoeffs,
+    ) -> Self {
+        let s = state;
+        let mut flat = [0.0; 12];
+        for (j, v) in [s.position, s.velocity, s.attitude, s.rates]
+            .iter()
+            .enumerate()
+        {
+            flat[3 * j..3 * j + 3].copy_from_slice(&v.to_array());
+        }
+        let u = actuation;
+        let (l, a) = (dist_lin, dist_ang);
+        Self {
+            state: flat,
+            held: Held {
+                u: [u.u1_n, u.u2_n, u.u3_n, u.u4_nm, u.omega_r_radps],
+                dist: [l.x, l.y, l.z, a.x, a.y, a.z],
+                c: coeffs.0,
+            },
+        }
+    }
 }
 
 /// What is held over a step: U1..U4, Ωr; the six disturbance components; the constants.
-#[derive(Clone, Copy)]
+#[derive(Debug, Clone, Copy)]
 struct Held<V> {
     u: [V; 5],
     dist: [V; 6],
@@ -62,30 +86,6 @@ struct Held<V> {
 
 /// Position, velocity, attitude, rates (x, y, z each).
 type State<V> = [V; 12];
-
-impl PlantInput {
-    fn state_array(&self) -> State<f64> {
-        let s = &self.state;
-        let mut out = [0.0; 12];
-        for (j, v) in [s.position, s.velocity, s.attitude, s.rates]
-            .iter()
-            .enumerate()
-        {
-            out[3 * j..3 * j + 3].copy_from_slice(&v.to_array());
-        }
-        out
-    }
-
-    fn held(&self) -> Held<f64> {
-        let u = &self.actuation;
-        let (l, a) = (self.dist_lin, self.dist_ang);
-        Held {
-            u: [u.u1_n, u.u2_n, u.u3_n, u.u4_nm, u.omega_r_radps],
-            dist: [l.x, l.y, l.z, a.x, a.y, a.z],
-            c: self.coeffs.0,
-        }
-    }
-}
 
 /// The state from its array.
 fn to_state(x: &State<f64>) -> QuadState {
@@ -155,12 +155,12 @@ fn rk4<V: Lane>(held: &Held<V>, s: &State<V>, h: f64) -> State<V> {
 
 /// One vehicle's state derivative.
 pub fn derivative_one(v: &PlantInput) -> QuadState {
-    to_state(&derivative(&v.held(), &v.state_array()))
+    to_state(&derivative(&v.held, &v.state))
 }
 
 /// One vehicle's step (the `f64` path).
 pub fn rk4_one(v: &PlantInput, h: f64) -> QuadState {
-    to_state(&rk4(&v.held(), &v.state_array(), h))
+    to_state(&rk4(&v.held, &v.state, h))
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -190,9 +190,8 @@ mod batched {
         let mut rows = [[0.0; 12]; LANES];
         for k in 0..LANES {
             let v = &chunk[k.min(chunk.len() - 1)];
-            let held = v.held();
-            (u[k], dist[k], c[k]) = (held.u, held.dist, held.c);
-            rows[k] = v.state_array();
+            (u[k], dist[k], c[k]) = (v.held.u, v.held.dist, v.held.c);
+            rows[k] = v.state;
         }
         let mut held = Held {
             u: [zero; 5],
@@ -250,7 +249,10 @@ mod tests {
         (frame, light)
     }
 
-    fn inputs(n: usize) -> Vec<PlantInput> {
+    /// (state, actuation, linear and angular disturbance, frame index: 0 default, 1 light).
+    type Raw = (QuadState, Actuation, DVec3, DVec3, usize);
+
+    fn raw(n: usize) -> Vec<Raw> {
         let (frame, light) = frames();
         (0..n)
             .map(|k| {
@@ -263,19 +265,30 @@ mod tests {
                     w - 4.0,
                     w + 2.0 * (x * 0.9).sin(),
                 ];
-                PlantInput {
-                    state: QuadState {
-                        position: DVec3::new(x, -2.0 * x, 3.0 + x.sin()),
-                        velocity: DVec3::new((x * 0.7).cos(), 0.3 * x.sin(), -0.2),
-                        attitude: DVec3::new(0.3 * x.sin(), -0.2 * (x * 1.3).cos(), 0.05 * x),
-                        rates: DVec3::new(0.5 * (x * 2.1).sin(), -0.4, 0.1 * x.cos()),
-                    },
-                    actuation: actuation_from_rotor_speeds(f, omega),
-                    dist_lin: DVec3::new(0.1 * x.sin(), -0.05, 0.02 * x),
-                    dist_ang: DVec3::new(0.0, 0.01 * x.cos(), -0.003),
-                    coeffs: PlantCoeffs::of(f),
-                }
+                let state = QuadState {
+                    position: DVec3::new(x, -2.0 * x, 3.0 + x.sin()),
+                    velocity: DVec3::new((x * 0.7).cos(), 0.3 * x.sin(), -0.2),
+                    attitude: DVec3::new(0.3 * x.sin(), -0.2 * (x * 1.3).cos(), 0.05 * x),
+                    rates: DVec3::new(0.5 * (x * 2.1).sin(), -0.4, 0.1 * x.cos()),
+                };
+                let dl = DVec3::new(0.1 * x.sin(), -0.05, 0.02 * x);
+                let da = DVec3::new(0.0, 0.01 * x.cos(), -0.003);
+                (
+                    state,
+                    actuation_from_rotor_speeds(f, omega),
+                    dl,
+                    da,
+                    (k % 3 == 0) as usize,
+                )
             })
+            .collect()
+    }
+
+    fn inputs(raw: &[Raw]) -> Vec<PlantInput> {
+        let (frame, light) = frames();
+        let coeffs = [PlantCoeffs::of(&frame), PlantCoeffs::of(&light)];
+        raw.iter()
+            .map(|(s, u, dl, da, f)| PlantInput::new(s, u, *dl, *da, &coeffs[*f]))
             .collect()
     }
 
@@ -287,27 +300,28 @@ mod tests {
     fn batched_steps_equal_single_steps_bit_for_bit() {
         let (frame, light) = frames();
         for n in [1, 3, 4, 5, 8, 13, 64] {
-            let v = inputs(n);
+            let r = raw(n);
+            let v = inputs(&r);
             let mut out = Vec::new();
             rk4_step_batch(&v, 0.002, &mut out);
             assert_eq!(out.len(), n);
-            for (k, (i, got)) in v.iter().zip(&out).enumerate() {
-                let f = if k % 3 == 0 { &light } else { &frame };
-                let want = rk4_step(f, &i.state, &i.actuation, i.dist_lin, i.dist_ang, 0.002);
+            for (k, ((s, u, dl, da, f), got)) in r.iter().zip(&out).enumerate() {
+                let f = [&frame, &light][*f];
+                let want = rk4_step(f, s, u, *dl, *da, 0.002);
                 assert_eq!(bits(got), bits(&want), "n {n}, vehicle {k}");
-                assert_eq!(bits(&rk4_one(i, 0.002)), bits(&want));
+                assert_eq!(bits(&rk4_one(&v[k], 0.002)), bits(&want));
             }
         }
     }
 
     #[test]
     fn non_finite_lanes_stay_in_their_lane() {
-        let mut v = inputs(8);
-        v[1].state.attitude.x = f64::NAN;
-        v[6].state.rates.y = f64::INFINITY;
+        let mut r = raw(8);
+        r[1].0.attitude.x = f64::NAN;
+        r[6].0.rates.y = f64::INFINITY;
         let mut out = Vec::new();
-        rk4_step_batch(&v, 0.002, &mut out);
-        let clean = inputs(8);
+        rk4_step_batch(&inputs(&r), 0.002, &mut out);
+        let clean = inputs(&raw(8));
         for k in [0, 2, 3, 4, 5, 7] {
             assert_eq!(bits(&out[k]), bits(&rk4_one(&clean[k], 0.002)), "{k}");
         }

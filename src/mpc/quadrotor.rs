@@ -180,13 +180,8 @@ fn plant_input(
     dist_lin: DVec3,
     dist_ang: DVec3,
 ) -> super::plant_batch::PlantInput {
-    super::plant_batch::PlantInput {
-        state: *s,
-        actuation: *u,
-        dist_lin,
-        dist_ang,
-        coeffs: super::plant_batch::PlantCoeffs::of(frame),
-    }
+    let coeffs = super::plant_batch::PlantCoeffs::of(frame);
+    super::plant_batch::PlantInput::new(s, u, dist_lin, dist_ang, &coeffs)
 }
 
 /// Time derivative of the state under the held actuation and an additive acceleration

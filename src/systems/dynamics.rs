@@ -63,17 +63,10 @@ pub fn integrate_rigid_bodies(
     }
     let PlantScratch { inputs, states } = &mut *scratch;
     inputs.clear();
-    inputs.extend(
-        vehicles
-            .iter()
-            .map(|(params, speeds, dist, body)| PlantInput {
-                state: body.0,
-                actuation: speeds.actuation,
-                dist_lin: dist.linear_mps2,
-                dist_ang: dist.angular_radps2,
-                coeffs: PlantCoeffs::of(&params.0),
-            }),
-    );
+    inputs.extend(vehicles.iter().map(|(params, speeds, dist, body)| {
+        let (u, c) = (&speeds.actuation, &PlantCoeffs::of(&params.0));
+        PlantInput::new(&body.0, u, dist.linear_mps2, dist.angular_radps2, c)
+    }));
     rk4_step_batch(inputs, h, states);
     // Same query, same order: nothing was spawned or removed in between.
     for ((_, _, _, mut body), next) in vehicles.iter_mut().zip(states.iter()) {
