@@ -243,7 +243,7 @@ mod tests {
 
     fn frames() -> (Airframe, Airframe) {
         let frame = Airframe::default();
-        let mut light = frame.clone();
+        let mut light = frame;
         light.mass_kg = 0.5;
         light.inertia_kgm2 *= 0.7;
         (frame, light)

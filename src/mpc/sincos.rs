@@ -11,8 +11,7 @@
 
 use super::lanes::Lane;
 
-/// 2/π.
-const FRAC_2_PI: f64 = 0.636_619_772_367_581_4;
+use std::f64::consts::FRAC_2_PI;
 /// π/2 = P1 + P2 + P3 (P1, P2: 33 significant bits).
 const PIO2_1: f64 = 1.570_796_326_734_125_6;
 const PIO2_2: f64 = 6.077_100_506_303_966e-11;
@@ -93,18 +92,7 @@ mod tests {
         println!("worst ulps: sin {} cos {}", worst.0, worst.1);
         // Relative error away from zeros (near a zero of sin the ulp is tiny, so only the
         // absolute bound above applies there).
-        for x in [
-            0.1,
-            0.5,
-            0.785_398_1,
-            1.0,
-            2.0,
-            3.0,
-            -1.3,
-            5.5,
-            100.0,
-            -1234.5,
-        ] {
+        for x in [0.1, 0.5, 0.78, 1.0, 2.0, 3.0, -1.3, 5.5, 100.0, -1234.5] {
             let (s, c) = sin_cos(x);
             let (es, ec) = f64::sin_cos(x);
             assert!(ulps(s, es) <= 2.0 && ulps(c, ec) <= 2.0, "{x}");

@@ -26,13 +26,15 @@ impl Opened {
     }
 }
 
+/// Opens one kind of sink if `opts` asks for it.
+type Opener = fn(&RecordOptions, &ValidScenario) -> Result<Option<Opened>, RecordError>;
+
 /// Every sink `opts` asks for, in the order they are finished; the first error stops.
 pub fn open_sinks(
     opts: &RecordOptions,
     scenario: &ValidScenario,
 ) -> Result<Vec<Opened>, RecordError> {
-    let openers: [fn(&RecordOptions, &ValidScenario) -> Result<Option<Opened>, RecordError>; 3] =
-        [rerun, foxglove, figures];
+    let openers: [Opener; 3] = [rerun, foxglove, figures];
     let mut out = Vec::new();
     for open in openers {
         out.extend(open(opts, scenario)?);

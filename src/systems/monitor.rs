@@ -51,6 +51,7 @@ pub fn index_positions(
 /// last attitude tick (every pair that can close to contact before the next one), or, when
 /// there are none valid (first ticks, the swarm changed, extreme speeds, or
 /// `exhaustive_contacts`), on a grid of contact-distance cells over every vehicle.
+#[allow(clippy::too_many_arguments, reason = "one resource per input")]
 pub fn detect_collisions(
     config: Res<CollisionConfig>,
     obstacles: Res<ObstacleList>,
