@@ -188,13 +188,19 @@ fn contacts_and_events_reach_the_mcap_as_foxglove_logs() {
         "leader_loss.mcap",
     );
     let logs = mcap_events(&path);
-    println!("{logs:?}");
-    assert_eq!(logs.len(), s.events.len());
-    for ((level, text, t), e) in logs.iter().zip(&s.events) {
-        assert_eq!(*level, 2, "info");
+    // Info: the run's events; warnings: plans that relaxed rows (no contacts here).
+    let (info, warnings): (Vec<_>, Vec<_>) = logs.iter().partition(|l| l.0 == 2);
+    println!("{info:?}\n{} slack warnings", warnings.len());
+    assert_eq!(info.len(), s.events.len());
+    for ((_, text, t), e) in info.iter().zip(&s.events) {
         assert_eq!(*text, format!("{}: {}, {}", e.what, e.who, e.detail));
         assert!((t - e.time_s).abs() < 1e-9, "{t} vs {}", e.time_s);
     }
+    assert!(
+        warnings
+            .iter()
+            .all(|w| w.0 == 3 && w.1.starts_with("slack: vehicle "))
+    );
     let _ = std::fs::remove_dir_all(path.parent().unwrap());
 }
 
@@ -218,4 +224,58 @@ fn contacts_and_events_reach_rerun_as_text_logs() {
         s.collisions.vehicle_vehicle
     );
     assert!(!rows.contains_key("/events/swarm"), "no fault, no event");
+}
+
+/// Every slack message a user system saw.
+#[derive(Resource, Default)]
+struct SlackSeen(Vec<quadswarm::resources::SlackUsed>);
+
+fn collect_slack(
+    mut used: MessageReader<quadswarm::resources::SlackUsed>,
+    mut seen: ResMut<SlackSeen>,
+) {
+    seen.0.extend(used.read().copied());
+}
+
+#[test]
+fn relaxed_plans_are_slack_used_messages_on_planner_ticks() {
+    let v = common::scenario_file("crossing.toml");
+    let mut sim = Simulation::with_plugins(&v, &SimOptions::default(), |app| {
+        app.init_resource::<SlackSeen>()
+            .add_systems(SimStep, collect_slack.in_set(SimSystems::Last));
+    })
+    .unwrap();
+    sim.run(None, |_, _| {});
+    let seen = sim.world().resource::<SlackSeen>().0.clone();
+    let s = sim.summary();
+    println!("{} messages; summary slack {:?}", seen.len(), s.slack);
+    let limit = quadswarm::resources::SLACK_REPORTED_M;
+    assert!(
+        s.slack.max_m > limit,
+        "the crossing relaxes rows: {:?}",
+        s.slack
+    );
+    assert!(!seen.is_empty());
+    let planner_period_s = v.rates.planner_every as f64 * v.dt_s;
+    let mut largest = 0.0f64;
+    for w in seen.windows(2) {
+        assert!(
+            w[0].time_s < w[1].time_s || w[0].vehicle < w[1].vehicle,
+            "{w:?}"
+        );
+    }
+    for m in &seen {
+        assert!(m.slack_m.iter().any(|x| *x > limit), "{m:?}");
+        let ticks = m.time_s / planner_period_s;
+        assert!(
+            (ticks - ticks.round()).abs() < 1e-9,
+            "{m:?} not on a planner tick"
+        );
+        largest = m.slack_m.iter().fold(largest, |a, b| a.max(*b));
+    }
+    assert!(
+        (largest - s.slack.max_m).abs() < 1e-12,
+        "{largest} vs {:?}",
+        s.slack
+    );
 }

@@ -8,10 +8,12 @@ use crate::mpc::planner::PlannerTerm;
 use crate::mpc::planner::terms::{
     AccelerationEffort, LeaderTracking, ObstacleAvoidance, SlotTracking, VehicleAvoidance,
 };
-use crate::resources::{PlanExchange, PlannerTermRegistry, PlannerTerms};
+use crate::resources::{PlanExchange, PlannerTermRegistry, PlannerTerms, SlackUsed};
+use crate::systems::events::update_messages;
 use crate::systems::exchange::publish_plan_board;
 use crate::systems::planner::plan_trajectories;
 use crate::systems::reference::{reference_from_path, reference_from_plan};
+use crate::systems::slack::report_slack;
 
 /// The paper's terms, in their order: leader tracking, slot tracking, acceleration effort,
 /// obstacle avoidance, vehicle avoidance.
@@ -25,8 +27,8 @@ pub fn builtin_terms() -> Vec<Box<dyn PlannerTerm>> {
     ]
 }
 
-/// Plan exchange in `Prepare`, the planner in `Plan`, and the plan as the position MPC's
-/// reference. Needs the [`PlannerConfig`](crate::resources::PlannerConfig) resource.
+/// Plan exchange in `Prepare`, the planner in `Plan` (with its relaxed rows as `SlackUsed`
+/// messages), and the plan as the position MPC's reference. Needs the [`PlannerConfig`](crate::resources::PlannerConfig) resource.
 pub struct PlannerPlugin;
 
 impl Plugin for PlannerPlugin {
@@ -37,7 +39,17 @@ impl Plugin for PlannerPlugin {
         app.init_resource::<PlannerTermRegistry>()
             .init_resource::<PlanExchange>()
             .add_systems(SimStep, publish_plan_board.in_set(SimSystems::Prepare))
-            .add_systems(SimStep, plan_trajectories.in_set(SimSystems::Plan))
+            .init_resource::<Messages<SlackUsed>>()
+            .add_systems(
+                SimStep,
+                (plan_trajectories, report_slack)
+                    .chain()
+                    .in_set(SimSystems::Plan),
+            )
+            .add_systems(
+                SimStep,
+                update_messages::<SlackUsed>.in_set(SimSystems::First),
+            )
             .add_systems(
                 SimStep,
                 reference_from_plan.in_set(PositionControlSystems::Reference),

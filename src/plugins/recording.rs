@@ -9,7 +9,7 @@ use bevy_ecs::prelude::*;
 
 use super::schedule::{SimStep, SimSystems};
 use crate::recording::{RecordRate, Sink};
-use crate::resources::{CollisionStarted, SwarmEvent};
+use crate::resources::{CollisionStarted, SlackUsed, SwarmEvent};
 use crate::systems::record::{Sinks, record_sample};
 
 /// Records to a sink (MCAP and live view, rerun, figures, or one of one's own) at the record
@@ -46,6 +46,7 @@ impl Plugin for SinkPlugin {
             // The recorder reads these even when no plugin writes them.
             world.init_resource::<Messages<SwarmEvent>>();
             world.init_resource::<Messages<CollisionStarted>>();
+            world.init_resource::<Messages<SlackUsed>>();
         }
         if let Some(sink) = sink {
             world.resource_mut::<Sinks>().0.push(sink);

@@ -239,7 +239,7 @@ impl Logger {
         self.strips(&rec, s, trail_now);
         self.distances(s, per_vehicle, (min_clear, min_near, max_form));
         formation_links(&mut self.columns, s);
-        self.planner_series(&rec, s);
+        self.planner_series(s);
         self.events(&rec, s);
     }
 
@@ -351,7 +351,7 @@ impl Logger {
     }
 
     /// Mean solve time since the last sample, fallbacks, and the terms' costs.
-    fn planner_series(&mut self, rec: &RecordingStream, s: &Sample) {
+    fn planner_series(&mut self, s: &Sample) {
         let (solves, total_s, fallbacks) = s.planner;
         let (s0, t0, _) = self.planner_seen;
         let (c, t) = (&mut self.columns, s.t_s);
@@ -365,16 +365,6 @@ impl Logger {
             for (kind, v) in crate::components::RowKind::NAMES.iter().zip(slack) {
                 let path = format!("plots/planner/slack_m/{kind}");
                 self.columns.scalars(&path, s.t_s, &[*v]);
-            }
-            if slack[0] > 0.01 {
-                let _ = rec.log(
-                    "events/slack",
-                    &rerun::TextLog::new(format!(
-                        "planner relaxed vehicle-separation rows by up to {:.3} m",
-                        slack[0]
-                    ))
-                    .with_level(rerun::TextLogLevel::WARN),
-                );
             }
         }
         if let Some(sums) = &s.term_cost_sums {
@@ -392,14 +382,22 @@ impl Logger {
     }
 
     /// A warning line whenever the contact counts grew.
-    /// The run's events (`events/swarm`) and each contact that began (`events/contacts`,
-    /// with the totals so far) since the last sample, as text logs.
+    /// The run's events (`events/swarm`), each contact that began (`events/contacts`, with
+    /// the totals so far) and each plan that relaxed its rows by more than 1 cm
+    /// (`events/slack`) since the last sample, as text logs.
     fn events(&self, rec: &RecordingStream, s: &Sample) {
         for e in &s.new_events {
             let text = format!("t = {:.3} s: {}: {}, {}", e.time_s, e.what, e.who, e.detail);
             let _ = rec.log(
                 "events/swarm",
                 &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::INFO),
+            );
+        }
+        for used in &s.new_slack {
+            let text = format!("t = {:.3} s: {}", used.time_s, used.describe());
+            let _ = rec.log(
+                "events/slack",
+                &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::WARN),
             );
         }
         let c = s.contacts;

@@ -92,4 +92,6 @@ pub struct Sample {
     pub new_events: Vec<Event>,
     /// The contacts that began since the last sample.
     pub new_contacts: Vec<crate::resources::CollisionStarted>,
+    /// The plans made since the last sample that relaxed rows by more than 1 cm.
+    pub new_slack: Vec<crate::resources::SlackUsed>,
 }

@@ -185,3 +185,38 @@ impl CollisionStarted {
         }
     }
 }
+
+/// Slack above which a plan's relaxed rows are reported as [`SlackUsed`] [m] (the recordings'
+/// slack warning).
+pub const SLACK_REPORTED_M: f64 = 0.01;
+
+/// A vehicle's new plan relaxed some of its soft rows by more than [`SLACK_REPORTED_M`]:
+/// written by `report_slack` on planner ticks, read by the recorder (the Foxglove `/events`
+/// warnings).
+#[derive(Message, Debug, Clone, Copy, PartialEq)]
+pub struct SlackUsed {
+    /// When the plan was made [s].
+    pub time_s: f64,
+    /// Vehicle id.
+    pub vehicle: u32,
+    /// The plan's largest violation per kind of row (vehicle, obstacle, ground, other) [m].
+    pub slack_m: [f64; 4],
+}
+
+impl SlackUsed {
+    /// The relaxation in words ("vehicle 3 relaxed its rows by vehicle 0.021 m, ground 0.012 m").
+    pub fn describe(&self) -> String {
+        let kinds = ["vehicle", "obstacle", "ground", "other"];
+        let parts: Vec<String> = kinds
+            .iter()
+            .zip(self.slack_m)
+            .filter(|(_, s)| *s > SLACK_REPORTED_M)
+            .map(|(k, s)| format!("{k} {s:.3} m"))
+            .collect();
+        format!(
+            "vehicle {} relaxed its rows by {}",
+            self.vehicle,
+            parts.join(", ")
+        )
+    }
+}

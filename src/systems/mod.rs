@@ -27,3 +27,4 @@ pub mod pace;
 pub mod planner;
 pub mod record;
 pub mod reference;
+pub mod slack;

@@ -14,7 +14,8 @@ use crate::components::{
 use crate::recording::sample::{PlanSnapshot, Sample, VehicleSnapshot};
 use crate::recording::{PlanTicks, RecordRate, Sink, sample_time_ns};
 use crate::resources::{
-    CollisionStarted, ContactTotals, PlannerTerms, Separation, SimClock, SwarmEvent, SwarmIndex,
+    CollisionStarted, ContactTotals, PlannerTerms, Separation, SimClock, SlackUsed, SwarmEvent,
+    SwarmIndex,
 };
 
 /// The sinks, in the order they were added; [`crate::sim::Simulation::finish`] finishes them.
@@ -35,6 +36,14 @@ type VehicleRow<'a> = (
     Option<&'a PlannerStats>,
 );
 
+/// The run's messages the recorder reads every tick.
+#[derive(bevy_ecs::system::SystemParam)]
+pub struct RunMessages<'w, 's> {
+    events: MessageReader<'w, 's, SwarmEvent>,
+    contacts: MessageReader<'w, 's, CollisionStarted>,
+    slack: MessageReader<'w, 's, SlackUsed>,
+}
+
 /// What the system remembers between samples.
 #[derive(Default)]
 pub struct SampleSeen {
@@ -44,6 +53,8 @@ pub struct SampleSeen {
     events: Vec<crate::resources::Event>,
     /// The contacts that began since the last sample.
     contacts: Vec<CollisionStarted>,
+    /// The relaxed plans since the last sample.
+    slack: Vec<SlackUsed>,
 }
 
 /// The planner's totals over the swarm: solves, their wall time [s], fallbacks.
@@ -136,14 +147,16 @@ pub fn record_sample(
     separation: Res<Separation>,
     contacts: Option<Res<ContactTotals>>,
     terms: Option<Res<PlannerTerms>>,
-    (mut events, mut started): (MessageReader<SwarmEvent>, MessageReader<CollisionStarted>),
+    mut messages: RunMessages,
     vehicles: Query<VehicleRow>,
     formations: Query<&Formation>,
     mut seen: Local<SampleSeen>,
 ) {
     let seen = &mut *seen;
-    seen.events.extend(events.read().map(SwarmEvent::record));
-    seen.contacts.extend(started.read().copied());
+    seen.events
+        .extend(messages.events.read().map(SwarmEvent::record));
+    seen.contacts.extend(messages.contacts.read().copied());
+    seen.slack.extend(messages.slack.read().copied());
     if !rate.is_sample_tick(&clock) {
         return;
     }
@@ -180,6 +193,7 @@ pub fn record_sample(
     });
     let new_events = std::mem::take(&mut seen.events);
     let new_contacts = std::mem::take(&mut seen.contacts);
+    let new_slack = std::mem::take(&mut seen.slack);
     let contacts = contacts.map_or((0, 0), |c| (c.vehicle_contacts, c.obstacle_contacts));
     let sample = Arc::new(Sample {
         ns,
@@ -194,6 +208,7 @@ pub fn record_sample(
         contacts,
         new_events,
         new_contacts,
+        new_slack,
     });
     for sink in &mut sinks.0 {
         sink.write(&sample);

@@ -299,12 +299,13 @@ impl Writer {
     }
 
     /// `/events`: the run's events (info), each contact that began (warning) since the last
-    /// sample, stamped with their own time and logged at the sample's; and a planner tick
-    /// whose plans relaxed a vehicle-separation row by more than 1 cm (warning).
+    /// sample, and each new plan that relaxed its rows by more than 1 cm (warning), stamped
+    /// with their own time and logged at the sample's.
     fn log_events(&mut self, sample: &Sample) {
-        // Same threshold as rerun's `events/slack`.
-        let slack = sample.slack_m.map_or(0.0, |s| s[0]).max(0.0);
-        if sample.new_events.is_empty() && sample.new_contacts.is_empty() && slack <= 0.01 {
+        if sample.new_events.is_empty()
+            && sample.new_contacts.is_empty()
+            && sample.new_slack.is_empty()
+        {
             return;
         }
         let ctx = &self.ctx;
@@ -328,9 +329,9 @@ impl Writer {
             let text = format!("contact: {}", c.describe());
             channel.log_with_time(&log(Level::Warning, c.time_s, text), sample.ns);
         }
-        if slack > 0.01 {
-            let text = format!("planner relaxed vehicle-separation rows by up to {slack:.3} m");
-            channel.log_with_time(&log(Level::Warning, sample.t_s, text), sample.ns);
+        for s in &sample.new_slack {
+            let text = format!("slack: {}", s.describe());
+            channel.log_with_time(&log(Level::Warning, s.time_s, text), sample.ns);
         }
     }
 
