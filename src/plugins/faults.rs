@@ -5,7 +5,7 @@ use bevy_ecs::prelude::*;
 
 use super::schedule::{SimStep, SimSystems};
 use crate::resources::{SwarmEvent, every};
-use crate::systems::events::{log_events, update_messages};
+use crate::systems::events::log_events;
 use crate::systems::faults::{
     apply_faults, apply_wind, ground_lost_vehicles, inject_solver_failures,
 };
@@ -50,10 +50,6 @@ impl Plugin for FaultsPlugin {
             )
                 .chain()
                 .in_set(SimSystems::Monitor),
-        )
-        .add_systems(
-            SimStep,
-            update_messages::<SwarmEvent>.in_set(SimSystems::First),
         );
     }
 }

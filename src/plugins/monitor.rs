@@ -8,7 +8,6 @@ use crate::resources::{
     CollisionStarted, ContactMetrics, ContactTotals, FlightMetrics, LastAttitudeTick, Separation,
     SwarmIndex, every,
 };
-use crate::systems::events::update_messages;
 use crate::systems::monitor::{
     count_contacts, detect_collisions, index_positions, measure_separation, sample_flight_metrics,
 };
@@ -37,10 +36,6 @@ impl Plugin for CollisionMonitorPlugin {
             )
                 .chain()
                 .in_set(SimSystems::Monitor),
-        )
-        .add_systems(
-            SimStep,
-            update_messages::<CollisionStarted>.in_set(SimSystems::First),
         );
     }
 }

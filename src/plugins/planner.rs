@@ -9,7 +9,6 @@ use crate::mpc::planner::terms::{
     AccelerationEffort, LeaderTracking, ObstacleAvoidance, SlotTracking, VehicleAvoidance,
 };
 use crate::resources::{PlanExchange, PlannerTermRegistry, PlannerTerms, SlackUsed};
-use crate::systems::events::update_messages;
 use crate::systems::exchange::publish_plan_board;
 use crate::systems::planner::plan_trajectories;
 use crate::systems::reference::{reference_from_path, reference_from_plan};
@@ -45,10 +44,6 @@ impl Plugin for PlannerPlugin {
                 (plan_trajectories, report_slack)
                     .chain()
                     .in_set(SimSystems::Plan),
-            )
-            .add_systems(
-                SimStep,
-                update_messages::<SlackUsed>.in_set(SimSystems::First),
             )
             .add_systems(
                 SimStep,

@@ -6,6 +6,7 @@ use bevy_ecs::schedule::{LogLevel, ScheduleBuildSettings, ScheduleLabel, SingleT
 
 use crate::resources::{SimClock, SimRates, every};
 use crate::systems::clock::advance_clock;
+use crate::systems::events::rotate_run_messages;
 
 /// The schedule every simulation system runs in.
 #[derive(ScheduleLabel, Debug, Clone, PartialEq, Eq, Hash)]
@@ -103,7 +104,8 @@ impl Plugin for SimSchedulePlugin {
                     .chain()
                     .in_set(SimSystems::PositionControl),
             )
-            .add_systems(SimStep, advance_clock.in_set(SimSystems::Last));
+            .add_systems(SimStep, advance_clock.in_set(SimSystems::Last))
+            .add_systems(SimStep, rotate_run_messages.in_set(SimSystems::First));
         app.main_mut().update_schedule = Some(SimStep.intern());
     }
 }

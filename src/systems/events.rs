@@ -3,14 +3,34 @@
 
 use bevy_ecs::prelude::*;
 
-use crate::resources::{EventLog, SwarmEvent};
+use crate::resources::{CollisionStarted, EventLog, SlackUsed, SwarmEvent};
 
 /// Appends this tick's events to the [`EventLog`], in the order they were written.
 pub fn log_events(mut events: MessageReader<SwarmEvent>, mut log: ResMut<EventLog>) {
     log.0.extend(events.read().map(SwarmEvent::record));
 }
 
-/// Rotates a message type's buffers once a tick, before any writer (what bevy's
+/// Rotates the buffers of the run's own messages once a tick, first (one system for the
+/// three kinds: a system run costs more than the rotation). A plugin that leaves one out
+/// (no faults, no monitor, no planner) has no buffer to rotate.
+pub fn rotate_run_messages(
+    events: Option<ResMut<Messages<SwarmEvent>>>,
+    contacts: Option<ResMut<Messages<CollisionStarted>>>,
+    slack: Option<ResMut<Messages<SlackUsed>>>,
+) {
+    if let Some(mut m) = events {
+        m.update();
+    }
+    if let Some(mut m) = contacts {
+        m.update();
+    }
+    if let Some(mut m) = slack {
+        m.update();
+    }
+}
+
+/// Rotates a message type's buffers once a tick, before any writer; for a user's own
+/// message type, add it to `SimSystems::First` (what bevy's
 /// `message_update_system` does in an app's `First` schedule): a message is readable on the
 /// tick it was written and the next, so readers in any set (`Last` included) see it once.
 pub fn update_messages<M: Message>(mut messages: ResMut<Messages<M>>) {
