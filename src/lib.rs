@@ -43,7 +43,8 @@ pub mod prelude {
         AppPlannerTermsExt, CostTermPlugin, SimStep, SimSystems, SimulationPlugins,
     };
     pub use crate::resources::{
-        Event, EventLog, ObstacleList, Parallelism, PlannerTerms, SimClock, SimRates,
+        CollisionStarted, ContactWith, Event, EventLog, ObstacleList, Parallelism, PlannerTerms,
+        SimClock, SimRates, SlackUsed, SwarmEvent, SwarmEventKind,
     };
     pub use crate::scenario::{Scenario, ScenarioError, ValidScenario};
     pub use crate::sim::{SimOptions, Simulation};
