@@ -89,14 +89,12 @@ pub fn detect_collisions(
         grid.rebuild(points.iter().copied(), contact);
         grid.for_each_pair(contact, visit);
     }
-    for (a, b) in new_contacts(&mut touching, &mut m.touching_pairs) {
-        let with = ContactWith::Vehicle(b);
-        started.write(CollisionStarted {
-            time_s,
-            vehicle: a,
-            with,
-        });
-    }
+    let began = new_contacts(&mut touching, &mut m.touching_pairs);
+    started.write_batch(began.into_iter().map(|(a, b)| CollisionStarted {
+        time_s,
+        vehicle: a,
+        with: ContactWith::Vehicle(b),
+    }));
 
     obstacle_contacts(
         &index,
@@ -106,14 +104,12 @@ pub fn detect_collisions(
         m,
         &mut touching,
     );
-    for (v, k) in new_contacts(&mut touching, &mut m.touching_obstacles) {
-        let with = ContactWith::Obstacle(k);
-        started.write(CollisionStarted {
-            time_s,
-            vehicle: v,
-            with,
-        });
-    }
+    let began = new_contacts(&mut touching, &mut m.touching_obstacles);
+    started.write_batch(began.into_iter().map(|(v, k)| CollisionStarted {
+        time_s,
+        vehicle: v,
+        with: ContactWith::Obstacle(k),
+    }));
 }
 
 /// Counts the contacts that began this tick into the [`ContactTotals`].
