@@ -22,6 +22,7 @@ pub mod scenario;
 pub mod signals;
 pub mod sim;
 pub mod spatial;
+pub mod spatial_skin;
 pub mod stats;
 pub mod summary;
 pub mod sweep;

@@ -114,8 +114,9 @@ pub struct LastAttitudeTick {
     pub near_obstacles: Vec<u32>,
     /// Offsets into `near_obstacles`, one more than points.
     pub near_offsets: Vec<u32>,
-    /// Grid over the obstacle centres (built on first use).
-    pub obstacle_grid: Option<SpatialGrid>,
+    /// The near-obstacle lists with a skin, reused while the vehicles stay near where they
+    /// were built.
+    pub obstacle_skin: crate::spatial_skin::ObstacleSkin,
 }
 
 /// Formation error, tilt, non-finite states and goal arrival over the run.

@@ -181,33 +181,26 @@ fn new_contacts(now: &mut Vec<(u32, u32)>, before: &mut Vec<(u32, u32)>) -> Vec<
 }
 
 /// The obstacles within the monitor range of each point (CSR: `near_offsets` into
-/// `near_obstacles`), for the contact checks until the next attitude tick.
+/// `near_obstacles`), for the contact checks until the next attitude tick: from the skin
+/// lists (`spatial_skin`), filtered by the exact range.
 fn index_near_obstacles(
     m: &mut LastAttitudeTick,
     obstacles: &[crate::mpc::planner::SphereObstacle],
-    points: &[glam::DVec3],
-    near: &mut Vec<usize>,
+    index: &SwarmIndex,
 ) {
-    let max_r = obstacles.iter().map(|o| o.radius).fold(0.0, f64::max);
-    let reach = max_r + MONITOR_RANGE_M;
-    let og = m.obstacle_grid.get_or_insert_with(|| {
-        let mut g = crate::spatial::SpatialGrid::default();
-        g.rebuild(obstacles.iter().map(|o| o.center), reach);
-        g
-    });
-    m.near_obstacles.clear();
-    m.near_offsets.clear();
-    m.near_offsets.push(0);
-    for p in points {
-        og.query(*p, reach, near);
-        for &k in near.iter() {
-            let o = &obstacles[k];
-            if (*p - o.center).length() - o.radius < MONITOR_RANGE_M {
-                m.near_obstacles.push(k as u32);
-            }
-        }
-        m.near_offsets.push(m.near_obstacles.len() as u32);
-    }
+    let LastAttitudeTick {
+        near_obstacles,
+        near_offsets,
+        obstacle_skin,
+        ..
+    } = m;
+    obstacle_skin.near(
+        obstacles,
+        &index.ids,
+        &index.points,
+        MONITOR_RANGE_M,
+        (near_offsets, near_obstacles),
+    );
 }
 
 /// Pair distances up to the monitor range (6 m): the run's minimum and each vehicle's nearest
@@ -230,10 +223,9 @@ pub fn measure_separation(
         ),
         (With<Quadrotor>, Without<crate::components::Lost>),
     >,
-    mut near: Local<Vec<usize>>,
 ) {
     let (m, sep) = (&mut *last, &mut *separation);
-    index_near_obstacles(m, &obstacles.0, &index.points, &mut near);
+    index_near_obstacles(m, &obstacles.0, &index);
     let mut points = std::mem::take(&mut sep.range_points);
     points.clear();
     points.extend_from_slice(&index.points);
