@@ -15,6 +15,7 @@ pub mod faults;
 pub mod figures;
 pub mod generate;
 pub mod mpc;
+pub mod parallel;
 pub mod plugins;
 pub mod recording;
 pub mod resources;

@@ -25,8 +25,10 @@ pub struct SimOptions {
     pub parallelism: Option<Parallelism>,
 }
 
-/// Creates the process-wide task pool with `threads` workers, if it does not exist yet.
+/// Creates the process-wide task pool (the planner's) and vehicle pool (the per-tick stages,
+/// [`crate::parallel::VehiclePool`]) with `threads` threads, if they do not exist yet.
 pub fn init_task_pool(threads: Option<usize>) {
+    crate::parallel::VehiclePool::global(threads);
     ComputeTaskPool::get_or_init(|| {
         let mut b = TaskPoolBuilder::new().thread_name("quadswarm".into());
         if let Some(n) = threads {

@@ -35,7 +35,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 3)]
     pub repeat: usize,
     /// Vehicle counts from which the cheap stages and the lower-layer MPCs run in
-    /// parallel, as CHEAP,MPC (default: the measured thresholds, 2048,2048).
+    /// parallel, as CHEAP,MPC (default: the measured thresholds, 200,200).
     #[arg(long, value_delimiter = ',', value_name = "CHEAP,MPC")]
     pub parallel_min: Vec<usize>,
     /// Print the scaling scenario for this many vehicles as TOML and exit.
