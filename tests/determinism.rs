@@ -42,6 +42,7 @@ fn parallel_and_serial_stages_give_identical_summaries() {
     let all_parallel = Some(Parallelism {
         cheap_min: 1,
         mpc_min: 1,
+        planner_min: 1,
     });
     assert_eq!(flown(all_parallel), flown(None));
 }

@@ -64,10 +64,18 @@ pub fn bench(args: BenchArgs) -> ExitCode {
         [cheap, mpc] if cheap >= 1 && mpc >= 1 => Some(quadswarm::resources::Parallelism {
             cheap_min: cheap,
             mpc_min: mpc,
+            planner_min: quadswarm::resources::PLANNER_MIN,
         }),
+        [cheap, mpc, planner] if cheap >= 1 && mpc >= 1 && planner >= 1 => {
+            Some(quadswarm::resources::Parallelism {
+                cheap_min: cheap,
+                mpc_min: mpc,
+                planner_min: planner,
+            })
+        }
         _ => {
             return bad_input(format!(
-                "--parallel-min must be two vehicle counts of at least 1 (CHEAP,MPC), got {parallel_min:?}"
+                "--parallel-min must be two or three vehicle counts of at least 1 (CHEAP,MPC[,PLANNER]), got {parallel_min:?}"
             ));
         }
     };

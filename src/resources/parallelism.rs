@@ -1,6 +1,9 @@
-//! When the per-vehicle stages spread over the compute pool.
+//! When the per-vehicle stages spread over the vehicle pool.
 
 use bevy_ecs::prelude::*;
+
+/// Default of [`Parallelism::planner_min`].
+pub const PLANNER_MIN: usize = 8;
 
 /// Vehicle counts from which the per-vehicle stages run in parallel on the
 /// [`crate::parallel::VehiclePool`]; below them, splitting costs more than it saves and the
@@ -12,7 +15,7 @@ use bevy_ecs::prelude::*;
 /// kinds of stage split across the two cores gain from ~200 vehicles (256: +17 %, 512:
 /// +37 %, 1000: +50 % real-time factor against one thread), are a wash at 64-128 and lose
 /// at 16-32, where a stage's work is a few microseconds. The planner (tens of µs a vehicle,
-/// every 175 ticks) is always parallel. Machines with more cores may gain earlier: measure
+/// every 175 ticks) splits from [`PLANNER_MIN`] vehicles. Machines with more cores may gain earlier: measure
 /// with `--parallel-min`.
 #[derive(Resource, Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Parallelism {
@@ -20,6 +23,8 @@ pub struct Parallelism {
     pub cheap_min: usize,
     /// The position and attitude MPCs.
     pub mpc_min: usize,
+    /// The planner.
+    pub planner_min: usize,
 }
 
 impl Default for Parallelism {
@@ -27,6 +32,7 @@ impl Default for Parallelism {
         Self {
             cheap_min: 200,
             mpc_min: 200,
+            planner_min: PLANNER_MIN,
         }
     }
 }

@@ -3,6 +3,7 @@
 use std::time::Instant;
 
 use bevy_ecs::prelude::*;
+use bevy_ecs::query::QueryItem;
 use glam::DVec3;
 
 use crate::components::{
@@ -15,7 +16,8 @@ use crate::mpc::planner::{
     solve_with_sqp,
 };
 use crate::resources::{
-    ActiveFaults, ObstacleList, PlanExchange, PlannerConfig, PlannerTerms, SimClock, SimRates,
+    ActiveFaults, ObstacleList, Parallelism, PlanExchange, PlannerConfig, PlannerTerms, SimClock,
+    SimRates,
 };
 
 /// Scratch buffers of one worker.
@@ -26,6 +28,11 @@ struct Scratch {
     neighbour_plans: Vec<DVec3>,
     leader_plan: Vec<DVec3>,
     sqp: SqpScratch,
+}
+
+thread_local! {
+    /// Each pool thread's planner buffers.
+    static SCRATCH: std::cell::RefCell<Scratch> = Default::default();
 }
 
 /// What every vehicle's planning reads this tick.
@@ -64,6 +71,7 @@ pub fn plan_trajectories(
     obstacles: Res<ObstacleList>,
     active: Res<ActiveFaults>,
     rates: Res<SimRates>,
+    par: Res<Parallelism>,
     formations: Query<&Formation>,
     mut vehicles: Query<PlannerRow>,
 ) {
@@ -78,13 +86,20 @@ pub fn plan_trajectories(
         active: &active,
         planner_every: rates.planner_every,
     };
-    vehicles
-        .par_iter_mut()
-        .for_each_init(Scratch::default, |scratch, row| {
-            if let Ok(formation) = formations.get(row.2.formation) {
-                plan_vehicle(&inputs, formation, scratch, row);
+    let plan_all = |rows: &mut dyn Iterator<Item = QueryItem<'_, '_, PlannerRow>>| {
+        SCRATCH.with_borrow_mut(|scratch| {
+            for row in rows {
+                if let Ok(formation) = formations.get(row.2.formation) {
+                    plan_vehicle(&inputs, formation, scratch, row);
+                }
             }
         });
+    };
+    if vehicles.iter().len() < par.planner_min {
+        plan_all(&mut vehicles.iter_mut());
+    } else {
+        super::for_each_part(&mut vehicles, |mut rows| plan_all(&mut rows));
+    }
 }
 
 /// One vehicle's planner tick: what it hears, its QP (with SQP passes), the plan it
