@@ -168,7 +168,8 @@ impl VehiclePool {
     }
 }
 
-/// A worker's loop: wait for a new epoch (spinning for [`SPIN`], then parked), run its part.
+/// A worker's loop: wait for a new epoch (spinning for [`SPIN`], yielding to other threads
+/// now and then, then parked), run its part.
 fn work(s: &Shared, part: usize) {
     let mut seen = 0u64;
     loop {
@@ -176,8 +177,13 @@ fn work(s: &Shared, part: usize) {
         let mut spins = 0u32;
         while s.epoch.load(Ordering::Acquire) == seen {
             spins = spins.wrapping_add(1);
-            if spins % 64 != 0 || idle_since.elapsed() < SPIN {
+            if spins % 64 != 0 {
                 std::hint::spin_loop();
+                continue;
+            }
+            if idle_since.elapsed() < SPIN {
+                // Lets a runnable thread of this core (a recording writer) go first.
+                thread::yield_now();
                 continue;
             }
             let sleeping = &s.sleeping[part - 1];

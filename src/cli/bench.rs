@@ -34,15 +34,36 @@ pub struct BenchArgs {
     /// Runs of each scaling case; the table shows the median run and the RTF range.
     #[arg(long, default_value_t = 3)]
     pub repeat: usize,
-    /// Vehicle counts from which the cheap stages and the lower-layer MPCs run in
-    /// parallel, as CHEAP,MPC (default: the measured thresholds, 200,200).
-    #[arg(long, value_delimiter = ',', value_name = "CHEAP,MPC")]
+    /// Vehicle counts from which the cheap stages, the lower-layer MPCs and the planner run
+    /// in parallel, as CHEAP,MPC[,PLANNER] (default: the measured thresholds, 200,200,8).
+    #[arg(long, value_delimiter = ',', value_name = "CHEAP,MPC[,PLANNER]")]
     pub parallel_min: Vec<usize>,
     /// Print the scaling scenario for this many vehicles as TOML and exit.
     #[arg(long, value_name = "N")]
     pub write_scenario: Option<usize>,
     #[command(flatten)]
     pub dense: super::dense::DenseArgs,
+}
+
+/// `--parallel-min CHEAP,MPC[,PLANNER]` (none: the defaults).
+fn parse_parallel_min(v: &[usize]) -> Result<Option<quadswarm::resources::Parallelism>, String> {
+    let planner = quadswarm::resources::PLANNER_MIN;
+    let (cheap_min, mpc_min, planner_min) = match *v {
+        [] => return Ok(None),
+        [cheap, mpc] => (cheap, mpc, planner),
+        [cheap, mpc, planner] => (cheap, mpc, planner),
+        _ => (0, 0, 0),
+    };
+    if cheap_min == 0 || mpc_min == 0 || planner_min == 0 {
+        return Err(format!(
+            "--parallel-min must be two or three vehicle counts of at least 1 (CHEAP,MPC[,PLANNER]), got {v:?}"
+        ));
+    }
+    Ok(Some(quadswarm::resources::Parallelism {
+        cheap_min,
+        mpc_min,
+        planner_min,
+    }))
 }
 
 /// Runs `bench`.
@@ -59,25 +80,9 @@ pub fn bench(args: BenchArgs) -> ExitCode {
         dense,
         parallel_min,
     } = args;
-    let parallelism = match parallel_min[..] {
-        [] => None,
-        [cheap, mpc] if cheap >= 1 && mpc >= 1 => Some(quadswarm::resources::Parallelism {
-            cheap_min: cheap,
-            mpc_min: mpc,
-            planner_min: quadswarm::resources::PLANNER_MIN,
-        }),
-        [cheap, mpc, planner] if cheap >= 1 && mpc >= 1 && planner >= 1 => {
-            Some(quadswarm::resources::Parallelism {
-                cheap_min: cheap,
-                mpc_min: mpc,
-                planner_min: planner,
-            })
-        }
-        _ => {
-            return bad_input(format!(
-                "--parallel-min must be two or three vehicle counts of at least 1 (CHEAP,MPC[,PLANNER]), got {parallel_min:?}"
-            ));
-        }
+    let parallelism = match parse_parallel_min(&parallel_min) {
+        Ok(p) => p,
+        Err(msg) => return bad_input(msg),
     };
     if dense.dense {
         return super::dense::dense(&dense, threads);
