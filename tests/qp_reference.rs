@@ -7,7 +7,7 @@
 mod common;
 
 use quadswarm::generate::{self, BenchCommon};
-use quadswarm::mpc::active_set::ActiveSetFailure;
+use quadswarm::mpc::active_set::{self, ActiveSetFailure};
 use quadswarm::mpc::qp_capture::{self, ConeSnapshot, QpOrigin, QpSnapshot, reference_settings};
 use quadswarm::mpc::{qp, tilt_cone};
 use quadswarm::prelude::*;
@@ -50,17 +50,21 @@ enum Agreement {
     Declined,
 }
 
+/// max |x − r| relative to max(1, ‖r‖∞).
+fn relative_difference(x: &[f64], r: &[f64]) -> f64 {
+    let scale = r.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+    x.iter()
+        .zip(r)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max)
+        / scale
+}
+
 fn compare(qp: &QpSnapshot, warm: &[usize]) -> Result<Agreement, String> {
     let reference = qp.solve_clarabel(reference_settings());
     match (qp.solve_active_set(warm), reference) {
         (Ok(x), Ok(r)) => {
-            let scale = r.iter().fold(1.0f64, |a, v| a.max(v.abs()));
-            let d = x
-                .iter()
-                .zip(&r)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max)
-                / scale;
+            let d = relative_difference(&x, &r);
             if d <= 1e-6 {
                 return Ok(Agreement::Same(d));
             }
@@ -131,6 +135,23 @@ fn cone_difference(c: &ConeSnapshot) -> (f64, bool) {
     (d, cost(&ox, &oy) <= cost(&rx, &ry))
 }
 
+/// The bounds method (what the lower layer runs first) on a recorded box QP against
+/// clarabel: the largest difference relative to max(1, ‖x‖∞), and whether its answer costs
+/// no more than clarabel's (to 1e-10 relative); `None` when it declines.
+fn bounds_difference(qp: &QpSnapshot) -> Option<(f64, bool)> {
+    // Rows 2k: xₖ ≤ hi, rows 2k + 1: −xₖ ≤ −lo (as the lower layer records them).
+    let (hi, lo) = (qp.hard[0].1, -qp.hard[1].1);
+    let mut w = active_set::BoundsWorkspace::default();
+    let mut x = Vec::new();
+    active_set::solve_bounds(&mut w, &qp.hessian, &qp.linear, (lo, hi), &mut x).ok()?;
+    let r = qp
+        .solve_clarabel(reference_settings())
+        .expect("clarabel solves a box QP");
+    let d = relative_difference(&x, &r);
+    let (ours, theirs) = (qp.objective_of_x(&x), qp.objective_of_x(&r));
+    Some((d, ours <= theirs + 1e-10 * (1.0 + theirs.abs())))
+}
+
 #[test]
 fn recorded_qps_of_real_runs_match_clarabel() {
     let common = BenchCommon::default();
@@ -164,6 +185,8 @@ fn recorded_qps_of_real_runs_match_clarabel() {
     let mut total_better = 0;
     let mut total_declined = 0;
     let (mut cone_total, mut worst_cone, mut cone_beyond) = (0, 0.0f64, 0);
+    let (mut boxes, mut worst_bounds, mut bounds_declined, mut bounds_same_cost) =
+        (0, 0.0f64, 0, 0);
     for (name, v, duration) in &cases {
         let (qps, cones) = capture_run(v, *duration);
         cone_total += cones.len();
@@ -183,6 +206,18 @@ fn recorded_qps_of_real_runs_match_clarabel() {
         let (mut worst, mut worst_better, mut better, mut declined) = (0.0f64, 0.0f64, 0, 0);
         let mut failures = Vec::new();
         for (i, qp) in qps.iter().enumerate() {
+            if qp.origin == QpOrigin::LowerBox {
+                boxes += 1;
+                match bounds_difference(qp) {
+                    Some((d, _)) if d <= 1e-6 => worst_bounds = worst_bounds.max(d),
+                    // Farther only where ours costs no more (directions H barely sees).
+                    Some((d, true)) if d <= 1e-3 => bounds_same_cost += 1,
+                    Some((d, _)) => {
+                        failures.push(format!("{name} box QP {i}: bounds method {d:e}"))
+                    }
+                    None => bounds_declined += 1,
+                }
+            }
             for warm in [&qp.warm[..], &[][..]] {
                 match compare(qp, warm) {
                     Ok(Agreement::Same(d)) => worst = worst.max(d),
@@ -218,6 +253,19 @@ fn recorded_qps_of_real_runs_match_clarabel() {
     println!("{total} recorded QPs, {planner_total} from the planner, {with_soft} with soft rows");
     println!(
         "{cone_total} tilt-cone QPs, worst difference {worst_cone:.1e}, {cone_beyond} beyond 1e-6 (each with a lower cost than clarabel's)"
+    );
+    println!(
+        "{boxes} lower-layer box QPs by the bounds method: worst difference {worst_bounds:.1e} except \
+         {bounds_same_cost} where ours costs no more, {bounds_declined} declined"
+    );
+    assert!(
+        bounds_same_cost * 100 <= boxes,
+        "{bounds_same_cost} beyond 1e-6"
+    );
+    assert!(boxes >= 5_000, "only {boxes} box QPs");
+    assert!(
+        bounds_declined * 1000 <= 2 * boxes,
+        "{bounds_declined} declined"
     );
     assert!(cone_total >= 50, "only {cone_total} tilt-cone QPs");
     assert!(total >= 20_000, "only {total} QPs recorded");

@@ -1,19 +1,35 @@
 //! The lower layer's box-limited QPs on a per-thread workspace.
 
+use super::bounds::{BoundsWorkspace, solve_bounds};
 use super::factor::backward;
 use super::{ActiveSet, ActiveSetFailure};
 use crate::mpc::dense::Mat;
 
 thread_local! {
     /// One workspace per thread for [`solve_box`]: the lower layer calls it per vehicle and
-    /// loop, from the compute pool.
+    /// loop, from the vehicle pool.
     static BOX_WORKSPACE: std::cell::RefCell<(ActiveSet, Vec<f64>, Vec<usize>)> =
         std::cell::RefCell::new((ActiveSet::default(), Vec::new(), Vec::new()));
+    static BOUNDS_WORKSPACE: std::cell::RefCell<(BoundsWorkspace, Vec<f64>)> =
+        std::cell::RefCell::new((BoundsWorkspace::default(), Vec::new()));
 }
 
 /// `min ½uᵀHu + gᵀu` with `lo ≤ u_k ≤ hi` for every k; returns u₀ (the move the receding
-/// horizon applies). Warm-started from the bounds the unconstrained optimum crosses.
+/// horizon applies): by the bounds method ([`solve_bounds`]), or, when that declines, by the
+/// general active-set method over the 2n rows.
 pub fn solve_box(hess: &Mat, g: &[f64], lo: f64, hi: f64) -> Result<f64, ActiveSetFailure> {
+    let by_bounds = BOUNDS_WORKSPACE
+        .with_borrow_mut(|(w, x)| solve_bounds(w, hess, g, (lo, hi), x).map(|_| x[0]));
+    match by_bounds {
+        Ok(u0) => Ok(u0),
+        Err(ActiveSetFailure::Infeasible) => Err(ActiveSetFailure::Infeasible),
+        Err(_) => solve_box_by_rows(hess, g, lo, hi),
+    }
+}
+
+/// [`solve_box`] by the general method: 2n hard rows, warm-started from the bounds the
+/// unconstrained optimum crosses.
+pub fn solve_box_by_rows(hess: &Mat, g: &[f64], lo: f64, hi: f64) -> Result<f64, ActiveSetFailure> {
     BOX_WORKSPACE.with(|w| {
         let (s, e, warm) = &mut *w.borrow_mut();
         let n = hess.rows;

@@ -27,12 +27,14 @@
 //! negative multiplier leave one at a time, and the dual method continues from that
 //! dual-feasible point — a wrong guess costs iterations, never the answer.
 
+mod bounds;
 mod box_qp;
 mod factor;
 mod kkt;
 mod steps;
 
-pub use box_qp::solve_box;
+pub use bounds::{BoundsWorkspace, solve_bounds};
+pub use box_qp::{solve_box, solve_box_by_rows};
 use factor::forward;
 
 use super::dense::Mat;
