@@ -10,7 +10,7 @@
 //! depend on the split as long as each item's work is independent of the others (what the
 //! vehicle stages guarantee), so runs stay identical for every thread count. A call made
 //! while the pool is busy (another simulation on another thread, or a nested call) runs on
-//! the calling thread instead of waiting.
+//! the calling thread instead of waiting, and so does every call in a forked child process.
 
 use std::cell::UnsafeCell;
 use std::ops::Range;
@@ -53,6 +53,9 @@ pub struct VehiclePool {
     shared: Arc<Shared>,
     workers: Vec<Thread>,
     submit: Mutex<()>,
+    /// The process that started the workers: a forked child (Python's `multiprocessing`)
+    /// has none of them, and runs every call serially.
+    pid: u32,
 }
 
 static POOL: OnceLock<VehiclePool> = OnceLock::new();
@@ -113,6 +116,7 @@ impl VehiclePool {
             shared,
             workers,
             submit: Mutex::new(()),
+            pid: std::process::id(),
         }
     }
 
@@ -131,7 +135,7 @@ impl VehiclePool {
             Err(TryLockError::Poisoned(p)) => p.into_inner(),
             Err(TryLockError::WouldBlock) => return f(0..n),
         };
-        if parts == 1 || n < parts {
+        if parts == 1 || n < parts || std::process::id() != self.pid {
             drop(guard);
             return f(0..n);
         }

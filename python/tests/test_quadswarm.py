@@ -4,6 +4,7 @@ summaries equal to the command line's, recordings, sweeps equal to the CSV, bad 
 import csv
 import io
 import json
+import multiprocessing
 import os
 import subprocess
 import threading
@@ -88,6 +89,22 @@ def test_step_states_and_plans():
     assert sim.done and abs(sim.time_s - 3.0) < 1e-12
     sim.step(10)  # past the end: nothing happens
     assert abs(sim.time_s - 3.0) < 1e-12
+
+
+SWARM = os.path.join(ROOT, "scenarios", "swarm50.toml")
+
+
+def _run_swarm(path):
+    return quadswarm.run(path, duration_s=2.0)
+
+
+def test_a_forked_child_runs_after_the_parent_started_the_worker_threads():
+    # multiprocessing forks on Linux: the child has none of the parent's pool threads, and
+    # must still finish (on one thread), with the parent's answer.
+    parent = strip(_run_swarm(SWARM))
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        child = pool.apply_async(_run_swarm, (SWARM,)).get(timeout=120)
+    assert strip(child) == parent
 
 
 def test_the_paper_scenario_stepped_to_the_end_gives_the_command_lines_summary():
