@@ -79,3 +79,51 @@ fn the_paper_scenario_is_the_same_either_way() {
     assert_eq!(a.min_vehicle_distance_m, b.min_vehicle_distance_m);
     assert_eq!(a.formation_error_max_m, b.formation_error_max_m);
 }
+
+/// Moves the scenario's one obstacle onto the vehicle's path at tick 1000 (2 s).
+fn move_obstacle(
+    clock: bevy_ecs::prelude::Res<quadswarm::resources::SimClock>,
+    mut obstacles: bevy_ecs::prelude::ResMut<quadswarm::resources::ObstacleList>,
+) {
+    if clock.tick == 1000 {
+        obstacles.0[0].center = glam::DVec3::new(4.0, 0.0, 2.0);
+    }
+}
+
+#[test]
+fn an_obstacle_a_user_system_moves_is_seen_where_it_is_now() {
+    // No planner: the vehicle flies straight through x = 4 m at about 4 s.
+    let v = common::scenario(
+        r#"
+        [sim]
+        duration_s = 6.0
+        [planner]
+        enabled = false
+        [[formations]]
+        offsets_m = [[0.0, 0.0, 0.0]]
+        start_m = [0.0, 0.0, 2.0]
+        waypoints_m = [[6.0, 0.0, 2.0]]
+        cruise_speed_mps = 1.0
+        ramp_s = 0.0
+        [[obstacles]]
+        center_m = [50.0, 50.0, 2.0]
+        radius_m = 0.5
+        "#,
+    );
+    let mut sim = Simulation::with_plugins(&v, &SimOptions::default(), |app| {
+        use bevy_ecs::schedule::IntoScheduleConfigs;
+        let last = move_obstacle.in_set(SimSystems::Last);
+        app.add_systems(
+            SimStep,
+            last.before(quadswarm::systems::clock::advance_clock),
+        );
+    })
+    .expect("simulation builds");
+    sim.run(None, |_, _| {});
+    let s = sim.summary();
+    assert_eq!(s.collisions.vehicle_obstacle, 1, "{:?}", s.collisions);
+    let clearance = s
+        .min_obstacle_clearance_m
+        .expect("an obstacle was measured");
+    assert!(clearance < 0.0, "{clearance}");
+}

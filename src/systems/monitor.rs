@@ -225,6 +225,10 @@ pub fn measure_separation(
     >,
 ) {
     let (m, sep) = (&mut *last, &mut *separation);
+    if obstacles.is_changed() {
+        // A user's system changed the obstacles: the cached grid and lists are for others.
+        m.obstacle_skin = Default::default();
+    }
     index_near_obstacles(m, &obstacles.0, &index);
     let mut points = std::mem::take(&mut sep.range_points);
     points.clear();
