@@ -90,21 +90,21 @@ fn primal_dual(
     for it in 0..(n as u32 + 4) {
         gradient(w, hess, g, x);
         let mut changed = false;
-        for k in 0..n {
+        for ((xk, at), gk) in x.iter_mut().zip(w.at.iter_mut()).zip(&w.grad) {
             // λ = −∂f/∂xₖ on a fixed variable (> 0 pushes against the upper bound).
-            let lambda = if w.at[k] == At::Free { 0.0 } else { -w.grad[k] };
-            let next = if lambda + c * (x[k] - hi) > 0.0 {
+            let lambda = if *at == At::Free { 0.0 } else { -gk };
+            let next = if lambda + c * (*xk - hi) > 0.0 {
                 At::Upper
-            } else if lambda + c * (x[k] - lo) < 0.0 {
+            } else if lambda + c * (*xk - lo) < 0.0 {
                 At::Lower
             } else {
                 At::Free
             };
-            changed |= next != w.at[k];
-            w.at[k] = next;
+            changed |= next != *at;
+            *at = next;
             match next {
-                At::Upper => x[k] = hi,
-                At::Lower => x[k] = lo,
+                At::Upper => *xk = hi,
+                At::Lower => *xk = lo,
                 At::Free => {}
             }
         }
