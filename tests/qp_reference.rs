@@ -136,14 +136,24 @@ fn cone_difference(c: &ConeSnapshot) -> (f64, bool) {
 }
 
 /// The bounds method (what the lower layer runs first) on a recorded box QP against
-/// clarabel: the largest difference relative to max(1, ‖x‖∞), and whether its answer costs
-/// no more than clarabel's (to 1e-10 relative); `None` when it declines.
-fn bounds_difference(qp: &QpSnapshot) -> Option<(f64, bool)> {
+/// clarabel, warm-started as in the run (or cold): the largest difference relative to
+/// max(1, ‖x‖∞), and whether its answer costs no more than clarabel's (to 1e-10 relative);
+/// `None` when it declines.
+fn bounds_difference(qp: &QpSnapshot, warm: &[usize]) -> Option<(f64, bool)> {
     // Rows 2k: xₖ ≤ hi, rows 2k + 1: −xₖ ≤ −lo (as the lower layer records them).
     let (hi, lo) = (qp.hard[0].1, -qp.hard[1].1);
     let mut w = active_set::BoundsWorkspace::default();
     let mut x = Vec::new();
-    active_set::solve_bounds(&mut w, &qp.hessian, &qp.linear, (lo, hi), &mut x).ok()?;
+    let mut start = active_set::BoxWarm::from_rows(warm);
+    active_set::solve_bounds(
+        &mut w,
+        &qp.hessian,
+        &qp.linear,
+        (lo, hi),
+        &mut start,
+        &mut x,
+    )
+    .ok()?;
     let r = qp
         .solve_clarabel(reference_settings())
         .expect("clarabel solves a box QP");
@@ -206,9 +216,10 @@ fn recorded_qps_of_real_runs_match_clarabel() {
         let (mut worst, mut worst_better, mut better, mut declined) = (0.0f64, 0.0f64, 0, 0);
         let mut failures = Vec::new();
         for (i, qp) in qps.iter().enumerate() {
-            if qp.origin == QpOrigin::LowerBox {
+            let boxed = qp.origin == QpOrigin::LowerBox;
+            for warm in [&qp.warm[..], &[][..]].into_iter().filter(|_| boxed) {
                 boxes += 1;
-                match bounds_difference(qp) {
+                match bounds_difference(qp, warm) {
                     Some((d, _)) if d <= 1e-6 => worst_bounds = worst_bounds.max(d),
                     // Farther only where ours costs no more (directions H barely sees).
                     Some((d, true)) if d <= 1e-3 => bounds_same_cost += 1,
@@ -255,7 +266,7 @@ fn recorded_qps_of_real_runs_match_clarabel() {
         "{cone_total} tilt-cone QPs, worst difference {worst_cone:.1e}, {cone_beyond} beyond 1e-6 (each with a lower cost than clarabel's)"
     );
     println!(
-        "{boxes} lower-layer box QPs by the bounds method: worst difference {worst_bounds:.1e} except \
+        "{boxes} lower-layer box QP solves by the bounds method (warm as in the run and cold): worst difference {worst_bounds:.1e} except \
          {bounds_same_cost} where ours costs no more, {bounds_declined} declined"
     );
     assert!(

@@ -171,6 +171,8 @@ pub struct TranslationalState {
     /// xy condensed problem for the last quantised β, when the model's shared table does not
     /// cover it.
     pub xy_cache: Option<AxisMpc>,
+    /// The z loop's bounds at its last box QP (the next one's warm start).
+    pub z_warm: active_set::BoxWarm,
 }
 
 /// Per-vehicle rotational controller state.
@@ -178,6 +180,8 @@ pub struct TranslationalState {
 pub struct RotationalState {
     /// Integral of the angle error ξ [rad·s].
     pub integral: DVec3,
+    /// Each axis loop's bounds at its last box QP (the next one's warm start).
+    pub box_warm: [active_set::BoxWarm; 3],
 }
 
 fn within(moves: &[f64], lo: f64, hi: f64) -> bool {
@@ -185,19 +189,34 @@ fn within(moves: &[f64], lo: f64, hi: f64) -> bool {
     moves.iter().all(|m| *m >= lo - TOL && *m <= hi + TOL)
 }
 
-/// One box-limited axis move: closed form when it fits, else clarabel.
-fn box_limited_move(
-    mpc: &AxisMpc,
-    e: [f64; 3],
+/// The box and how it is handled, with the loop's warm start (updated by the solve).
+struct BoxSpec<'a> {
     lo: f64,
     hi: f64,
     limits: LimitHandling,
     solver: super::QpSolver,
+    warm: &'a mut active_set::BoxWarm,
+}
+
+/// One box-limited axis move: closed form when it fits, else the active-set method
+/// (warm-started from the loop's last bounds), else clarabel.
+fn box_limited_move(
+    mpc: &AxisMpc,
+    e: [f64; 3],
+    spec: BoxSpec<'_>,
     buf: &mut [f64],
 ) -> (f64, SolvePath) {
+    let BoxSpec {
+        lo,
+        hi,
+        limits,
+        solver,
+        warm,
+    } = spec;
     let n = mpc.horizon;
     mpc.unconstrained_moves(e, &mut buf[..n]);
     if within(&buf[..n], lo, hi) {
+        *warm = active_set::BoxWarm::default();
         return (buf[0], SolvePath::ClosedForm);
     }
     if limits == LimitHandling::Clip {
@@ -208,8 +227,8 @@ fn box_limited_move(
     let g = &buf[..n];
     let mut rescued = false;
     if solver == super::QpSolver::ActiveSet {
-        qp_capture::record(|| box_snapshot(&mpc.hessian, g, lo, hi));
-        match active_set::solve_box(&mpc.hessian, g, lo, hi) {
+        qp_capture::record(|| box_snapshot(&mpc.hessian, g, lo, hi, *warm));
+        match active_set::solve_box(&mpc.hessian, g, lo, hi, warm) {
             Ok(u0) => return (u0.clamp(lo, hi), SolvePath::ActiveSet),
             Err(_) => rescued = true,
         }
@@ -221,8 +240,15 @@ fn box_limited_move(
     }
 }
 
-/// The box QP as a recorded problem (rows as [`active_set::solve_box`] builds them).
-fn box_snapshot(hess: &super::dense::Mat, g: &[f64], lo: f64, hi: f64) -> QpSnapshot {
+/// The box QP as a recorded problem (rows as [`active_set::solve_box`] builds them), with
+/// the warm start it was given.
+fn box_snapshot(
+    hess: &super::dense::Mat,
+    g: &[f64],
+    lo: f64,
+    hi: f64,
+    warm: active_set::BoxWarm,
+) -> QpSnapshot {
     let n = g.len();
     let mut hard = Vec::with_capacity(2 * n);
     for k in 0..n {
@@ -238,7 +264,7 @@ fn box_snapshot(hess: &super::dense::Mat, g: &[f64], lo: f64, hi: f64) -> QpSnap
         linear: g.to_vec(),
         hard,
         soft: Vec::new(),
-        warm: Vec::new(),
+        warm: warm.rows(),
     }
 }
 
@@ -263,15 +289,14 @@ pub fn translational_step(
     let ff = m * (GRAVITY + r.acceleration.z);
     let u1_max = frame.max_thrust_n();
     let e_z = [err.z, derr.z, state.integral.z];
-    let (dz, z_path) = box_limited_move(
-        &model.z,
-        e_z,
-        -ff,
-        u1_max * tilt_cos - ff,
-        model.position_limits,
-        model.qp_solver,
-        &mut buf,
-    );
+    let z_box = BoxSpec {
+        lo: -ff,
+        hi: u1_max * tilt_cos - ff,
+        limits: model.position_limits,
+        solver: model.qp_solver,
+        warm: &mut state.z_warm,
+    };
+    let (dz, z_path) = box_limited_move(&model.z, e_z, z_box, &mut buf);
     let u1 = ((ff + dz) / tilt_cos).clamp(0.0, u1_max);
 
     // xy loop (§2.3): β = U1/m, gain cached on a β grid.
@@ -419,15 +444,14 @@ pub fn rotational_step(
     for axis in 0..3 {
         let e = [err[axis], s.rates[axis], state.integral[axis]];
         let lim = if axis == 2 { yaw_lim } else { force_lim };
-        let (u, path) = box_limited_move(
-            &model.attitude[axis],
-            e,
-            -lim,
-            lim,
-            model.attitude_limits,
-            model.qp_solver,
-            &mut buf,
-        );
+        let spec = BoxSpec {
+            lo: -lim,
+            hi: lim,
+            limits: model.attitude_limits,
+            solver: model.qp_solver,
+            warm: &mut state.box_warm[axis],
+        };
+        let (u, path) = box_limited_move(&model.attitude[axis], e, spec, &mut buf);
         out[axis] = u;
         paths[axis] = path;
     }

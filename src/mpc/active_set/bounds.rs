@@ -33,15 +33,84 @@ pub struct BoundsWorkspace {
     start: Vec<f64>,
 }
 
-/// Solves the box QP into `x` (length n). `H` must be symmetric positive definite.
+/// The bounds fixed at a box QP's last answer (bit k: variable k), kept by the caller per
+/// vehicle and loop as the warm start of its next QP; empty for more than 64 variables.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct BoxWarm {
+    /// Variables at their upper bound.
+    pub upper: u64,
+    /// Variables at their lower bound.
+    pub lower: u64,
+}
+
+impl BoxWarm {
+    fn of(at: &[At]) -> Self {
+        let mut w = Self::default();
+        if at.len() <= 64 {
+            for (k, a) in at.iter().enumerate() {
+                match a {
+                    At::Upper => w.upper |= 1 << k,
+                    At::Lower => w.lower |= 1 << k,
+                    At::Free => {}
+                }
+            }
+        }
+        w
+    }
+
+    /// The set one horizon step later for `n` variables: bit k + 1 becomes bit k, and the
+    /// last variable keeps its own.
+    pub fn shifted(self, n: usize) -> Self {
+        if n == 0 || n > 64 {
+            return Self::default();
+        }
+        let last = 1u64 << (n - 1);
+        let shift = |m: u64| (m >> 1) | (m & last);
+        Self {
+            upper: shift(self.upper),
+            lower: shift(self.lower),
+        }
+    }
+
+    /// The same set as rows of the general method's numbering (2k: `xₖ ≤ hi`, 2k + 1:
+    /// `−xₖ ≤ −lo`), ascending.
+    pub fn rows(&self) -> Vec<usize> {
+        (0..64)
+            .flat_map(|k| {
+                let up = (self.upper >> k & 1 == 1).then_some(2 * k);
+                let low = (self.lower >> k & 1 == 1).then_some(2 * k + 1);
+                up.into_iter().chain(low)
+            })
+            .collect()
+    }
+
+    /// The set given as rows of the general method's numbering (see [`BoxWarm::rows`]).
+    pub fn from_rows(rows: &[usize]) -> Self {
+        let mut w = Self::default();
+        for &r in rows.iter().filter(|&&r| r < 128) {
+            if r % 2 == 0 {
+                w.upper |= 1 << (r / 2);
+            } else {
+                w.lower |= 1 << (r / 2);
+            }
+        }
+        w
+    }
+}
+
+/// Solves the box QP into `x` (length n), starting from the bounds `warm` fixes (or from the
+/// unconstrained optimum when it is empty), and leaves in `warm` the bounds fixed at the
+/// answer (empty on failure). `H` must be symmetric positive definite.
 pub fn solve_bounds(
     w: &mut BoundsWorkspace,
     hess: &Mat,
     g: &[f64],
     (lo, hi): (f64, f64),
+    warm: &mut BoxWarm,
     x: &mut Vec<f64>,
 ) -> Result<u32, ActiveSetFailure> {
     let n = g.len();
+    let guess = std::mem::take(warm);
     if lo > hi || lo.is_nan() || hi.is_nan() {
         return Err(ActiveSetFailure::Infeasible);
     }
@@ -50,28 +119,69 @@ pub fn solve_bounds(
         x.resize(n, lo);
         return Ok(0);
     }
-    // Start: the unconstrained optimum.
-    w.at.clear();
-    w.at.resize(n, At::Free);
-    w.free.clear();
-    w.free.extend(0..n);
-    reduced_solve(w, hess, g, &[], x)?;
-    let mut start = std::mem::take(&mut w.start);
-    start.clone_from(x);
-    let fast = primal_dual(w, hess, g, (lo, hi), x);
-    if fast.is_err() {
-        x.clone_from(&start);
-    }
-    w.start = start;
-    if let Ok(it) = fast {
+    // The receding horizon moved on by one step since: the last answer's move k + 1 is
+    // this QP's move k (the last move keeps its bound).
+    let guess = guess.shifted(n);
+    let warm_start = n <= 64 && guess != BoxWarm::default();
+    if warm_start
+        && start_from(w, hess, g, (lo, hi), guess, x).is_ok()
+        && let Ok(it) = primal_dual(w, hess, g, (lo, hi), x)
+    {
+        *warm = BoxWarm::of(&w.at);
         return Ok(it);
     }
-    w.at.iter_mut().for_each(|a| *a = At::Free);
-    primal(w, hess, g, (lo, hi), x)
+    start_from(w, hess, g, (lo, hi), BoxWarm::default(), x)?;
+    let answer = match primal_dual(w, hess, g, (lo, hi), x) {
+        Ok(it) => Ok(it),
+        Err(_) => {
+            // Cycled: the primal method, from the unconstrained optimum again.
+            start_from(w, hess, g, (lo, hi), BoxWarm::default(), x)?;
+            primal(w, hess, g, (lo, hi), x)
+        }
+    };
+    if answer.is_ok() {
+        *warm = BoxWarm::of(&w.at);
+    }
+    answer
+}
+
+/// The optimum over the variables `guess` leaves free, the others at their bounds, into `x`
+/// (with the sets in the workspace).
+fn start_from(
+    w: &mut BoundsWorkspace,
+    hess: &Mat,
+    g: &[f64],
+    (lo, hi): (f64, f64),
+    guess: BoxWarm,
+    x: &mut Vec<f64>,
+) -> Result<(), ActiveSetFailure> {
+    let n = g.len();
+    let mut held = std::mem::take(&mut w.start);
+    held.clear();
+    held.resize(n, 0.0);
+    w.at.clear();
+    w.free.clear();
+    for (k, h) in held.iter_mut().enumerate() {
+        let bit = |m: u64| k < 64 && m >> k & 1 == 1;
+        let at = if bit(guess.upper) {
+            *h = hi;
+            At::Upper
+        } else if bit(guess.lower) {
+            *h = lo;
+            At::Lower
+        } else {
+            w.free.push(k);
+            At::Free
+        };
+        w.at.push(at);
+    }
+    let solved = reduced_solve(w, hess, g, &held, x);
+    w.start = held;
+    solved
 }
 
 /// Primal-dual active-set iterations (a semismooth Newton method, Hintermüller, Ito and
-/// Kunisch 2002) from the unconstrained optimum in `x`: each pass fixes at a bound every
+/// Kunisch 2002) from the point and sets [`start_from`] left: each pass fixes at a bound every
 /// variable whose value or multiplier says so, and solves for the rest; it stops when the
 /// sets repeat. Usually two to four passes; it may cycle on some Hessians, hence the cap (the
 /// caller then runs [`primal`]).
@@ -124,7 +234,7 @@ fn primal_dual(
     answer
 }
 
-/// Primal active-set iterations from the unconstrained optimum in `x`, clamped: robust
+/// Primal active-set iterations from the unconstrained optimum in `x` (all free), clamped: robust
 /// (each pass lowers the cost or frees a variable) where [`primal_dual`] cycles.
 fn primal(
     w: &mut BoundsWorkspace,
@@ -365,7 +475,9 @@ mod tests {
             let h = spd(n, &mut r, [1e-6, 1e-2, 1.0][case % 3]);
             let g: Vec<f64> = (0..n).map(|_| 10.0 * r.next()).collect();
             let (lo, hi) = (-0.2 - r.next().abs(), 0.1 + r.next().abs());
-            let iterations = solve_bounds(&mut w, &h, &g, (lo, hi), &mut x).expect("solves");
+            let iterations =
+                solve_bounds(&mut w, &h, &g, (lo, hi), &mut BoxWarm::default(), &mut x)
+                    .expect("solves");
             let want = by_rows(&h, &g, lo, hi);
             let scale = want.iter().fold(1.0f64, |a, v| a.max(v.abs()));
             let d = x
@@ -377,9 +489,37 @@ mod tests {
                 x.iter().all(|v| *v >= lo && *v <= hi),
                 "case {case}: outside the box"
             );
+            // Any warm start, good or bad, gives the same minimiser.
+            let bits = |r: &mut Lcg| (r.next().to_bits() >> 7) & ((1u64 << n) - 1);
+            let (upper, lower) = (bits(&mut r), bits(&mut r));
+            let mut warm = BoxWarm {
+                upper,
+                lower: lower & !upper,
+            };
+            let mut xw = Vec::new();
+            solve_bounds(&mut w, &h, &g, (lo, hi), &mut warm, &mut xw).expect("solves warm");
+            let dw = x
+                .iter()
+                .zip(&xw)
+                .fold(0.0f64, |a, (p, q)| a.max((p - q).abs()));
+            assert!(dw <= 1e-9 * scale, "case {case}: warm differs by {dw:e}");
             constrained += usize::from(iterations > 0 || x.iter().any(|v| *v == lo || *v == hi));
         }
         assert!(constrained > 2000, "{constrained} of 3000 touched a bound");
+    }
+
+    #[test]
+    fn warm_sets_as_rows_and_one_step_later() {
+        let w = BoxWarm {
+            upper: 0b1001,
+            lower: 0b0100,
+        };
+        assert_eq!(w.rows(), vec![0, 5, 6]);
+        assert_eq!(BoxWarm::from_rows(&w.rows()), w);
+        // Four variables: bit 3 (the last) keeps its bound, the others move down by one.
+        let later = w.shifted(4);
+        assert_eq!((later.upper, later.lower), (0b1100, 0b0010));
+        assert_eq!(w.shifted(65), BoxWarm::default());
     }
 
     #[test]
@@ -387,18 +527,53 @@ mod tests {
         let h = Mat::from_rows(&[[2.0, 0.5], [0.5, 1.0]]);
         let (mut w, mut x) = (BoundsWorkspace::default(), Vec::new());
         assert_eq!(
-            solve_bounds(&mut w, &h, &[1.0, -1.0], (0.3, 0.3), &mut x),
+            solve_bounds(
+                &mut w,
+                &h,
+                &[1.0, -1.0],
+                (0.3, 0.3),
+                &mut BoxWarm::default(),
+                &mut x
+            ),
             Ok(0)
         );
         assert_eq!(x, vec![0.3, 0.3]);
-        let e = solve_bounds(&mut w, &h, &[1.0, -1.0], (1.0, -1.0), &mut x);
+        let e = solve_bounds(
+            &mut w,
+            &h,
+            &[1.0, -1.0],
+            (1.0, -1.0),
+            &mut BoxWarm::default(),
+            &mut x,
+        );
         assert_eq!(e, Err(ActiveSetFailure::Infeasible));
-        let e = solve_bounds(&mut w, &h, &[1.0, -1.0], (f64::NAN, 1.0), &mut x);
+        let e = solve_bounds(
+            &mut w,
+            &h,
+            &[1.0, -1.0],
+            (f64::NAN, 1.0),
+            &mut BoxWarm::default(),
+            &mut x,
+        );
         assert_eq!(e, Err(ActiveSetFailure::Infeasible));
         let bad = Mat::from_rows(&[[1.0, 2.0], [2.0, 1.0]]);
-        let e = solve_bounds(&mut w, &bad, &[5.0, -1.0], (-1.0, 1.0), &mut x);
+        let e = solve_bounds(
+            &mut w,
+            &bad,
+            &[5.0, -1.0],
+            (-1.0, 1.0),
+            &mut BoxWarm::default(),
+            &mut x,
+        );
         assert!(e.is_err(), "{e:?}");
-        let e = solve_bounds(&mut w, &h, &[f64::NAN, 0.0], (-1.0, 1.0), &mut x);
+        let e = solve_bounds(
+            &mut w,
+            &h,
+            &[f64::NAN, 0.0],
+            (-1.0, 1.0),
+            &mut BoxWarm::default(),
+            &mut x,
+        );
         assert!(e.is_err(), "{e:?}");
     }
 }

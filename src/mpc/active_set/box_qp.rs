@@ -1,6 +1,6 @@
 //! The lower layer's box-limited QPs on a per-thread workspace.
 
-use super::bounds::{BoundsWorkspace, solve_bounds};
+use super::bounds::{BoundsWorkspace, BoxWarm, solve_bounds};
 use super::factor::backward;
 use super::{ActiveSet, ActiveSetFailure};
 use crate::mpc::dense::Mat;
@@ -17,9 +17,16 @@ thread_local! {
 /// `min ½uᵀHu + gᵀu` with `lo ≤ u_k ≤ hi` for every k; returns u₀ (the move the receding
 /// horizon applies): by the bounds method ([`solve_bounds`]), or, when that declines, by the
 /// general active-set method over the 2n rows.
-pub fn solve_box(hess: &Mat, g: &[f64], lo: f64, hi: f64) -> Result<f64, ActiveSetFailure> {
+/// `warm` carries the bounds fixed at this loop's last answer (see [`BoxWarm`]).
+pub fn solve_box(
+    hess: &Mat,
+    g: &[f64],
+    lo: f64,
+    hi: f64,
+    warm: &mut BoxWarm,
+) -> Result<f64, ActiveSetFailure> {
     let by_bounds = BOUNDS_WORKSPACE
-        .with_borrow_mut(|(w, x)| solve_bounds(w, hess, g, (lo, hi), x).map(|_| x[0]));
+        .with_borrow_mut(|(w, x)| solve_bounds(w, hess, g, (lo, hi), warm, x).map(|_| x[0]));
     match by_bounds {
         Ok(u0) => Ok(u0),
         Err(ActiveSetFailure::Infeasible) => Err(ActiveSetFailure::Infeasible),

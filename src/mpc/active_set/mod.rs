@@ -33,7 +33,7 @@ mod factor;
 mod kkt;
 mod steps;
 
-pub use bounds::{BoundsWorkspace, solve_bounds};
+pub use bounds::{BoundsWorkspace, BoxWarm, solve_bounds};
 pub use box_qp::{solve_box, solve_box_by_rows};
 use factor::forward;
 
