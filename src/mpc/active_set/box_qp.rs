@@ -36,7 +36,7 @@ pub fn solve_box(
 
 /// [`solve_box`] by the general method: 2n hard rows, warm-started from the bounds the
 /// unconstrained optimum crosses.
-pub fn solve_box_by_rows(hess: &Mat, g: &[f64], lo: f64, hi: f64) -> Result<f64, ActiveSetFailure> {
+fn solve_box_by_rows(hess: &Mat, g: &[f64], lo: f64, hi: f64) -> Result<f64, ActiveSetFailure> {
     BOX_WORKSPACE.with(|w| {
         let (s, e, warm) = &mut *w.borrow_mut();
         let n = hess.rows;

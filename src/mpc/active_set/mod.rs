@@ -34,7 +34,7 @@ mod kkt;
 mod steps;
 
 pub use bounds::{BoundsWorkspace, BoxWarm, solve_bounds};
-pub use box_qp::{solve_box, solve_box_by_rows};
+pub use box_qp::solve_box;
 use factor::forward;
 
 use super::dense::Mat;
