@@ -4,7 +4,9 @@
 //! dispatch on bevy's compute pool wakes parked threads and costs about as much as the work
 //! (measured: BENCHMARKS.md). Here the workers stay awake, spinning, for a short while after
 //! each job, so the next stage of the same tick starts on them within a fraction of a
-//! microsecond; then they park and cost nothing. The caller works on the first part itself.
+//! microsecond; then they park and cost nothing. Parts are claimed from one atomic word, the
+//! caller included: when a worker's core is taken by another thread (a recording writer), the
+//! caller runs that part itself rather than spin until the worker gets the core back.
 //!
 //! [`VehiclePool::split`] cuts `0..n` into one contiguous range per thread. Results do not
 //! depend on the split as long as each item's work is independent of the others (what the
@@ -12,6 +14,7 @@
 //! while the pool is busy (another simulation on another thread, or a nested call) runs on
 //! the calling thread instead of waiting, and so does every call in a forked child process.
 
+use std::any::Any;
 use std::cell::UnsafeCell;
 use std::ops::Range;
 use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
@@ -30,22 +33,40 @@ struct Job {
     call: unsafe fn(*const (), usize),
 }
 
+/// The claim word: the job's epoch (upper 32 bits), its number of parts (16 bits) and the
+/// next part nobody has claimed yet (low 16 bits). One atomic word, so a thread that claims
+/// a part also learns which job the part belongs to.
+fn pack(epoch: u64, parts: usize, next: usize) -> u64 {
+    (epoch << 32) | ((parts as u64) << 16) | next as u64
+}
+
+fn unpack(word: u64) -> (u64, usize, usize) {
+    (
+        word >> 32,
+        ((word >> 16) & 0xffff) as usize,
+        (word & 0xffff) as usize,
+    )
+}
+
 struct Shared {
-    /// Bumped once per job; a worker runs a job when it sees a new value.
-    epoch: AtomicU64,
-    /// Written only by the submitter, before bumping `epoch`, while no worker runs a job.
+    /// [`pack`]ed epoch, parts and next part; a part is claimed by bumping it.
+    claim: AtomicU64,
+    /// Written only by the submitter, before publishing a new epoch in `claim`, while every
+    /// part of the previous job has finished.
     job: UnsafeCell<Job>,
-    /// Workers still running the current job.
-    pending: AtomicUsize,
-    panicked: AtomicBool,
+    /// Parts of the current job that have finished.
+    done: AtomicUsize,
+    /// The first panic of the current job's parts, raised again by the submitter.
+    panic: Mutex<Option<Box<dyn Any + Send>>>,
     sleeping: Vec<AtomicBool>,
 }
 
-// SAFETY: `job` is written only while every worker is idle (`pending == 0`, under the
-// submit lock) and read by workers only after the `epoch` bump that publishes it.
+// SAFETY: `job` is written only while no part of the previous job runs (`done == parts`,
+// under the submit lock) and read by a thread only after it claimed a part of the job that
+// the write published; the submitter waits for every part before it writes again.
 unsafe impl Sync for Shared {}
 // SAFETY: the raw pointer in `job` is only dereferenced during the submitting call, which
-// waits for every worker before it returns.
+// waits for every part before it returns.
 unsafe impl Send for Shared {}
 
 /// Persistent workers (threads − 1 of them) and a lock that admits one job at a time.
@@ -78,6 +99,33 @@ fn job_of<F: Fn(usize) + Sync>(f: &F) -> Job {
     }
 }
 
+/// Claims and runs parts of the job published in `claim` until none is left; returns the
+/// job's epoch. A part that panics counts as finished and sets `panicked`.
+fn run_parts(s: &Shared) -> u64 {
+    loop {
+        let word = s.claim.load(Ordering::Acquire);
+        let (epoch, parts, next) = unpack(word);
+        if next >= parts {
+            return epoch;
+        }
+        if s.claim
+            .compare_exchange_weak(word, word + 1, Ordering::AcqRel, Ordering::Acquire)
+            .is_err()
+        {
+            continue;
+        }
+        // SAFETY: part `next` of this epoch is ours and unfinished, so the submitter keeps
+        // the job it published before this epoch alive and unchanged until `done` counts it.
+        let job = unsafe { *s.job.get() };
+        // SAFETY: `job.data` points to the submitter's live closure (see above).
+        if let Err(p) = catch_unwind(AssertUnwindSafe(|| unsafe { (job.call)(job.data, next) })) {
+            let mut first = s.panic.lock().unwrap_or_else(|e| e.into_inner());
+            first.get_or_insert(p);
+        }
+        s.done.fetch_add(1, Ordering::Release);
+    }
+}
+
 impl VehiclePool {
     /// The process-wide pool, created with `threads` threads in all (default: all cores) on
     /// first use; later calls return it as it is.
@@ -91,14 +139,15 @@ impl VehiclePool {
     }
 
     fn new(threads: usize) -> Self {
+        let threads = threads.min(0xffff);
         let shared = Arc::new(Shared {
-            epoch: AtomicU64::new(0),
+            claim: AtomicU64::new(0),
             job: UnsafeCell::new(Job {
                 data: std::ptr::null(),
                 call: trampoline::<fn(usize)>,
             }),
-            pending: AtomicUsize::new(0),
-            panicked: AtomicBool::new(false),
+            done: AtomicUsize::new(0),
+            panic: Mutex::new(None),
             sleeping: (1..threads).map(|_| AtomicBool::new(false)).collect(),
         });
         let workers = (1..threads)
@@ -125,9 +174,11 @@ impl VehiclePool {
         self.workers.len() + 1
     }
 
-    /// Calls `f` once per thread with contiguous, disjoint ranges covering `0..n` (the
-    /// caller takes the first), and returns when all have finished. A panic in any part is
-    /// raised here after every part has ended.
+    /// Calls `f` once per thread with contiguous, disjoint ranges covering `0..n`, and
+    /// returns when all have finished. Parts are claimed, not assigned: the caller works
+    /// too, and takes the parts of a worker that has not woken (its core busy with another
+    /// thread, a recording writer say) instead of waiting for it. The ranges do not depend
+    /// on who runs them. A panic in any part is raised here after every part has ended.
     pub fn split(&self, n: usize, f: impl Fn(Range<usize>) + Sync) {
         let parts = self.threads();
         let guard = match self.submit.try_lock() {
@@ -141,21 +192,22 @@ impl VehiclePool {
         }
         let body = |k: usize| f(k * n / parts..(k + 1) * n / parts);
         let s = &*self.shared;
-        // SAFETY: no worker runs a job now (the last call waited for `pending == 0`), and
-        // `body` outlives every use: this call waits for all workers below.
+        // SAFETY: every part of the last job has finished (that call waited for `done`), so
+        // no thread reads `job`; `body` outlives every use: this call waits for all parts.
         unsafe {
             *s.job.get() = job_of(&body);
         }
-        s.pending.store(parts - 1, Ordering::SeqCst);
-        s.epoch.fetch_add(1, Ordering::SeqCst);
+        s.done.store(0, Ordering::SeqCst);
+        let epoch = (unpack(s.claim.load(Ordering::SeqCst)).0 + 1) & 0xffff_ffff;
+        s.claim.store(pack(epoch, parts, 0), Ordering::SeqCst);
         for (w, t) in self.workers.iter().enumerate() {
             if s.sleeping[w].load(Ordering::SeqCst) {
                 t.unpark();
             }
         }
-        let mine = catch_unwind(AssertUnwindSafe(|| body(0)));
+        run_parts(s);
         let mut spins = 0u32;
-        while s.pending.load(Ordering::Acquire) != 0 {
+        while s.done.load(Ordering::Acquire) != parts {
             if spins < 1 << 16 {
                 spins += 1;
                 std::hint::spin_loop();
@@ -163,23 +215,22 @@ impl VehiclePool {
                 thread::yield_now();
             }
         }
-        let worker_panicked = s.panicked.swap(false, Ordering::SeqCst);
+        let panic = s.panic.lock().unwrap_or_else(|e| e.into_inner()).take();
         drop(guard);
-        if let Err(p) = mine {
+        if let Some(p) = panic {
             resume_unwind(p);
         }
-        assert!(!worker_panicked, "a vehicle-pool worker panicked");
     }
 }
 
 /// A worker's loop: wait for a new epoch (spinning for [`SPIN`], yielding to other threads
-/// now and then, then parked), run its part.
-fn work(s: &Shared, part: usize) {
+/// now and then, then parked), claim and run parts while there are any.
+fn work(s: &Shared, index: usize) {
     let mut seen = 0u64;
     loop {
         let mut idle_since = Instant::now();
         let mut spins = 0u32;
-        while s.epoch.load(Ordering::Acquire) == seen {
+        while unpack(s.claim.load(Ordering::Acquire)).0 == seen {
             spins = spins.wrapping_add(1);
             if !spins.is_multiple_of(64) {
                 std::hint::spin_loop();
@@ -190,23 +241,15 @@ fn work(s: &Shared, part: usize) {
                 thread::yield_now();
                 continue;
             }
-            let sleeping = &s.sleeping[part - 1];
+            let sleeping = &s.sleeping[index - 1];
             sleeping.store(true, Ordering::SeqCst);
-            if s.epoch.load(Ordering::SeqCst) == seen {
+            if unpack(s.claim.load(Ordering::SeqCst)).0 == seen {
                 thread::park();
             }
             sleeping.store(false, Ordering::SeqCst);
             idle_since = Instant::now();
         }
-        seen = s.epoch.load(Ordering::Acquire);
-        // SAFETY: published by the epoch bump just observed; the submitter keeps it alive
-        // until `pending` reaches zero.
-        let job = unsafe { *s.job.get() };
-        // SAFETY: `job.data` points to the submitter's live closure (see above).
-        if catch_unwind(AssertUnwindSafe(|| unsafe { (job.call)(job.data, part) })).is_err() {
-            s.panicked.store(true, Ordering::SeqCst);
-        }
-        s.pending.fetch_sub(1, Ordering::Release);
+        seen = run_parts(s);
     }
 }
 

@@ -11,6 +11,7 @@ pub mod live;
 pub mod messages;
 pub mod scene;
 mod sink;
+mod typed;
 mod writer;
 
 pub use sink::FoxgloveSink;

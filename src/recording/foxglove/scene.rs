@@ -121,8 +121,9 @@ pub fn body(ns: u64, id: u32) -> SceneEntity {
     e
 }
 
-/// `/tf`: every vehicle's body frame in the world frame, in one message.
-pub fn transforms(sample: &Sample) -> FrameTransforms {
+/// `/tf`: every vehicle's body frame in the world frame, in one message; `frames[k]` is
+/// [`vehicle_frame`] of id k.
+pub fn transforms(sample: &Sample, frames: &[String]) -> FrameTransforms {
     let timestamp = Some(stamp(sample.ns));
     FrameTransforms {
         transforms: sample
@@ -131,7 +132,7 @@ pub fn transforms(sample: &Sample) -> FrameTransforms {
             .map(|v| FrameTransform {
                 timestamp,
                 parent_frame_id: WORLD.into(),
-                child_frame_id: vehicle_frame(v.id),
+                child_frame_id: frames[v.id as usize].clone(),
                 translation: Some(v3(v.state.position)),
                 rotation: Some(quat(v.state.orientation())),
             })

@@ -12,11 +12,12 @@ use std::thread::JoinHandle;
 use std::time::Instant;
 
 use foxglove::messages::{FrameTransforms, Log, SceneUpdate};
-use foxglove::{Channel, ChannelId, Context, Encode, McapWriteOptions, McapWriterHandle, SinkId};
+use foxglove::{ChannelId, Context, Encode, McapWriteOptions, McapWriterHandle, SinkId};
 
 use super::live::LiveServer;
 use super::messages::{Plan, Scenario, Setpoint, VehicleState};
 use super::scene;
+use super::typed::Typed;
 use crate::recording::batch::{Feed, Job};
 use crate::recording::sample::Sample;
 use crate::recording::{RecordError, RunContext};
@@ -37,9 +38,9 @@ pub struct Targets {
 }
 
 struct VehicleChannels {
-    state: Channel<VehicleState>,
-    setpoint: Channel<Setpoint>,
-    plan: Channel<Plan>,
+    state: Typed<VehicleState>,
+    setpoint: Typed<Setpoint>,
+    plan: Typed<Plan>,
 }
 
 /// What a client that connects late is sent again.
@@ -56,15 +57,19 @@ struct Writer {
     ctx: Arc<Context>,
     mcap: Option<(String, McapWriterHandle<BufWriter<File>>)>,
     live: Option<LiveServer>,
-    tf: Channel<FrameTransforms>,
-    scene: Channel<SceneUpdate>,
-    links: Channel<SceneUpdate>,
-    obstacles: Channel<SceneUpdate>,
-    scenario: Channel<Scenario>,
-    summary: Channel<Summary>,
+    tf: Typed<FrameTransforms>,
+    scene: Typed<SceneUpdate>,
+    links: Typed<SceneUpdate>,
+    obstacles: Typed<SceneUpdate>,
+    scenario: Typed<Scenario>,
+    summary: Typed<Summary>,
     /// `/events` (`foxglove.Log`), opened at the run's first event or contact.
-    events: Option<Channel<Log>>,
+    events: Option<Typed<Log>>,
     vehicles: Vec<Option<VehicleChannels>>,
+    /// Vehicle id k's body frame (`vehicle/k`), made once.
+    frames: Vec<String>,
+    /// Every message is encoded here before it goes to the sinks.
+    buf: Vec<u8>,
     statics: Statics,
     last_flush_wall: Instant,
     last_flush_ns: u64,
@@ -119,16 +124,17 @@ impl WriterThread {
             None => None,
         };
         let live_addr = live.as_ref().map(|l| l.addr);
-        let channel = |topic: &str| ctx.channel_builder(topic);
-        let w = Writer {
-            tf: channel("/tf").build(),
-            scene: channel("/scene").build(),
-            links: channel("/scene/links").build(),
-            obstacles: channel("/scene/obstacles").build(),
-            scenario: channel("/scenario").build(),
-            summary: channel("/summary").build(),
+        let mut w = Writer {
+            tf: Typed::new(&ctx, "/tf"),
+            scene: Typed::new(&ctx, "/scene"),
+            links: Typed::new(&ctx, "/scene/links"),
+            obstacles: Typed::new(&ctx, "/scene/obstacles"),
+            scenario: Typed::new(&ctx, "/scenario"),
+            summary: Typed::new(&ctx, "/summary"),
             events: None,
             vehicles: Vec::new(),
+            frames: Vec::new(),
+            buf: Vec::with_capacity(1 << 16),
             statics: Statics {
                 scenario: Scenario::of(context),
                 obstacles: scene::obstacles(context, danger_m),
@@ -142,8 +148,8 @@ impl WriterThread {
             last_flush_ns: 0,
             last_ns: 0,
         };
-        w.scenario.log_with_time(&w.statics.scenario, 0u64);
-        w.obstacles.log_with_time(&w.statics.obstacles, 0u64);
+        w.scenario.log(&w.statics.scenario, 0, &mut w.buf, None);
+        w.obstacles.log(&w.statics.obstacles, 0, &mut w.buf, None);
         let (feed, rx) = Feed::new();
         let worker = std::thread::Builder::new()
             .name("quadswarm-foxglove".into())
@@ -192,27 +198,28 @@ impl Drop for WriterThread {
 }
 
 /// Logs `msg` at `ns` to one sink only (a client that subscribed late).
-fn resend<T: Encode>(channel: &Channel<T>, msg: &T, ns: u64, sink: SinkId) {
-    let meta = foxglove::PartialMetadata::with_log_time(ns);
-    channel.log_with_meta_to_sink(msg, meta, Some(sink));
+fn resend<T: Encode>(channel: &Typed<T>, msg: &T, ns: u64, sink: SinkId, buf: &mut Vec<u8>) {
+    channel.log(msg, ns, buf, Some(sink));
+}
+
+/// Vehicle `id`'s channels, opened on first use.
+fn channels<'a>(
+    vehicles: &'a mut Vec<Option<VehicleChannels>>,
+    ctx: &Arc<Context>,
+    id: u32,
+) -> &'a VehicleChannels {
+    let k = id as usize;
+    if vehicles.len() <= k {
+        vehicles.resize_with(k + 1, || None);
+    }
+    vehicles[k].get_or_insert_with(|| VehicleChannels {
+        state: Typed::new(ctx, format!("/vehicles/{id}/state")),
+        setpoint: Typed::new(ctx, format!("/vehicles/{id}/setpoint")),
+        plan: Typed::new(ctx, format!("/vehicles/{id}/plan")),
+    })
 }
 
 impl Writer {
-    fn channels(&mut self, id: u32) -> &VehicleChannels {
-        let k = id as usize;
-        if self.vehicles.len() <= k {
-            self.vehicles.resize_with(k + 1, || None);
-        }
-        let ctx = &self.ctx;
-        self.vehicles[k].get_or_insert_with(|| VehicleChannels {
-            state: ctx.channel_builder(format!("/vehicles/{id}/state")).build(),
-            setpoint: ctx
-                .channel_builder(format!("/vehicles/{id}/setpoint"))
-                .build(),
-            plan: ctx.channel_builder(format!("/vehicles/{id}/plan")).build(),
-        })
-    }
-
     fn serve(mut self, rx: Receiver<Job<Box<Summary>>>) -> Result<(), String> {
         let mut summary = None;
         for job in rx {
@@ -225,7 +232,7 @@ impl Writer {
             }
         }
         if let Some(s) = summary {
-            self.summary.log_with_time(&*s, self.last_ns);
+            self.summary.log(&*s, self.last_ns, &mut self.buf, None);
         }
         if let Some(mut live) = self.live.take() {
             live.stop();
@@ -240,26 +247,27 @@ impl Writer {
     }
 
     /// Sends the static parts to the clients that subscribed to them since the last sample.
-    fn serve_late_subscribers(&self) {
+    fn serve_late_subscribers(&mut self) {
         let Some(live) = &self.live else { return };
         for (sink, channel) in live.subscriptions.take() {
             self.resend_static(sink, channel);
         }
     }
 
-    fn resend_static(&self, sink: SinkId, channel: ChannelId) {
+    fn resend_static(&mut self, sink: SinkId, channel: ChannelId) {
         let s = &self.statics;
+        let buf = &mut self.buf;
         if channel == self.scenario.id() {
-            resend(&self.scenario, &s.scenario, 0, sink);
+            resend(&self.scenario, &s.scenario, 0, sink, buf);
         } else if channel == self.obstacles.id() {
-            resend(&self.obstacles, &s.obstacles, 0, sink);
+            resend(&self.obstacles, &s.obstacles, 0, sink, buf);
         } else if channel == self.scene.id() && !s.bodies.is_empty() {
             let entities = s.bodies.iter().map(|&(id, ns)| scene::body(ns, id));
             let update = SceneUpdate {
                 deletions: Vec::new(),
                 entities: entities.collect(),
             };
-            resend(&self.scene, &update, self.last_ns, sink);
+            resend(&self.scene, &update, self.last_ns, sink, buf);
         }
     }
 
@@ -270,29 +278,38 @@ impl Writer {
         // Encoding is skipped on channels nobody listens to (a live view without clients);
         // with a file every channel has a sink, and asking costs a lookup per message.
         let file = self.mcap.is_some();
+        let buf = &mut self.buf;
         for v in &sample.vehicles {
-            let ch = self.channels(v.id);
+            let ch = channels(&mut self.vehicles, &self.ctx, v.id);
             if file || ch.state.has_sinks() {
-                ch.state.log_with_time(&VehicleState::of(v, t), ns);
+                ch.state.log(&VehicleState::of(v, t), ns, buf, None);
             }
             if file || ch.setpoint.has_sinks() {
-                ch.setpoint.log_with_time(&Setpoint::of(v, t), ns);
+                ch.setpoint.log(&Setpoint::of(v, t), ns, buf, None);
             }
             if let Some(p) = v.plan.as_ref().filter(|p| p.new)
                 && (file || ch.plan.has_sinks())
             {
-                ch.plan.log_with_time(&Plan::of(v.id, p, names), ns);
+                ch.plan.log(&Plan::of(v.id, p, names), ns, buf, None);
             }
         }
         if self.tf.has_sinks() {
-            self.tf.log_with_time(&scene::transforms(sample), ns);
+            let frames = &mut self.frames;
+            for v in &sample.vehicles {
+                let k = v.id as usize;
+                while frames.len() <= k {
+                    frames.push(scene::vehicle_frame(frames.len() as u32));
+                }
+            }
+            let tf = scene::transforms(sample, frames);
+            self.tf.log(&tf, ns, &mut self.buf, None);
         }
         self.log_scene(sample);
         self.log_events(sample);
         if self.links.has_sinks()
             && let Some(links) = scene::links(sample)
         {
-            self.links.log_with_time(&links, ns);
+            self.links.log(&links, ns, &mut self.buf, None);
         }
         self.last_ns = ns;
         self.flush_now_and_then(ns);
@@ -311,7 +328,8 @@ impl Writer {
         let ctx = &self.ctx;
         let channel = self
             .events
-            .get_or_insert_with(|| ctx.channel_builder("/events").build());
+            .get_or_insert_with(|| Typed::new(ctx, "/events"));
+        let buf = &mut self.buf;
         let log = |level: foxglove::messages::log::Level, time_s: f64, message: String| Log {
             timestamp: Some(scene::stamp((time_s * 1e9).round().max(0.0) as u64)),
             level: level as i32,
@@ -323,15 +341,15 @@ impl Writer {
         use foxglove::messages::log::Level;
         for e in &sample.new_events {
             let text = format!("{}: {}, {}", e.what, e.who, e.detail);
-            channel.log_with_time(&log(Level::Info, e.time_s, text), sample.ns);
+            channel.log(&log(Level::Info, e.time_s, text), sample.ns, buf, None);
         }
         for c in &sample.new_contacts {
             let text = format!("contact: {}", c.describe());
-            channel.log_with_time(&log(Level::Warning, c.time_s, text), sample.ns);
+            channel.log(&log(Level::Warning, c.time_s, text), sample.ns, buf, None);
         }
         for s in &sample.new_slack {
             let text = format!("slack: {}", s.describe());
-            channel.log_with_time(&log(Level::Warning, s.time_s, text), sample.ns);
+            channel.log(&log(Level::Warning, s.time_s, text), sample.ns, buf, None);
         }
     }
 
@@ -359,7 +377,7 @@ impl Writer {
             .entities
             .extend(new_bodies.iter().map(|&(id, ns)| scene::body(ns, id)));
         if !update.entities.is_empty() {
-            self.scene.log_with_time(&update, ns);
+            self.scene.log(&update, ns, &mut self.buf, None);
         }
     }
 
