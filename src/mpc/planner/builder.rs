@@ -64,6 +64,8 @@ pub struct QpBuilder {
     /// One row's coefficients while a term is added (3N; reused, so nothing is zeroed per row
     /// beyond the 3N entries `affine` clears).
     scratch: Vec<f64>,
+    /// Indices of the nonzero entries of `scratch` (reused).
+    nonzero: Vec<usize>,
     /// Tag of the rows being added.
     tag: u16,
     /// Rows requested since `reset` (see [`Row::seq`]).
@@ -91,6 +93,7 @@ impl QpBuilder {
             hard_len: 0,
             soft_len: 0,
             scratch: vec![0.0; n],
+            nonzero: Vec::with_capacity(n),
             tag: 0,
             requested: 0,
             skip_a_max: None,
@@ -183,30 +186,7 @@ impl QpBuilder {
     /// Affine map of one predicted quantity along `dir`: `dirᵀ·quantity = c + gᵀx`, with
     /// `which` = position or velocity at step s (1-based), written into `g`; returns `c`.
     fn affine(&self, quantity: Quantity, s: usize, dir: DVec3, g: &mut [f64]) -> f64 {
-        let n = self.pred.horizon;
-        g.fill(0.0);
-        let (mat, c) = match quantity {
-            Quantity::Position => (
-                &self.pred.gamma,
-                self.pred.free_position(self.p0, self.v0, s),
-            ),
-            Quantity::Velocity => (&self.pred.lambda, self.v0),
-            Quantity::Acceleration => {
-                for axis in 0..3 {
-                    g[axis * n + (s - 1)] = dir[axis];
-                }
-                return 0.0;
-            }
-        };
-        for m in 0..n {
-            let coef = mat[(s - 1, m)];
-            if coef != 0.0 {
-                for axis in 0..3 {
-                    g[axis * n + m] = coef * dir[axis];
-                }
-            }
-        }
-        dir.dot(c)
+        affine_into::<false>(&self.pred, self.p0, self.v0, quantity, s, dir, g)
     }
 
     /// Adds `weight·‖q − target‖²` for the quantity at step s (accelerations: s = m + 1).
@@ -230,17 +210,18 @@ impl QpBuilder {
         let c = self.affine(quantity, s, dir, &mut g[..3 * n]) - target;
         // weight (c + gᵀx)² = weight xᵀggᵀx + 2 weight c gᵀx + weight c²
         self.constant += weight * c * c;
-        for i in 0..3 * n {
-            if g[i] == 0.0 {
-                continue;
-            }
+        // Only the nonzero coefficients (a step's row of Γ or Λ along one direction: at most
+        // 3s of the 3N), in increasing order, so every entry gets the same sum as a full pass.
+        let mut nz = std::mem::take(&mut self.nonzero);
+        nz.clear();
+        nz.extend((0..3 * n).filter(|&i| g[i] != 0.0));
+        for &i in &nz {
             self.linear[i] += 2.0 * weight * c * g[i];
-            for j in 0..3 * n {
-                if g[j] != 0.0 {
-                    self.hessian[(i, j)] += 2.0 * weight * g[i] * g[j];
-                }
+            for &j in &nz {
+                self.hessian[(i, j)] += 2.0 * weight * g[i] * g[j];
             }
         }
+        self.nonzero = nz;
         self.scratch = g;
     }
 
@@ -312,8 +293,6 @@ impl QpBuilder {
             return;
         }
         let n = self.pred.horizon;
-        let mut g = std::mem::take(&mut self.scratch);
-        let c = self.affine(quantity, s, dir, &mut g[..3 * n]);
         // dirᵀq = c + gᵀx ≥ bound  ⇔  −gᵀx ≤ c − bound
         let (rows, len) = if soft {
             (&mut self.soft, &mut self.soft_len)
@@ -331,16 +310,21 @@ impl QpBuilder {
             });
         }
         let row = &mut rows[*len];
-        for i in 0..3 * n {
-            row.g[i] = -g[i];
-        }
+        let c = affine_into::<true>(
+            &self.pred,
+            self.p0,
+            self.v0,
+            quantity,
+            s,
+            dir,
+            &mut row.g[..3 * n],
+        );
         row.h = c - bound;
         row.price = price;
         row.tag = self.tag;
         row.dir_norm = dir.length();
         row.seq = seq;
         *len += 1;
-        self.scratch = g;
     }
 
     /// Drops every row that holds for all accelerations in the box |xᵢ| ≤ `a_max` (its largest
@@ -418,6 +402,43 @@ impl QpBuilder {
     }
 }
 
+/// [`QpBuilder`]'s affine map, `dirᵀ·quantity = c + gᵀx` at step s, written into `g`
+/// (negated when `NEGATE`: the row form `−gᵀx ≤ c − bound` written in place); returns `c`.
+/// Γ and Λ are lower triangular (row s − 1 is zero from column s on), so only columns
+/// below s are visited; zero coefficients leave `g` at (signed) zero as a full pass would.
+fn affine_into<const NEGATE: bool>(
+    pred: &Prediction,
+    p0: DVec3,
+    v0: DVec3,
+    quantity: Quantity,
+    s: usize,
+    dir: DVec3,
+    g: &mut [f64],
+) -> f64 {
+    let n = pred.horizon;
+    let sign = |v: f64| if NEGATE { -v } else { v };
+    g.fill(sign(0.0));
+    let (mat, c) = match quantity {
+        Quantity::Position => (&pred.gamma, pred.free_position(p0, v0, s)),
+        Quantity::Velocity => (&pred.lambda, v0),
+        Quantity::Acceleration => {
+            for axis in 0..3 {
+                g[axis * n + (s - 1)] = sign(dir[axis]);
+            }
+            return 0.0;
+        }
+    };
+    for m in 0..s.min(n) {
+        let coef = mat[(s - 1, m)];
+        if coef != 0.0 {
+            for axis in 0..3 {
+                g[axis * n + m] = sign(coef * dir[axis]);
+            }
+        }
+    }
+    dir.dot(c)
+}
+
 /// Which predicted quantity a term or row speaks about.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Quantity {
@@ -432,6 +453,41 @@ pub enum Quantity {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn affine_rows_match_a_full_pass_bit_for_bit() {
+        // The triangular walk against the plain definition g[axis·N + m] = M[s−1, m]·dir[axis]
+        // over every column, negated or not, signed zeros included.
+        let pred = Prediction::new(0.35, 7);
+        let (p0, v0) = (DVec3::new(1.0, -2.0, 3.0), DVec3::new(0.5, 0.25, -1.5));
+        let dir = DVec3::new(0.6, -0.8, 0.0);
+        let n = pred.horizon;
+        for quantity in [Quantity::Position, Quantity::Velocity] {
+            let mat = match quantity {
+                Quantity::Position => &pred.gamma,
+                _ => &pred.lambda,
+            };
+            for s in 1..=n {
+                let mut full = vec![0.0; 3 * n];
+                for m in 0..n {
+                    let coef = mat[(s - 1, m)];
+                    if coef != 0.0 {
+                        for axis in 0..3 {
+                            full[axis * n + m] = coef * dir[axis];
+                        }
+                    }
+                }
+                let (mut g, mut neg) = (vec![7.0; 3 * n], vec![7.0; 3 * n]);
+                let c = affine_into::<false>(&pred, p0, v0, quantity, s, dir, &mut g);
+                let cn = affine_into::<true>(&pred, p0, v0, quantity, s, dir, &mut neg);
+                assert_eq!(c.to_bits(), cn.to_bits());
+                for i in 0..3 * n {
+                    assert_eq!(g[i].to_bits(), full[i].to_bits(), "s {s} i {i}");
+                    assert_eq!(neg[i].to_bits(), (-full[i]).to_bits(), "s {s} i {i}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn skipping_redundant_rows_gives_the_pruned_qp() {
