@@ -42,7 +42,7 @@ pub mod prelude {
         PlannerParams, PlannerRole, PlannerTerm, QpBuilder, Quantity, TermContext,
     };
     pub use crate::plugins::{
-        AppPlannerTermsExt, CostTermPlugin, SimStep, SimSystems, SimulationPlugins,
+        AppPlannerTermsExt, CostTermPlugin, LayerTicks, SimStep, SimSystems, SimulationPlugins,
     };
     pub use crate::resources::{
         CollisionStarted, ContactWith, Event, EventLog, ObstacleList, Parallelism, PlannerTerms,

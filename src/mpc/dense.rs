@@ -54,14 +54,23 @@ impl Mat {
     pub fn mul(&self, rhs: &Mat) -> Mat {
         assert_eq!(self.cols, rhs.rows, "matrix shapes do not match");
         let mut out = Mat::zeros(self.rows, rhs.cols);
-        for r in 0..self.rows {
-            for k in 0..self.cols {
-                let a = self[(r, k)];
+        let n = rhs.cols;
+        if n == 0 {
+            return out;
+        }
+        // Row r of the product accumulates a·(row k of rhs) over the nonzero a = self[r, k];
+        // each entry is its own sum in the same order, so the slices only let it vectorise.
+        for (row, out_row) in self
+            .data
+            .chunks_exact(self.cols.max(1))
+            .zip(out.data.chunks_exact_mut(n))
+        {
+            for (&a, rhs_row) in row.iter().zip(rhs.data.chunks_exact(n)) {
                 if a == 0.0 {
                     continue;
                 }
-                for c in 0..rhs.cols {
-                    out.data[r * rhs.cols + c] += a * rhs.data[k * rhs.cols + c];
+                for (o, &b) in out_row.iter_mut().zip(rhs_row) {
+                    *o += a * b;
                 }
             }
         }

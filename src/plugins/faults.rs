@@ -3,8 +3,8 @@
 use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 
-use super::schedule::{SimStep, SimSystems};
-use crate::resources::{SwarmEvent, every};
+use super::schedule::{LayerTicks, SimStep, SimSystems};
+use crate::resources::SwarmEvent;
 use crate::systems::events::log_events;
 use crate::systems::faults::{
     apply_faults, apply_wind, ground_lost_vehicles, inject_solver_failures,
@@ -43,7 +43,7 @@ impl Plugin for FaultsPlugin {
             SimStep,
             (
                 watch_reformation
-                    .run_if(every(|r| r.attitude_every))
+                    .in_set(LayerTicks::Attitude)
                     .after(crate::systems::monitor::sample_flight_metrics),
                 // Every tick, after the last writer and before the sinks read the log.
                 log_events,

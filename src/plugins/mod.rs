@@ -20,4 +20,4 @@ pub use monitor::CollisionMonitorPlugin;
 pub use planner::{DirectTrackingPlugin, PlannerPlugin, builtin_terms};
 pub use recording::SinkPlugin;
 pub use scenario::ScenarioPlugin;
-pub use schedule::{PositionControlSystems, SimSchedulePlugin, SimStep, SimSystems};
+pub use schedule::{LayerTicks, PositionControlSystems, SimSchedulePlugin, SimStep, SimSystems};

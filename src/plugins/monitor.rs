@@ -3,10 +3,10 @@
 use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 
-use super::schedule::{SimStep, SimSystems};
+use super::schedule::{LayerTicks, SimStep, SimSystems};
 use crate::resources::{
     CollisionStarted, ContactMetrics, ContactTotals, FlightMetrics, LastAttitudeTick, Separation,
-    SwarmIndex, every,
+    SwarmIndex,
 };
 use crate::systems::monitor::{
     count_contacts, detect_collisions, index_positions, measure_separation, sample_flight_metrics,
@@ -32,7 +32,7 @@ impl Plugin for CollisionMonitorPlugin {
                 count_contacts,
                 (measure_separation, sample_flight_metrics)
                     .chain()
-                    .run_if(every(|r| r.attitude_every)),
+                    .in_set(LayerTicks::Attitude),
             )
                 .chain()
                 .in_set(SimSystems::Monitor),

@@ -38,6 +38,21 @@ pub enum SimSystems {
     Last,
 }
 
+/// The ticks of each layer. A system or set in one of these runs only on that layer's ticks:
+/// one condition per layer, evaluated once per tick however many stages its systems sit in
+/// (bevy evaluates a set's conditions once per schedule run). The rate-gated stages are in
+/// them ([`SimSystems::Prepare`] and [`SimSystems::Plan`] in `Planner`, and so on), and so
+/// are the monitor's attitude-rate systems.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LayerTicks {
+    /// Every `planner_every` ticks.
+    Planner,
+    /// Every `position_every` ticks.
+    Position,
+    /// Every `attitude_every` ticks.
+    Attitude,
+}
+
 /// Steps inside [`SimSystems::PositionControl`].
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum PositionControlSystems {
@@ -89,10 +104,18 @@ impl Plugin for SimSchedulePlugin {
             .configure_sets(
                 SimStep,
                 (
-                    SimSystems::Prepare.run_if(every(|r| r.planner_every)),
-                    SimSystems::Plan.run_if(every(|r| r.planner_every)),
-                    SimSystems::PositionControl.run_if(every(|r| r.position_every)),
-                    SimSystems::AttitudeControl.run_if(every(|r| r.attitude_every)),
+                    LayerTicks::Planner.run_if(every(|r| r.planner_every)),
+                    LayerTicks::Position.run_if(every(|r| r.position_every)),
+                    LayerTicks::Attitude.run_if(every(|r| r.attitude_every)),
+                ),
+            )
+            .configure_sets(
+                SimStep,
+                (
+                    SimSystems::Prepare.in_set(LayerTicks::Planner),
+                    SimSystems::Plan.in_set(LayerTicks::Planner),
+                    SimSystems::PositionControl.in_set(LayerTicks::Position),
+                    SimSystems::AttitudeControl.in_set(LayerTicks::Attitude),
                 ),
             )
             .configure_sets(
