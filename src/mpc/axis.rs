@@ -41,26 +41,40 @@ pub struct AxisMpc {
 
 /// Prediction matrices `(F, H)` of the Euler error model (spec §2.1, eq. 6).
 pub fn prediction_matrices(dt: f64, beta: f64, n: usize) -> (Mat, Mat) {
-    let a = Mat::from_rows(&[[1.0, dt, 0.0], [0.0, 1.0, 0.0], [dt, 0.0, 1.0]]);
-    let b = Mat::from_rows(&[[0.0], [beta * dt], [0.0]]);
+    let a = [[1.0, dt, 0.0], [0.0, 1.0, 0.0], [dt, 0.0, 1.0]];
+    // A·v, summed as `Mat::mul` sums it (from zero, zero coefficients skipped, in order), so
+    // the matrices are the same to the bit as products of `Mat`s, without an allocation each.
+    let times_a = |v: [f64; 3]| -> [f64; 3] {
+        std::array::from_fn(|r| {
+            let mut o = 0.0;
+            for (k, &ark) in a[r].iter().enumerate() {
+                if ark != 0.0 {
+                    o += ark * v[k];
+                }
+            }
+            o
+        })
+    };
     let mut f = Mat::zeros(3 * n, 3);
     let mut h = Mat::zeros(3 * n, n);
     // powers[p] = A^p · B
-    let mut apb = vec![b.clone()];
+    let mut apb = Vec::with_capacity(n);
+    apb.push([0.0, beta * dt, 0.0]);
     for p in 1..n {
-        apb.push(a.mul(&apb[p - 1]));
+        apb.push(times_a(apb[p - 1]));
     }
-    let mut ap = Mat::identity(3);
+    // Columns of A^(j+1).
+    let mut ap_cols = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
     for j in 0..n {
-        ap = a.mul(&ap);
+        ap_cols = ap_cols.map(times_a);
         for r in 0..3 {
             for c in 0..3 {
-                f[(3 * j + r, c)] = ap[(r, c)];
+                f[(3 * j + r, c)] = ap_cols[c][r];
             }
         }
         for i in 0..=j {
             for r in 0..3 {
-                h[(3 * j + r, i)] = apb[j - i][(r, 0)];
+                h[(3 * j + r, i)] = apb[j - i][r];
             }
         }
     }
@@ -175,5 +189,32 @@ mod tests {
         assert!((f[(3, 1)] - 0.18).abs() < 1e-12);
         // Step 2, position from move 0: A B = [Δt·βΔt, βΔt, 0].
         assert!((h[(3, 0)] - 0.09 * 0.121622).abs() < 1e-6);
+    }
+
+    #[test]
+    fn prediction_matrices_equal_the_products_of_mats_bit_for_bit() {
+        // The definition with `Mat` products (A^p·B and A^(j+1)), as it was written before.
+        for (dt, beta, n) in [(0.09, 1.0 / 0.74, 3), (0.09, 9.81, 10), (0.01, 52.5, 10)] {
+            let a = Mat::from_rows(&[[1.0, dt, 0.0], [0.0, 1.0, 0.0], [dt, 0.0, 1.0]]);
+            let b = Mat::from_rows(&[[0.0], [beta * dt], [0.0]]);
+            let mut apb = vec![b];
+            for p in 1..n {
+                apb.push(a.mul(&apb[p - 1]));
+            }
+            let mut ap = Mat::identity(3);
+            let (f, h) = prediction_matrices(dt, beta, n);
+            for j in 0..n {
+                ap = a.mul(&ap);
+                for r in 0..3 {
+                    for c in 0..3 {
+                        assert_eq!(f[(3 * j + r, c)].to_bits(), ap[(r, c)].to_bits());
+                    }
+                    for i in 0..n {
+                        let want = if i <= j { apb[j - i][(r, 0)] } else { 0.0 };
+                        assert_eq!(h[(3 * j + r, i)].to_bits(), want.to_bits());
+                    }
+                }
+            }
+        }
     }
 }
