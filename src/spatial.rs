@@ -45,18 +45,30 @@ fn key(c: [i64; 3]) -> u64 {
 impl SpatialGrid {
     /// Rebuilds the grid over `points` with cells of `cell_m` (reusing its buffers).
     pub fn rebuild(&mut self, points: impl Iterator<Item = DVec3>, cell_m: f64) {
-        self.cell_m = cell_m.max(1e-6);
+        let cell = cell_m.max(1e-6);
         self.points.clear();
         self.points.extend(points);
-        self.keyed.clear();
-        let cell = self.cell_m;
-        self.keyed.extend(
-            self.points
-                .iter()
-                .enumerate()
-                .map(|(i, p)| (key(cell_of(*p, cell)), i as u32)),
-        );
-        self.keyed.sort_unstable();
+        let points = &self.points;
+        if self.keyed.len() == points.len() && self.cell_m == cell {
+            // As many points as last time (the same swarm, moved): re-key them in the last
+            // build's order, which is still sorted but for the few that changed cell, and let
+            // the run-merging sort finish it. The entries are distinct, so the order is the
+            // one a fresh build gives.
+            for e in &mut self.keyed {
+                e.0 = key(cell_of(points[e.1 as usize], cell));
+            }
+            self.keyed.sort();
+        } else {
+            self.keyed.clear();
+            self.keyed.extend(
+                points
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| (key(cell_of(*p, cell)), i as u32)),
+            );
+            self.keyed.sort_unstable();
+        }
+        self.cell_m = cell;
     }
 
     /// The indexed points.
@@ -276,6 +288,38 @@ mod tests {
     }
 
     use super::*;
+
+    #[test]
+    fn a_grid_rebuilt_on_moving_points_equals_a_fresh_one() {
+        // The re-keying path (same count, same cell size) against a fresh build, over steps
+        // that move many points across cells; then a different count and a different cell.
+        let mut pts: Vec<DVec3> = (0..300)
+            .map(|i| {
+                let f = i as f64;
+                DVec3::new(
+                    (f * 1.7).sin() * 20.0,
+                    (f * 0.3).cos() * 20.0,
+                    (f * 0.7).sin() * 5.0,
+                )
+            })
+            .collect();
+        let mut g = SpatialGrid::default();
+        for step in 0..60 {
+            for (i, p) in pts.iter_mut().enumerate() {
+                let f = (i * 7 + step) as f64;
+                *p += DVec3::new(f.sin(), (1.3 * f).cos(), 0.5 * (0.7 * f).sin()) * 0.8;
+            }
+            if step == 40 {
+                pts.truncate(250);
+            }
+            let cell = if step < 50 { 3.0 } else { 2.0 };
+            g.rebuild(pts.iter().copied(), cell);
+            let mut fresh = SpatialGrid::default();
+            fresh.rebuild(pts.iter().copied(), cell);
+            assert_eq!(g.keyed, fresh.keyed, "step {step}");
+            assert_eq!(g.points, fresh.points);
+        }
+    }
 
     #[test]
     fn pairs_match_brute_force() {
