@@ -20,8 +20,8 @@
 //! O(n·|A| + |A|²) plus one pass over the rows however many soft rows there are.
 //!
 //! Files: this one holds the problem and the solve loop; `steps.rs` the dual method's steps,
-//! `factor.rs` the Gram factor, `kkt.rs` refinement and the KKT check, `box_qp.rs` the box QPs
-//! of the lower layer.
+//! `pricing.rs` the choice of the row to add, `factor.rs` the Gram factor, `kkt.rs`
+//! refinement and the KKT check, `box_qp.rs` the box QPs of the lower layer.
 //!
 //! Warm start: the rows of a guess that are linearly independent are made tight, rows with a
 //! negative multiplier leave one at a time, and the dual method continues from that
@@ -31,6 +31,7 @@ mod bounds;
 mod box_qp;
 mod factor;
 mod kkt;
+mod pricing;
 mod steps;
 
 pub use bounds::{BoundsWorkspace, BoxWarm, solve_bounds};
@@ -124,6 +125,8 @@ pub struct ActiveSet {
     grad: Vec<f64>,
     /// Rows already scaled (see [`ActiveSet::finish_rows`]).
     scaled: usize,
+    /// Residuals remembered between pricings (`pricing.rs`).
+    pricing: pricing::Pricing,
 }
 
 impl ActiveSet {
@@ -237,6 +240,7 @@ impl ActiveSet {
             return Err(ActiveSetFailure::Infeasible);
         }
         let warm_kept = self.warm_start(warm);
+        self.pricing.start(self.rows());
         // Each row of the final set is added at least once; more than a few passes over the
         // dimension means cycling or slow progress, which clarabel then answers.
         let cap = 3 * (self.n + self.soft) + 30;

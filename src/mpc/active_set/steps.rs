@@ -1,6 +1,6 @@
 //! The steps of the dual method: inner products over the free coordinates, the primal point
-//! from the multipliers, the most violated row, the warm start, adding a row (with partial
-//! steps that drop rows or free slacks) and pinning a slack.
+//! from the multipliers, the warm start, adding a row (with partial steps that drop rows or
+//! free slacks) and pinning a slack. The choice of the row to add is in `pricing.rs`.
 
 use super::factor::lower_solve;
 use super::{ActiveSet, ActiveSetFailure, DEPENDENT, FEAS_TOL, NO_SLACK};
@@ -78,23 +78,6 @@ impl ActiveSet {
 
     pub(super) fn primal(&mut self) {
         self.primal_with(None);
-    }
-
-    pub(super) fn most_violated(&self) -> Option<usize> {
-        let mut best = (FEAS_TOL, None);
-        for i in 0..self.rows() {
-            if self.trivial[i] || self.in_active[i] {
-                continue;
-            }
-            if i >= self.hard + self.soft && self.pinned[self.slack_of[i] as usize] {
-                continue;
-            }
-            let r = self.residual(i);
-            if r > best.0 {
-                best = (r, Some(i));
-            }
-        }
-        best.1
     }
 
     /// Makes the independent rows of `warm` tight, then restores dual feasibility — a

@@ -1,0 +1,212 @@
+//! Pricing: the most violated row at the current primal point, skipping rows that provably
+//! cannot be violated yet.
+//!
+//! Every row is scaled to unit norm over (y, σ), so between two primal points its residual
+//! changes by at most the distance the point moved. Each row remembers its residual when it
+//! was last evaluated and the total distance moved up to then; a row whose remembered
+//! residual plus the distance moved since stays below the tolerance (with a wide margin for
+//! rounding) cannot be violated and is not evaluated. The rows evaluated are evaluated
+//! exactly as before and the skipped ones could not have been chosen, so the choice — the
+//! largest residual above `FEAS_TOL`, the first on ties — is the one a full pass makes. A
+//! dense swap's QP has hundreds of rows, most far from binding, and its hardest QPs take
+//! 100-190 steps: pricing them all at every step was the largest part of those solves.
+
+use super::{ActiveSet, FEAS_TOL};
+
+/// Relative margin on the skipping bound: rounding in a residual is ~n·ε·‖y‖, ~1e-14 here.
+const MARGIN: f64 = 1e-9;
+
+/// What pricing remembers during one solve.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Pricing {
+    /// Residual of each row when last evaluated (+∞: not yet).
+    last: Vec<f64>,
+    /// `moved` when it was evaluated.
+    moved_then: Vec<f64>,
+    /// Total distance the primal point (y, σ) has moved between pricings of this solve.
+    moved: f64,
+    /// The primal point at the last pricing (empty: none yet this solve).
+    prev: Vec<f64>,
+    /// Tests only: evaluate every row, as the plain method does.
+    #[cfg(test)]
+    pub(super) full: bool,
+    /// Tests only: rows a full pass would have evaluated that this one skipped.
+    #[cfg(test)]
+    pub(super) skipped: u64,
+}
+
+impl Pricing {
+    /// Forgets everything: the next pricing evaluates every row.
+    pub(super) fn start(&mut self, rows: usize) {
+        self.last.clear();
+        self.last.resize(rows, f64::INFINITY);
+        self.moved_then.clear();
+        self.moved_then.resize(rows, 0.0);
+        self.moved = 0.0;
+        self.prev.clear();
+    }
+
+    /// Adds the distance from the last pricing's point to (y, σ), remembers (y, σ), and
+    /// returns ‖(y, σ)‖ (the scale of a residual's rounding).
+    fn advance(&mut self, y: &[f64], sigma: &[f64]) -> f64 {
+        if self.prev.len() != y.len() + sigma.len() {
+            self.prev.clear();
+            self.prev.extend(y.iter().chain(sigma));
+        }
+        let (mut d2, mut norm2) = (0.0, 0.0);
+        for (p, &v) in self.prev.iter_mut().zip(y.iter().chain(sigma)) {
+            d2 += (v - *p) * (v - *p);
+            norm2 += v * v;
+            *p = v;
+        }
+        self.moved += d2.sqrt();
+        norm2.sqrt()
+    }
+}
+
+impl Pricing {
+    #[cfg(test)]
+    fn evaluate_all(&mut self) -> bool {
+        self.skipped += (!self.full) as u64;
+        self.full
+    }
+    #[cfg(not(test))]
+    fn evaluate_all(&mut self) -> bool {
+        false
+    }
+}
+
+impl ActiveSet {
+    /// The row with the largest residual above `FEAS_TOL` (the first of equals), if any.
+    pub(super) fn most_violated(&mut self) -> Option<usize> {
+        let mut pricing = std::mem::take(&mut self.pricing);
+        let norm = pricing.advance(&self.y, &self.sigma);
+        let mut best = (FEAS_TOL, None);
+        for i in 0..self.rows() {
+            if self.trivial[i] || self.in_active[i] {
+                continue;
+            }
+            if i >= self.hard + self.soft && self.pinned[self.slack_of[i] as usize] {
+                continue;
+            }
+            let last = pricing.last[i];
+            let bound = last + (pricing.moved - pricing.moved_then[i]);
+            if bound + MARGIN * (1.0 + last.abs() + norm) < FEAS_TOL && !pricing.evaluate_all() {
+                continue;
+            }
+            let r = self.residual(i);
+            pricing.last[i] = r;
+            pricing.moved_then[i] = pricing.moved;
+            if r > best.0 {
+                best = (r, Some(i));
+            }
+        }
+        self.pricing = pricing;
+        best.1
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::ActiveSet;
+    use crate::mpc::dense::Mat;
+
+    /// A random strictly convex QP with `hard` hard and `soft` soft rows, most far from
+    /// binding and some tight, as a dense swap's are.
+    fn problem(
+        seed: u64,
+        n: usize,
+        hard: usize,
+        soft: usize,
+    ) -> (Mat, Vec<f64>, Vec<(Vec<f64>, f64, Option<f64>)>) {
+        let mut s = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let mut next = move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        let m = Mat {
+            rows: n,
+            cols: n,
+            data: (0..n * n).map(|_| next()).collect(),
+        };
+        let mut h = m.t().mul(&m);
+        for i in 0..n {
+            h[(i, i)] += 0.5;
+        }
+        let q: Vec<f64> = (0..n).map(|_| 3.0 * next()).collect();
+        let rows = (0..hard + soft)
+            .map(|k| {
+                let c: Vec<f64> = (0..n).map(|_| next()).collect();
+                // A few rows cut the unconstrained optimum, the rest hold with room to spare.
+                let d = if k % 7 == 0 {
+                    -0.5 + next()
+                } else {
+                    2.0 + 20.0 * next().abs()
+                };
+                (c, d, (k >= hard).then(|| 1.0 + next().abs()))
+            })
+            .collect();
+        (h, q, rows)
+    }
+
+    type Answer = Result<(Vec<u64>, u32, Vec<usize>, u64), super::super::ActiveSetFailure>;
+
+    fn solve(
+        full: bool,
+        h: &Mat,
+        q: &[f64],
+        rows: &[(Vec<f64>, f64, Option<f64>)],
+        warm: &[usize],
+    ) -> Answer {
+        let mut a = ActiveSet::default();
+        a.reset(h, q).unwrap();
+        for (c, d, price) in rows {
+            match price {
+                None => a.push_hard(c, *d),
+                Some(p) => a.push_soft(c, *d, *p),
+            }
+        }
+        a.pricing.full = full;
+        let stats = a.solve(warm)?;
+        let x = a.x().iter().map(|v| v.to_bits()).collect();
+        Ok((x, stats.iterations, a.active().to_vec(), a.pricing.skipped))
+    }
+
+    #[test]
+    fn skipping_rows_chooses_what_a_full_pass_chooses() {
+        // Same iterations, same active set, the same minimiser to the bit, cold and warm.
+        let (mut solved, mut stepped, mut skipped) = (0, 0, 0);
+        for seed in 0..200 {
+            let (n, hard, soft) = (
+                6 + (seed as usize % 10),
+                20 + seed as usize % 60,
+                (seed as usize * 7) % 40,
+            );
+            let (h, q, rows) = problem(seed, n, hard, soft);
+            let warm: Vec<usize> = (0..hard + soft)
+                .filter(|k| (k + seed as usize) % 11 == 0)
+                .collect();
+            for w in [&[][..], &warm[..]] {
+                let skipping = solve(false, &h, &q, &rows, w);
+                let full = solve(true, &h, &q, &rows, w);
+                let strip = |a: Answer| a.map(|(x, it, act, _)| (x, it, act));
+                if let Ok((.., k)) = skipping {
+                    skipped += k;
+                }
+                if let Ok((_, iterations, ..)) = full {
+                    solved += 1;
+                    stepped += (iterations > 3) as u32;
+                }
+                assert_eq!(strip(skipping), strip(full), "seed {seed}");
+            }
+        }
+        assert!(
+            solved > 300 && stepped > 100 && skipped > 10_000,
+            "{solved} solved, {stepped} with > 3 steps, {skipped} rows skipped"
+        );
+    }
+}
