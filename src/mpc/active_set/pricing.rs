@@ -111,14 +111,12 @@ mod tests {
     use super::super::ActiveSet;
     use crate::mpc::dense::Mat;
 
+    /// A row: coefficients, right-hand side, slack price (none: hard).
+    type Row = (Vec<f64>, f64, Option<f64>);
+
     /// A random strictly convex QP with `hard` hard and `soft` soft rows, most far from
     /// binding and some tight, as a dense swap's are.
-    fn problem(
-        seed: u64,
-        n: usize,
-        hard: usize,
-        soft: usize,
-    ) -> (Mat, Vec<f64>, Vec<(Vec<f64>, f64, Option<f64>)>) {
+    fn problem(seed: u64, n: usize, hard: usize, soft: usize) -> (Mat, Vec<f64>, Vec<Row>) {
         let mut s = seed
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
@@ -155,13 +153,7 @@ mod tests {
 
     type Answer = Result<(Vec<u64>, u32, Vec<usize>, u64), super::super::ActiveSetFailure>;
 
-    fn solve(
-        full: bool,
-        h: &Mat,
-        q: &[f64],
-        rows: &[(Vec<f64>, f64, Option<f64>)],
-        warm: &[usize],
-    ) -> Answer {
+    fn solve(full: bool, h: &Mat, q: &[f64], rows: &[Row], warm: &[usize]) -> Answer {
         let mut a = ActiveSet::default();
         a.reset(h, q).unwrap();
         for (c, d, price) in rows {
@@ -188,7 +180,7 @@ mod tests {
             );
             let (h, q, rows) = problem(seed, n, hard, soft);
             let warm: Vec<usize> = (0..hard + soft)
-                .filter(|k| (k + seed as usize) % 11 == 0)
+                .filter(|k| (k + seed as usize).is_multiple_of(11))
                 .collect();
             for w in [&[][..], &warm[..]] {
                 let skipping = solve(false, &h, &q, &rows, w);
