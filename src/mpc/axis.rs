@@ -122,7 +122,7 @@ impl AxisMpc {
 
     /// Unconstrained optimal move sequence `−G e` written into `out` (length N).
     pub fn unconstrained_moves(&self, e: [f64; 3], out: &mut [f64]) {
-        self.gain_sequence.mul_vec(&e, out);
+        times_e(&self.gain_sequence, e, out);
         for v in out.iter_mut() {
             *v = -*v;
         }
@@ -130,7 +130,18 @@ impl AxisMpc {
 
     /// Linear term `HᵀR̄F e` of the QP `½ûᵀ(2·hessian)û + 2(HᵀR̄Fe)ᵀû` (scaled by ½).
     pub fn linear_term(&self, e: [f64; 3], out: &mut [f64]) {
-        self.cross.mul_vec(&e, out);
+        times_e(&self.cross, e, out);
+    }
+}
+
+/// `m · e` for an N×3 matrix, written into `out`: `Mat::mul_vec` with the row length known,
+/// each entry the same sum of the same three products in the same order.
+fn times_e(m: &Mat, e: [f64; 3], out: &mut [f64]) {
+    debug_assert_eq!(m.cols, 3);
+    for (o, row) in out.iter_mut().zip(m.data.chunks_exact(3)) {
+        *o = [row[0] * e[0], row[1] * e[1], row[2] * e[2]]
+            .into_iter()
+            .sum();
     }
 }
 
@@ -215,6 +226,28 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn moves_and_linear_terms_equal_mul_vec_bit_for_bit() {
+        let m = AxisMpc::new(&weights(0.09, 10, 10.0, 1e4, [1.0, 0.1, 0.1]), 9.81).unwrap();
+        for e in [[0.3, -1.2, 0.05], [0.0, -0.0, 0.0], [-2.0, 0.0, 1e-9]] {
+            let (mut got, mut want) = (vec![0.0; 10], vec![0.0; 10]);
+            m.unconstrained_moves(e, &mut got);
+            m.gain_sequence.mul_vec(&e, &mut want);
+            assert!(
+                got.iter()
+                    .zip(&want)
+                    .all(|(g, w)| g.to_bits() == (-w).to_bits())
+            );
+            m.linear_term(e, &mut got);
+            m.cross.mul_vec(&e, &mut want);
+            assert!(
+                got.iter()
+                    .zip(&want)
+                    .all(|(g, w)| g.to_bits() == w.to_bits())
+            );
         }
     }
 }
