@@ -11,12 +11,13 @@ pub const PLANNER_MIN: usize = 8;
 /// reads and writes only its own components).
 ///
 /// The defaults are measured (`quadswarm bench --scaling N --parallel-min CHEAP,MPC`,
-/// alternating configurations, table in BENCHMARKS.md): on the project's 2-core machine both
-/// kinds of stage split across the two cores gain from ~200 vehicles (256: +17 %, 512:
-/// +37 %, 1000: +50 % real-time factor against one thread), are a wash at 64-128 and lose
-/// at 16-32, where a stage's work is a few microseconds. The planner (tens of µs a vehicle,
-/// every 175 ticks) splits from [`PLANNER_MIN`] vehicles. Machines with more cores may gain earlier: measure
-/// with `--parallel-min`.
+/// alternating configurations, tables in BENCHMARKS.md): on the project's 2-core machine,
+/// with the claiming pool, both kinds of stage split across the two cores gain from ~96
+/// vehicles (96: +3 %, 128: +6 %, 160: +8 %, 256: +17 %, 1000: +50 % real-time factor
+/// against one thread) and lose below (64: −5 %, 32: −19 %), where a whole tick takes under
+/// 10 µs and a stage a few. The planner (tens of µs a vehicle, every 175 ticks) splits from
+/// [`PLANNER_MIN`] vehicles. Machines with more cores may gain earlier: measure with
+/// `--parallel-min`.
 #[derive(Resource, Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Parallelism {
     /// Rotor map, rigid-body integration and tracking references.
@@ -30,8 +31,8 @@ pub struct Parallelism {
 impl Default for Parallelism {
     fn default() -> Self {
         Self {
-            cheap_min: 200,
-            mpc_min: 200,
+            cheap_min: 96,
+            mpc_min: 96,
             planner_min: PLANNER_MIN,
         }
     }
