@@ -156,7 +156,7 @@ def test_sweep_rows_equal_the_csv(tmp_path):
 
 def test_the_gil_is_released_while_the_engine_steps():
     swarm = quadswarm.load(os.path.join(ROOT, "scenarios", "swarm50.toml"))
-    sim = quadswarm.Simulation(swarm, duration_s=20.0, threads=1)
+    sim = quadswarm.Simulation(swarm, duration_s=60.0, threads=1)
     ticks = []
     stop = threading.Event()
 
@@ -170,15 +170,20 @@ def test_the_gil_is_released_while_the_engine_steps():
     time.sleep(0.05)
     before = len(ticks)
     started = time.perf_counter()
-    sim.step(1500)  # 3 s of 50 vehicles: ~0.1 s of engine work in three chunks
+    # Step one 500-tick chunk (1 s of 50 vehicles) at a time until the engine has worked for
+    # 0.1 s, however fast this machine is (a fixed number of ticks took under 20 ms once).
+    calls = 0
+    while time.perf_counter() - started < 0.1 and calls < 60:
+        sim.step(500)
+        calls += 1
     took = time.perf_counter() - started
     during = len(ticks) - before
     stop.set()
     t.join()
-    assert abs(sim.time_s - 3.0) < 1e-9
-    # With the GIL held the counting thread could not run at all while the engine steps.
-    # (Measured: ~50 counts in 55 ms; held, it could count only at the chunk boundaries.)
-    assert took > 0.02 and during >= max(8, 0.2 * took / 0.0011), (during, took)
+    assert abs(sim.time_s - calls * 1.0) < 1e-9
+    # With the GIL held the counting thread could run only between the calls (about once
+    # each); released, it counts about once a millisecond while the engine steps.
+    assert during >= max(3 * calls, 0.2 * took / 0.0011), (during, calls, took)
 
 
 class AltitudeCeiling:
