@@ -12,7 +12,7 @@ use std::thread::JoinHandle;
 use std::time::Instant;
 
 use foxglove::messages::{FrameTransforms, Log, SceneUpdate};
-use foxglove::{ChannelId, Context, Encode, McapWriteOptions, McapWriterHandle, SinkId};
+use foxglove::{ChannelId, Context, McapWriteOptions, McapWriterHandle, SinkId};
 
 use super::live::LiveServer;
 use super::messages::{Plan, Scenario, Setpoint, VehicleState};
@@ -197,11 +197,6 @@ impl Drop for WriterThread {
     }
 }
 
-/// Logs `msg` at `ns` to one sink only (a client that subscribed late).
-fn resend<T: Encode>(channel: &Typed<T>, msg: &T, ns: u64, sink: SinkId, buf: &mut Vec<u8>) {
-    channel.log(msg, ns, buf, Some(sink));
-}
-
 /// Vehicle `id`'s channels, opened on first use.
 fn channels<'a>(
     vehicles: &'a mut Vec<Option<VehicleChannels>>,
@@ -258,16 +253,16 @@ impl Writer {
         let s = &self.statics;
         let buf = &mut self.buf;
         if channel == self.scenario.id() {
-            resend(&self.scenario, &s.scenario, 0, sink, buf);
+            self.scenario.log(&s.scenario, 0, buf, Some(sink));
         } else if channel == self.obstacles.id() {
-            resend(&self.obstacles, &s.obstacles, 0, sink, buf);
+            self.obstacles.log(&s.obstacles, 0, buf, Some(sink));
         } else if channel == self.scene.id() && !s.bodies.is_empty() {
             let entities = s.bodies.iter().map(|&(id, ns)| scene::body(ns, id));
             let update = SceneUpdate {
                 deletions: Vec::new(),
                 entities: entities.collect(),
             };
-            resend(&self.scene, &update, self.last_ns, sink, buf);
+            self.scene.log(&update, self.last_ns, buf, Some(sink));
         }
     }
 
