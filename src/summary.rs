@@ -320,12 +320,13 @@ impl Summary {
         .collect()
     }
 
-    /// A short human-readable table.
+    /// A short human-readable table. A layer's "QP" counts the evaluations that needed one;
+    /// the solver paths count per loop (an attitude evaluation runs up to three axis QPs).
     pub fn table(&self) -> String {
         let opt = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
         let layer = |name: &str, l: &LayerSummary| {
             format!(
-                "{name:<13} solves {:>9}  closed-form {:>9}  QP {:>7} (active-set {:>7}, clarabel {:>6}, rescued {:>4})  failures {:>4}  fallbacks {:>4}  median {:>7.1} us  p99 {:>7.1} us\n",
+                "{name:<13} solves {:>9}  closed-form {:>9}  QP {:>7} (per loop: active-set {:>7}, clarabel {:>6}, rescued {:>4})  failures {:>4}  fallbacks {:>4}  median {:>7.1} us  p99 {:>7.1} us\n",
                 l.solves,
                 l.closed_form,
                 l.constrained,
