@@ -54,13 +54,14 @@ fn random_qp(rng: &mut Rng, n: usize, hard: usize, soft: usize, degenerate: bool
         hard: hard_rows,
         soft: soft_rows,
         warm: Vec::new(),
+        warm_free: Vec::new(),
     }
 }
 
 /// The largest difference, `None` when both report infeasibility.
-fn compare(qp: &QpSnapshot, warm: &[usize]) -> Result<Option<f64>, String> {
+fn compare(qp: &QpSnapshot, warm: &[usize], free: &[usize]) -> Result<Option<f64>, String> {
     let reference = qp.solve_clarabel(reference_settings());
-    let ours = qp.solve_active_set(warm);
+    let ours = qp.solve_active_set_from(warm, free);
     match (ours, reference) {
         (Ok(x), Ok(r)) => {
             let scale = r.iter().fold(1.0f64, |a, v| a.max(v.abs()));
@@ -92,12 +93,18 @@ fn random_problems_match_clarabel() {
         let hard = case % 23;
         let soft = (case / 3) % 11;
         let qp = random_qp(&mut rng, n, hard, soft, case % 5 == 0);
-        // Cold, and warm from a random guess (which may be nonsense).
+        // Cold, warm from a random guess (which may be nonsense), and that guess with some
+        // soft rows' slacks starting free (also nonsense at times: rows not in the guess).
         let guess: Vec<usize> = (0..hard + 2 * soft)
             .filter(|i| (i + case) % 3 == 0)
             .collect();
-        for warm in [&[][..], &guess[..]] {
-            match compare(&qp, warm) {
+        let free: Vec<usize> = (0..soft + 2).filter(|j| (j + case) % 2 == 0).collect();
+        for (warm, free) in [
+            (&[][..], &[][..]),
+            (&guess[..], &[][..]),
+            (&guess[..], &free[..]),
+        ] {
+            match compare(&qp, warm, free) {
                 Ok(Some(e)) => worst = worst.max(e),
                 Ok(None) => infeasible += 1,
                 Err(msg) => panic!("case {case} (n {n}, hard {hard}, soft {soft}): {msg}"),
@@ -108,7 +115,7 @@ fn random_problems_match_clarabel() {
     eprintln!("{cases} random QPs ({infeasible} infeasible for both), worst difference {worst:e}");
     // The generator makes both kinds; both must have been exercised.
     assert!(
-        infeasible >= 50 && cases - infeasible >= 3000,
+        infeasible >= 75 && cases - infeasible >= 4500,
         "{infeasible} of {cases}"
     );
 }

@@ -60,9 +60,16 @@ fn relative_difference(x: &[f64], r: &[f64]) -> f64 {
         / scale
 }
 
-fn compare(qp: &QpSnapshot, warm: &[usize]) -> Result<Agreement, String> {
+/// Compares the answers, ours warm-started as in the run (`as_run`: rows and free slacks) or
+/// cold.
+fn compare(qp: &QpSnapshot, as_run: bool) -> Result<Agreement, String> {
     let reference = qp.solve_clarabel(reference_settings());
-    match (qp.solve_active_set(warm), reference) {
+    let ours = if as_run {
+        qp.solve_active_set_as_run()
+    } else {
+        qp.solve_active_set(&[])
+    };
+    match (ours, reference) {
         (Ok(x), Ok(r)) => {
             let d = relative_difference(&x, &r);
             if d <= 1e-6 {
@@ -229,8 +236,8 @@ fn recorded_qps_of_real_runs_match_clarabel() {
                     None => bounds_declined += 1,
                 }
             }
-            for warm in [&qp.warm[..], &[][..]] {
-                match compare(qp, warm) {
+            for as_run in [true, false] {
+                match compare(qp, as_run) {
                     Ok(Agreement::Same(d)) => worst = worst.max(d),
                     Ok(Agreement::SameCost(d)) => {
                         better += 1;

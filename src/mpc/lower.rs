@@ -265,6 +265,7 @@ fn box_snapshot(
         hard,
         soft: Vec::new(),
         warm: warm.rows(),
+        warm_free: Vec::new(),
     }
 }
 

@@ -38,6 +38,9 @@ pub struct QpSnapshot {
     /// The active-set warm start the run used (row numbering of
     /// [`super::active_set::slack_row`]).
     pub warm: Vec<usize>,
+    /// The soft rows whose slacks the run's warm start freed (see
+    /// [`ActiveSet::solve_warm`]).
+    pub warm_free: Vec<usize>,
 }
 
 impl QpSnapshot {
@@ -53,11 +56,26 @@ impl QpSnapshot {
         Ok(())
     }
 
-    /// The active-set minimiser (dense part, then slacks).
+    /// The active-set minimiser (dense part, then slacks), from the rows `warm`.
     pub fn solve_active_set(&self, warm: &[usize]) -> Result<Vec<f64>, ActiveSetFailure> {
+        self.solve_active_set_from(warm, &[])
+    }
+
+    /// The active-set minimiser warm-started as in the run (rows and free slacks).
+    pub fn solve_active_set_as_run(&self) -> Result<Vec<f64>, ActiveSetFailure> {
+        self.solve_active_set_from(&self.warm, &self.warm_free)
+    }
+
+    /// The active-set minimiser from the rows `warm` with the slacks of the soft rows `free`
+    /// starting free ([`ActiveSet::solve_warm`]).
+    pub fn solve_active_set_from(
+        &self,
+        warm: &[usize],
+        free: &[usize],
+    ) -> Result<Vec<f64>, ActiveSetFailure> {
         let mut s = ActiveSet::default();
         self.load(&mut s)?;
-        s.solve(warm)?;
+        s.solve_warm(warm, free)?;
         Ok(s.x().iter().chain(s.slacks()).copied().collect())
     }
 

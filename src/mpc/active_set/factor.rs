@@ -123,15 +123,25 @@ pub(super) fn upper_solve(l: &[f64], cap: usize, b: &mut [f64]) {
 }
 
 /// Solves L z = b in place (z keeps b's leading zeros, which are skipped: box rows and
-/// one-axis rows start with many).
-pub(super) fn forward(l: &Mat, b: &mut [f64]) {
+/// one-axis rows start with many). `start[i]` is the first nonzero column of L's row i
+/// ([`row_starts`]); the zeros before it are skipped too (the planner's H is block diagonal
+/// over the axes when its terms are isotropic, so two thirds of L's lower triangle are 0).
+pub(super) fn forward(l: &Mat, start: &[usize], b: &mut [f64]) {
     let n = l.rows;
     let first = b[..n].iter().position(|v| *v != 0.0).unwrap_or(n);
     for i in first..n {
-        let row = &l.data[i * n + first..i * n + i];
-        let s: f64 = row.iter().zip(&b[first..i]).map(|(l, b)| l * b).sum();
+        let lo = first.max(start[i]);
+        let row = &l.data[i * n + lo..i * n + i];
+        let s: f64 = row.iter().zip(&b[lo..i]).map(|(l, b)| l * b).sum();
         b[i] = (b[i] - s) / l.data[i * n + i];
     }
+}
+
+/// The first nonzero column of each row of the lower-triangular `l`, into `start`.
+pub(super) fn row_starts(l: &Mat, start: &mut Vec<usize>) {
+    let n = l.rows;
+    start.clear();
+    start.extend((0..n).map(|i| (0..i).find(|&k| l.data[i * n + k] != 0.0).unwrap_or(i)));
 }
 
 /// Solves Lᵀ z = b in place.

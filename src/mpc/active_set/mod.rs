@@ -36,7 +36,7 @@ mod steps;
 
 pub use bounds::{BoundsWorkspace, BoxWarm, solve_bounds};
 pub use box_qp::solve_box;
-use factor::forward;
+use factor::{forward, row_starts};
 
 use super::dense::Mat;
 
@@ -87,6 +87,8 @@ pub struct ActiveSet {
     soft: usize,
     h: Vec<f64>,
     chol: Mat,
+    /// First nonzero column of each row of `chol`.
+    chol_start: Vec<usize>,
     q: Vec<f64>,
     /// ĝ: dense part L⁻¹q, then the slack prices ρ.
     g_hat: Vec<f64>,
@@ -145,7 +147,8 @@ impl ActiveSet {
         self.q.extend_from_slice(&linear[..n]);
         self.g_hat.clear();
         self.g_hat.extend_from_slice(&linear[..n]);
-        forward(&self.chol, &mut self.g_hat[..n]);
+        row_starts(&self.chol, &mut self.chol_start);
+        forward(&self.chol, &self.chol_start, &mut self.g_hat[..n]);
         self.clear_rows();
         Ok(())
     }
@@ -195,7 +198,7 @@ impl ActiveSet {
         self.orig_d.push(d);
         let start = self.a.len();
         self.a.extend_from_slice(&c[..n]);
-        forward(&self.chol, &mut self.a[start..]);
+        forward(&self.chol, &self.chol_start, &mut self.a[start..]);
         let (j, coef) = slack.unwrap_or((NO_SLACK, 0.0));
         self.slack_of.push(j);
         self.coef.push(coef);
@@ -223,6 +226,16 @@ impl ActiveSet {
         &self.active
     }
 
+    /// The soft rows (numbered j = 0.. in the order pushed) whose slack was free at the last
+    /// answer (it may be zero all the same).
+    pub fn free_slacks(&self) -> impl Iterator<Item = usize> + '_ {
+        self.pinned
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| !**p)
+            .map(|(j, _)| j)
+    }
+
     /// Multipliers of [`ActiveSet::active`]'s rows, in the original rows' units.
     pub fn multipliers(&self) -> Vec<f64> {
         self.active
@@ -235,9 +248,28 @@ impl ActiveSet {
     /// Solves, starting from the rows of `warm` (indices as in [`slack_row`]; out-of-range and
     /// repeated indices are ignored). On success [`ActiveSet::x`] holds the minimiser.
     pub fn solve(&mut self, warm: &[usize]) -> Result<ActiveSetStats, ActiveSetFailure> {
+        self.solve_warm(warm, &[])
+    }
+
+    /// [`ActiveSet::solve`] with the slacks of the soft rows `free` (soft-row numbers j, as
+    /// [`ActiveSet::free_slacks`] lists them) starting free instead of at zero: a soft row
+    /// that needed slack at the last answer comes back tight with its slack in the factor,
+    /// so that the guess's rows stay independent (with every slack at zero, at most n of
+    /// them can be). Like the rows, a wrong guess costs iterations, never the answer.
+    pub fn solve_warm(
+        &mut self,
+        warm: &[usize],
+        free: &[usize],
+    ) -> Result<ActiveSetStats, ActiveSetFailure> {
         self.finish_rows();
         if self.trivially_infeasible {
             return Err(ActiveSetFailure::Infeasible);
+        }
+        for &j in free {
+            if j < self.soft && self.pinned[j] {
+                self.pinned[j] = false;
+                self.freed += 1;
+            }
         }
         let warm_kept = self.warm_start(warm);
         self.pricing.start(self.rows());

@@ -2,14 +2,16 @@
 //! cannot be violated yet.
 //!
 //! Every row is scaled to unit norm over (y, σ), so between two primal points its residual
-//! changes by at most the distance the point moved. Each row remembers its residual when it
-//! was last evaluated and the total distance moved up to then; a row whose remembered
-//! residual plus the distance moved since stays below the tolerance (with a wide margin for
-//! rounding) cannot be violated and is not evaluated. The rows evaluated are evaluated
-//! exactly as before and the skipped ones could not have been chosen, so the choice — the
-//! largest residual above `FEAS_TOL`, the first on ties — is the one a full pass makes. A
-//! dense swap's QP has hundreds of rows, most far from binding, and its hardest QPs take
-//! 100-190 steps: pricing them all at every step was the largest part of those solves.
+//! changes by at most the distance the point moved. When a row is evaluated, pricing turns
+//! its residual into a deadline: the total distance the point may move before the row could
+//! be violated (with a wide margin for rounding, which grows with ‖(y, σ)‖ — and that grows
+//! by at most the distance moved). Until the point has moved that far the row is not
+//! evaluated, so a pass over a dense swap's ~250 rows is one comparison for most of them.
+//! The rows evaluated are evaluated exactly as before and the skipped ones could not have
+//! been chosen, so the choice — the largest residual above `FEAS_TOL`, the first on ties — is
+//! the one a full pass makes. A dense swap's QP has hundreds of rows, most far from binding,
+//! and its hardest QPs take 100-200 steps: pricing them all at every step was the largest
+//! part of those solves.
 
 use super::{ActiveSet, FEAS_TOL};
 
@@ -19,10 +21,8 @@ const MARGIN: f64 = 1e-9;
 /// What pricing remembers during one solve.
 #[derive(Debug, Clone, Default)]
 pub(super) struct Pricing {
-    /// Residual of each row when last evaluated (+∞: not yet).
-    last: Vec<f64>,
-    /// `moved` when it was evaluated.
-    moved_then: Vec<f64>,
+    /// Per row, the value of `moved` below which it cannot be violated (−∞: evaluate it).
+    deadline: Vec<f64>,
     /// Total distance the primal point (y, σ) has moved between pricings of this solve.
     moved: f64,
     /// The primal point at the last pricing (empty: none yet this solve).
@@ -38,10 +38,8 @@ pub(super) struct Pricing {
 impl Pricing {
     /// Forgets everything: the next pricing evaluates every row.
     pub(super) fn start(&mut self, rows: usize) {
-        self.last.clear();
-        self.last.resize(rows, f64::INFINITY);
-        self.moved_then.clear();
-        self.moved_then.resize(rows, 0.0);
+        self.deadline.clear();
+        self.deadline.resize(rows, f64::NEG_INFINITY);
         self.moved = 0.0;
         self.prev.clear();
     }
@@ -62,6 +60,15 @@ impl Pricing {
         self.moved += d2.sqrt();
         norm2.sqrt()
     }
+
+    /// The deadline of a row whose residual is `r` now, at ‖(y, σ)‖ = `norm`: after moving
+    /// Δ further its residual is at most r + Δ and the rounding margin
+    /// `MARGIN·(1 + |r| + norm + Δ)`; the row is skipped while that stays below the tolerance.
+    fn deadline_after(&self, r: f64, norm: f64) -> f64 {
+        // × (1 − MARGIN) ≤ ÷ (1 + MARGIN) for a positive remainder (a negative one is due at
+        // once either way): a multiplication, and never a later deadline.
+        self.moved + (FEAS_TOL - r - MARGIN * (1.0 + r.abs() + norm)) * (1.0 - MARGIN)
+    }
 }
 
 impl Pricing {
@@ -81,22 +88,21 @@ impl ActiveSet {
     pub(super) fn most_violated(&mut self) -> Option<usize> {
         let mut pricing = std::mem::take(&mut self.pricing);
         let norm = pricing.advance(&self.y, &self.sigma);
+        let moved = pricing.moved;
         let mut best = (FEAS_TOL, None);
+        let explicit = self.hard + self.soft;
         for i in 0..self.rows() {
+            if moved < pricing.deadline[i] && !pricing.evaluate_all() {
+                continue;
+            }
             if self.trivial[i] || self.in_active[i] {
                 continue;
             }
-            if i >= self.hard + self.soft && self.pinned[self.slack_of[i] as usize] {
-                continue;
-            }
-            let last = pricing.last[i];
-            let bound = last + (pricing.moved - pricing.moved_then[i]);
-            if bound + MARGIN * (1.0 + last.abs() + norm) < FEAS_TOL && !pricing.evaluate_all() {
+            if i >= explicit && self.pinned[self.slack_of[i] as usize] {
                 continue;
             }
             let r = self.residual(i);
-            pricing.last[i] = r;
-            pricing.moved_then[i] = pricing.moved;
+            pricing.deadline[i] = pricing.deadline_after(r, norm);
             if r > best.0 {
                 best = (r, Some(i));
             }

@@ -26,11 +26,16 @@ pub struct Row {
     /// ‖dir‖ of the row `dirᵀq ≥ bound`: a violation gᵀx − h divided by it is in the
     /// quantity's unit (metres for position rows).
     pub dir_norm: f64,
-    /// The row's place in this tick's sequence of requested rows (rows left out as redundant
-    /// count too): the same term loop over the same neighbours gives the same numbers, so a
-    /// row keeps its number from tick to tick (the active-set warm start relies on it).
-    pub seq: u32,
+    /// Who the row is about, stable from tick to tick: its term's tag, the subject the term
+    /// named ([`QpBuilder::set_subject`]: a neighbour, an obstacle) and its place among the
+    /// rows requested for that subject (rows left out as redundant count too). The active-set
+    /// warm start finds last tick's tight rows by it, so a neighbour coming into range does
+    /// not renumber the rows of the others.
+    pub key: u64,
 }
+
+/// The subject of rows added before any [`QpBuilder::set_subject`] call of their term.
+pub const NO_SUBJECT: u32 = u32::MAX;
 
 /// The tag of the common rows of §3.8 (acceleration box, velocity bound, soft ground).
 pub const TAG_COMMON: u16 = u16::MAX;
@@ -68,8 +73,8 @@ pub struct QpBuilder {
     nonzero: Vec<usize>,
     /// Tag of the rows being added.
     tag: u16,
-    /// Rows requested since `reset` (see [`Row::seq`]).
-    requested: u32,
+    /// The key the next row gets ([`Row::key`]): tag, subject, rows requested for it so far.
+    next_key: u64,
     /// When set (the box |xᵢ| ≤ a_max will be enforced), rows that clearly hold for every x
     /// in the box are not stored (see [`QpBuilder::skip_redundant_rows`]).
     skip_a_max: Option<f64>,
@@ -95,7 +100,7 @@ impl QpBuilder {
             scratch: vec![0.0; n],
             nonzero: Vec::with_capacity(n),
             tag: 0,
-            requested: 0,
+            next_key: 0,
             skip_a_max: None,
             row_l1: Vec::new(),
         }
@@ -138,6 +143,16 @@ impl QpBuilder {
     /// before each term, so that the summary can say which kind of row needed slack).
     pub fn set_tag(&mut self, tag: u16) {
         self.tag = tag;
+        self.set_subject(NO_SUBJECT);
+    }
+
+    /// Marks the rows added from now on as being about `subject` (a term looping over
+    /// neighbours passes each one's board index, over obstacles each one's index), until the
+    /// next call or the next term. Only the active-set warm start reads it ([`Row::key`]):
+    /// rows keep their keys however many other subjects come and go. Terms that never call
+    /// it get keys by their place in the term's own rows.
+    pub fn set_subject(&mut self, subject: u32) {
+        self.next_key = (self.tag as u64) << 48 | (subject as u64) << 16;
     }
 
     /// Clears the QP and sets the measured initial state.
@@ -150,7 +165,7 @@ impl QpBuilder {
         self.constant = 0.0;
         self.hard_len = 0;
         self.soft_len = 0;
-        self.requested = 0;
+        self.set_subject(NO_SUBJECT);
     }
 
     /// The prediction model.
@@ -287,8 +302,10 @@ impl QpBuilder {
         soft: bool,
         price: Option<f64>,
     ) {
-        let seq = self.requested;
-        self.requested += 1;
+        // Past 65 535 rows for one subject the count runs into the subject's bits: keys may
+        // then repeat, which costs the warm start iterations, never an answer.
+        let key = self.next_key;
+        self.next_key = self.next_key.wrapping_add(1);
         if self.surely_redundant(quantity, s, dir, bound) {
             return;
         }
@@ -306,7 +323,7 @@ impl QpBuilder {
                 price: None,
                 tag: 0,
                 dir_norm: 1.0,
-                seq: 0,
+                key: 0,
             });
         }
         let row = &mut rows[*len];
@@ -323,7 +340,7 @@ impl QpBuilder {
         row.price = price;
         row.tag = self.tag;
         row.dir_norm = dir.length();
-        row.seq = seq;
+        row.key = key;
         *len += 1;
     }
 

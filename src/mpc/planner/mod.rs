@@ -11,7 +11,7 @@ pub mod terms;
 
 use glam::DVec3;
 
-pub use builder::{QpBuilder, Quantity, Row};
+pub use builder::{NO_SUBJECT, QpBuilder, Quantity, Row};
 pub use prediction::Prediction;
 pub use registry::{TermFactory, TermParams, TermRegistry};
 pub use solver::{PlanOutcome, PlannerSolver, QpCounts};

@@ -70,21 +70,16 @@ pub struct QpCounts {
     pub warm_rows_kept: u64,
 }
 
-/// Warm-start key of a row: its kind (0 hard, 1 soft) and [`Row::seq`]. (Slacks at zero are
-/// the active-set method's starting point, so they need no key.)
-///
-/// [`Row::seq`]: super::Row::seq
-fn row_key(kind: u64, seq: u32) -> u64 {
-    (kind << 32) | seq as u64
-}
-
 /// The planner solver state of one vehicle.
 pub struct PlannerSolver {
     builder: QpBuilder,
     active_set: ActiveSet,
     /// Keys of the rows tight at the last active-set answer (sorted).
     warm_keys: Vec<u64>,
+    /// Keys of the soft rows whose slack was free at the last active-set answer (sorted).
+    warm_free_keys: Vec<u64>,
     warm: Vec<usize>,
+    warm_free: Vec<usize>,
     /// Which solver answered, summed.
     pub counts: QpCounts,
     cached: Option<CachedSolver>,
@@ -125,6 +120,8 @@ impl PlannerSolver {
             builder,
             active_set: ActiveSet::default(),
             warm_keys: Vec::new(),
+            warm_free_keys: Vec::new(),
+            warm_free: Vec::new(),
             warm: Vec::new(),
             counts: QpCounts::default(),
             cached: None,
@@ -263,6 +260,7 @@ impl PlannerSolver {
             }
             Err(_) => {
                 self.warm_keys.clear();
+                self.warm_free_keys.clear();
                 self.solve_clarabel(params)?;
                 self.counts.rescued += 1;
                 Ok(())
@@ -271,7 +269,7 @@ impl PlannerSolver {
     }
 
     /// The active-set method on the slack formulation, warm-started from the rows (by
-    /// [`row_key`]) that were tight at this vehicle's last answer.
+    /// [`Row::key`](super::Row::key)) that were tight at this vehicle's last answer.
     fn solve_active_set(&mut self, params: &PlannerParams) -> Result<(), ActiveSetFailure> {
         let b = &self.builder;
         let nv = b.prediction().vars();
@@ -287,16 +285,19 @@ impl PlannerSolver {
             s.push_soft(&r.g, r.h, price(r));
         }
         self.warm.clear();
-        let was_tight =
-            |kind, r: &super::Row| self.warm_keys.binary_search(&row_key(kind, r.seq)).is_ok();
+        let was_tight = |r: &super::Row| self.warm_keys.binary_search(&r.key).is_ok();
         for (i, r) in hard.iter().enumerate() {
-            if was_tight(0, r) {
+            if was_tight(r) {
                 self.warm.push(i);
             }
         }
+        self.warm_free.clear();
         for (j, r) in soft.iter().enumerate() {
-            if was_tight(1, r) {
+            if was_tight(r) {
                 self.warm.push(nh + j);
+                if self.warm_free_keys.binary_search(&r.key).is_ok() {
+                    self.warm_free.push(j);
+                }
             }
         }
         qp_capture::record(|| QpSnapshot {
@@ -306,19 +307,24 @@ impl PlannerSolver {
             hard: hard.iter().map(|r| (r.g.clone(), r.h)).collect(),
             soft: soft.iter().map(|r| (r.g.clone(), r.h, price(r))).collect(),
             warm: self.warm.clone(),
+            warm_free: self.warm_free.clone(),
         });
-        let stats = s.solve(&self.warm)?;
+        let stats = s.solve_warm(&self.warm, &self.warm_free)?;
         self.x.copy_from_slice(s.x());
         self.warm_keys.clear();
         // `active()` lists hard and soft rows only.
         for &i in s.active() {
             let key = match i {
-                i if i < nh => row_key(0, hard[i].seq),
-                i => row_key(1, soft[i - nh].seq),
+                i if i < nh => hard[i].key,
+                i => soft[i - nh].key,
             };
             self.warm_keys.push(key);
         }
         self.warm_keys.sort_unstable();
+        self.warm_free_keys.clear();
+        self.warm_free_keys
+            .extend(s.free_slacks().map(|j| soft[j].key));
+        self.warm_free_keys.sort_unstable();
         self.counts.active_set_iterations += stats.iterations as u64;
         self.counts.warm_rows_kept += stats.warm_kept as u64;
         Ok(())

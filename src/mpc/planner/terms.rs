@@ -3,7 +3,7 @@
 
 use glam::DVec3;
 
-use super::builder::{QpBuilder, Quantity};
+use super::builder::{NO_SUBJECT, QpBuilder, Quantity};
 use super::{Avoidance, PlanBoard, PlannerParams, SphereObstacle, Terminal};
 
 /// The vehicle's role in its formation.
@@ -219,7 +219,8 @@ impl PlannerTerm for ObstacleAvoidance {
         let p = ctx.params;
         let o = &p.obstacle;
         let reach = p.max_speed_mps * qp.horizon() as f64 * p.dt_s;
-        for obs in ctx.obstacles {
+        for (k, obs) in ctx.obstacles.iter().enumerate() {
+            qp.set_subject(k as u32);
             let clearance = (ctx.position - obs.center).length() - obs.radius;
             match p.avoidance {
                 Avoidance::Penalty => {
@@ -296,6 +297,7 @@ impl PlannerTerm for VehicleAvoidance {
         let cos_sin = (v.tie_break_rad.cos(), v.tie_break_rad.sin());
         let mut any_closing = false;
         for (k, &j) in ctx.neighbours.iter().enumerate() {
+            qp.set_subject(j as u32);
             let other = &ctx.board.entries[j];
             let plan = ctx.neighbour_plan(k);
             let d = (ctx.position - other.position).length();
@@ -350,6 +352,7 @@ impl PlannerTerm for VehicleAvoidance {
                 }
             }
         }
+        qp.set_subject(NO_SUBJECT);
         if any_closing && v.terminal == Terminal::Stop {
             // End at rest: the shifted plan (holding still) stays a feasible, safe answer.
             let n = qp.horizon();
