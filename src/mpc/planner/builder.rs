@@ -78,6 +78,8 @@ pub struct QpBuilder {
     /// When set (the box |xᵢ| ≤ a_max will be enforced), rows that clearly hold for every x
     /// in the box are not stored (see [`QpBuilder::skip_redundant_rows`]).
     skip_a_max: Option<f64>,
+    /// Whether a soft row was left out as redundant since `reset` (see [`QpBuilder::value`]).
+    skipped_soft: bool,
     /// Σ_m |Γ[s−1, m]| and Σ_m |Λ[s−1, m]| per step: ‖g‖₁ of a row is ‖dir‖₁ times these.
     row_l1: Vec<[f64; 2]>,
 }
@@ -102,6 +104,7 @@ impl QpBuilder {
             tag: 0,
             next_key: 0,
             skip_a_max: None,
+            skipped_soft: false,
             row_l1: Vec::new(),
         }
     }
@@ -118,6 +121,16 @@ impl QpBuilder {
             .map(|s| [l1(&self.pred.gamma, s), l1(&self.pred.lambda, s)])
             .collect();
         self.skip_a_max = Some(a_max);
+    }
+
+    /// Builds every row again (undoes [`QpBuilder::skip_redundant_rows`]).
+    pub fn keep_every_row(&mut self) {
+        self.skip_a_max = None;
+    }
+
+    /// The box |xᵢ| ≤ a_max whose redundant rows are left out, if any.
+    pub fn skips_redundant_rows(&self) -> Option<f64> {
+        self.skip_a_max
     }
 
     /// Whether the row `dirᵀq ≥ bound` surely holds for every x in the box.
@@ -165,6 +178,7 @@ impl QpBuilder {
         self.constant = 0.0;
         self.hard_len = 0;
         self.soft_len = 0;
+        self.skipped_soft = false;
         self.set_subject(NO_SUBJECT);
     }
 
@@ -307,6 +321,7 @@ impl QpBuilder {
         let key = self.next_key;
         self.next_key = self.next_key.wrapping_add(1);
         if self.surely_redundant(quantity, s, dir, bound) {
+            self.skipped_soft |= soft;
             return;
         }
         let n = self.pred.horizon;
@@ -382,7 +397,9 @@ impl QpBuilder {
     }
 
     /// The whole cost at `x` with the slacks at their optimum: the smooth part plus
-    /// `ρσ + ½σ²` for each soft row violated by σ = max(0, gᵀx − h).
+    /// `ρσ + ½σ²` for each soft row violated by σ = max(0, gᵀx − h). Soft rows left out as
+    /// redundant ([`QpBuilder::skip_redundant_rows`]) hold at every `x` in the box, where
+    /// each would add exactly +0: the value is then the one every row gives, to the bit.
     pub fn value(&self, x: &[f64], default_price: f64) -> f64 {
         let slack: f64 = self
             .soft_rows()
@@ -392,6 +409,12 @@ impl QpBuilder {
                 r.price.unwrap_or(default_price) * sigma + 0.5 * sigma * sigma
             })
             .sum();
+        // The rows left out add +0 (a sum of none is −0, and −0 + 0 = +0).
+        let slack = if self.skipped_soft {
+            slack + 0.0
+        } else {
+            slack
+        };
         self.cost(x) + slack
     }
 

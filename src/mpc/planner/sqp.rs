@@ -115,6 +115,16 @@ pub fn price_terms(
             x[axis * n + m] = a[axis];
         }
     }
+    // Inside the acceleration box (the planner clamps every plan to it) the rows that hold
+    // for every acceleration in the box add nothing to a term's value, and most avoidance
+    // rows of a swarm are such rows: they are not built (same values to the bit).
+    let a_max = params.max_accel_mps2;
+    let in_box = x.iter().all(|v| v.abs() <= a_max);
+    match (in_box, pricing.skips_redundant_rows()) {
+        (true, Some(b)) if b == a_max => {}
+        (true, _) => pricing.skip_redundant_rows(a_max),
+        (false, _) => pricing.keep_every_row(),
+    }
     last.clear();
     for term in terms {
         pricing.reset(ctx.position, ctx.velocity);
