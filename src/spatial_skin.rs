@@ -1,8 +1,9 @@
-//! Near-obstacle lists with a skin (a Verlet list): each point's obstacles within
-//! `range + skin` are found on a grid once, then reused until some point has moved more than
-//! half the skin from where the lists were built. Filtering them by the exact range gives the
-//! same lists, in the same order, as a fresh grid search on every call, for a fraction of the
-//! searches (obstacles do not move).
+//! Lists with a skin (Verlet lists): candidates within `range + skin` are found on a grid
+//! once, then reused until some point has moved half the skin or more from where the lists
+//! were built; filtered by the exact range they give what a fresh grid search gives on every
+//! call, for a fraction of the searches. [`ObstacleSkin`]: each point's obstacles (the same
+//! lists in the same order; obstacles do not move). [`PairSkin`]: the pairs of points (the
+//! same pairs with the same distances, in the order of the last build).
 
 use glam::DVec3;
 
@@ -100,6 +101,79 @@ impl ObstacleSkin {
     }
 }
 
+/// Extra reach of the cached pair lists [m]. Pairs are many more than obstacles near a
+/// vehicle, so the skin is thinner: the lists hold the pairs within range + 1 m and are
+/// rebuilt once some point has moved 0.5 m.
+pub const PAIR_SKIN_M: f64 = 1.0;
+
+/// Cached pairs of points within `range + PAIR_SKIN_M` and what they were built for.
+#[derive(Debug, Clone, Default)]
+pub struct PairSkin {
+    grid: SpatialGrid,
+    /// Ids of the points the pairs belong to (any change rebuilds them), and the range.
+    ids: Vec<u32>,
+    range: f64,
+    /// Each point's position when the pairs were built.
+    built_at: Vec<DVec3>,
+    pairs: Vec<(u32, u32)>,
+    /// Times the pairs were rebuilt (for tests and profiles).
+    pub rebuilds: u64,
+}
+
+impl PairSkin {
+    /// Calls `f(i, j, d)` (i < j, indices into `points`) for every pair with d ≤ `range`:
+    /// exactly the pairs and distances `SpatialGrid::for_each_pair(range)` gives over
+    /// `points` (d from the same difference of the two points), in the order of the last
+    /// build. A pair now within range was within range + skin at the build, as neither point
+    /// has moved half the skin since.
+    pub fn for_each_pair(
+        &mut self,
+        ids: &[u32],
+        points: &[DVec3],
+        range: f64,
+        mut f: impl FnMut(usize, usize, f64),
+    ) {
+        if self.stale(ids, points, range) {
+            self.rebuild(ids, points, range);
+        }
+        let r2 = range * range;
+        for &(a, b) in &self.pairs {
+            let (a, b) = (a as usize, b as usize);
+            let d2 = (points[a] - points[b]).length_squared();
+            if d2 <= r2 {
+                f(a, b, d2.sqrt());
+            }
+        }
+    }
+
+    /// Whether the pairs are for other points or another range, or a point moved half the
+    /// skin or more (or is not finite) since they were built.
+    fn stale(&self, ids: &[u32], points: &[DVec3], range: f64) -> bool {
+        self.range != range
+            || self.ids != ids
+            || self
+                .built_at
+                .iter()
+                .zip(points)
+                .any(|(a, p)| !((*p - *a).length() < 0.5 * PAIR_SKIN_M))
+    }
+
+    fn rebuild(&mut self, ids: &[u32], points: &[DVec3], range: f64) {
+        let reach = range + PAIR_SKIN_M;
+        self.grid.rebuild(points.iter().copied(), reach);
+        self.pairs.clear();
+        let pairs = &mut self.pairs;
+        self.grid
+            .for_each_pair(reach, |a, b, _| pairs.push((a as u32, b as u32)));
+        self.ids.clear();
+        self.ids.extend_from_slice(ids);
+        self.range = range;
+        self.built_at.clear();
+        self.built_at.extend_from_slice(points);
+        self.rebuilds += 1;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -164,5 +238,45 @@ mod tests {
         skin.near(&obstacles, &[1], &nan, 6.0, (&mut offsets, &mut out));
         assert_eq!((offsets, out), (vec![0, 0], vec![]));
         assert_eq!(skin.rebuilds, 3);
+    }
+
+    #[test]
+    fn pairs_equal_a_fresh_grid_while_points_move() {
+        // The same pairs with the same distances (as sets: the order is the last build's).
+        let ids: Vec<u32> = (0..120).collect();
+        let mut points: Vec<DVec3> = ids
+            .iter()
+            .map(|&i| DVec3::new((i % 10) as f64 * 2.5, (i / 10) as f64 * 2.0, (i % 3) as f64))
+            .collect();
+        let mut skin = PairSkin::default();
+        for step in 0..300 {
+            for (k, p) in points.iter_mut().enumerate() {
+                let w = 0.02 * (k as f64 + 1.0);
+                *p += DVec3::new(0.03 * (step as f64 * w).cos(), 0.02, 0.01 * (k % 2) as f64);
+            }
+            let mut got = Vec::new();
+            skin.for_each_pair(&ids, &points, 6.0, |i, j, d| got.push((i, j, d.to_bits())));
+            let mut grid = SpatialGrid::default();
+            grid.rebuild(points.iter().copied(), 6.0);
+            let mut want = Vec::new();
+            grid.for_each_pair(6.0, |i, j, d| want.push((i, j, d.to_bits())));
+            got.sort_unstable();
+            want.sort_unstable();
+            assert_eq!(got, want, "step {step}");
+        }
+        assert!(
+            skin.rebuilds > 1 && skin.rebuilds < 100,
+            "{} rebuilds",
+            skin.rebuilds
+        );
+        // Another swarm, another range, a non-finite point: rebuilt.
+        let before = skin.rebuilds;
+        skin.for_each_pair(&ids[1..], &points[1..], 6.0, |_, _, _| {});
+        skin.for_each_pair(&ids[1..], &points[1..], 5.0, |_, _, _| {});
+        points[7] = DVec3::NAN;
+        let mut got = Vec::new();
+        skin.for_each_pair(&ids, &points, 5.0, |i, j, _| got.push((i, j)));
+        assert!(got.iter().all(|&(i, j)| i != 7 && j != 7));
+        assert_eq!(skin.rebuilds, before + 3);
     }
 }

@@ -82,10 +82,8 @@ pub struct Separation {
     /// Distance from each point to its nearest vehicle within the monitor range [m]
     /// (infinite if none), as of the last attitude tick.
     pub nearest_m: Vec<f64>,
-    /// Grid over the points with monitor-range cells.
-    pub range_grid: SpatialGrid,
-    /// Scratch copy of the points for `range_grid`.
-    pub range_points: Vec<DVec3>,
+    /// The pairs within the monitor range, from lists with a skin.
+    pub range_pairs: crate::spatial_skin::PairSkin,
 }
 
 impl Default for Separation {
@@ -93,8 +91,7 @@ impl Default for Separation {
         Self {
             min_vehicle_distance_m: f64::INFINITY,
             nearest_m: Vec::new(),
-            range_grid: SpatialGrid::default(),
-            range_points: Vec::new(),
+            range_pairs: Default::default(),
         }
     }
 }

@@ -230,12 +230,6 @@ pub fn measure_separation(
         m.obstacle_skin = Default::default();
     }
     index_near_obstacles(m, &obstacles.0, &index);
-    let mut points = std::mem::take(&mut sep.range_points);
-    points.clear();
-    points.extend_from_slice(&index.points);
-    sep.range_grid
-        .rebuild(points.iter().copied(), MONITOR_RANGE_M);
-    sep.range_points = points;
     sep.nearest_m.clear();
     sep.nearest_m.resize(index.ids.len(), f64::INFINITY);
     // Until the next attitude tick a pair closes by at most twice (v_max + a_max·T)·T; pairs
@@ -257,14 +251,16 @@ pub fn measure_separation(
     // A non-finite reach (a diverged vehicle) falls back to the exhaustive check every tick.
     let collect = candidate_reach <= MONITOR_RANGE_M;
     let Separation {
-        range_grid,
+        range_pairs,
         nearest_m,
         min_vehicle_distance_m,
-        ..
     } = sep;
     let contact_candidates = &mut m.contact_candidates;
     contact_candidates.clear();
-    range_grid.for_each_pair(MONITOR_RANGE_M, |i, j, d| {
+    // The minima and each vehicle's nearest are the same in any order; the candidates are
+    // a set (`detect_collisions` sorts what it finds).
+    let (ids, points) = (&index.ids, &index.points);
+    range_pairs.for_each_pair(ids, points, MONITOR_RANGE_M, |i, j, d| {
         *min_vehicle_distance_m = min_vehicle_distance_m.min(d);
         nearest_m[i] = nearest_m[i].min(d);
         nearest_m[j] = nearest_m[j].min(d);
