@@ -78,8 +78,11 @@ pub struct QpBuilder {
     /// When set (the box |xᵢ| ≤ a_max will be enforced), rows that clearly hold for every x
     /// in the box are not stored (see [`QpBuilder::skip_redundant_rows`]).
     skip_a_max: Option<f64>,
-    /// Whether a soft row was left out as redundant since `reset` (see [`QpBuilder::value`]).
+    /// Whether a soft row was left out (as redundant, or every row: `costs_only`) since
+    /// `reset` (see [`QpBuilder::value`]).
     skipped_soft: bool,
+    /// When set, no row is stored: the builder keeps only the costs ([`QpBuilder::costs_only`]).
+    costs_only: bool,
     /// Σ_m |Γ[s−1, m]| and Σ_m |Λ[s−1, m]| per step: ‖g‖₁ of a row is ‖dir‖₁ times these.
     row_l1: Vec<[f64; 2]>,
 }
@@ -105,6 +108,7 @@ impl QpBuilder {
             next_key: 0,
             skip_a_max: None,
             skipped_soft: false,
+            costs_only: false,
             row_l1: Vec::new(),
         }
     }
@@ -121,6 +125,12 @@ impl QpBuilder {
             .map(|s| [l1(&self.pred.gamma, s), l1(&self.pred.lambda, s)])
             .collect();
         self.skip_a_max = Some(a_max);
+    }
+
+    /// Stores no rows from now on (`true`) or every row again: for pricing a term whose rows
+    /// another builder already holds ([`QpBuilder::value_with_rows_of`]).
+    pub fn costs_only(&mut self, on: bool) {
+        self.costs_only = on;
     }
 
     /// Builds every row again (undoes [`QpBuilder::skip_redundant_rows`]).
@@ -320,7 +330,7 @@ impl QpBuilder {
         // then repeat, which costs the warm start iterations, never an answer.
         let key = self.next_key;
         self.next_key = self.next_key.wrapping_add(1);
-        if self.surely_redundant(quantity, s, dir, bound) {
+        if self.costs_only || self.surely_redundant(quantity, s, dir, bound) {
             self.skipped_soft |= soft;
             return;
         }
@@ -401,14 +411,27 @@ impl QpBuilder {
     /// redundant ([`QpBuilder::skip_redundant_rows`]) hold at every `x` in the box, where
     /// each would add exactly +0: the value is then the one every row gives, to the bit.
     pub fn value(&self, x: &[f64], default_price: f64) -> f64 {
-        let slack: f64 = self
-            .soft_rows()
-            .iter()
-            .map(|r| {
-                let sigma = (r.g.iter().zip(x).map(|(g, x)| g * x).sum::<f64>() - r.h).max(0.0);
-                r.price.unwrap_or(default_price) * sigma + 0.5 * sigma * sigma
-            })
-            .sum();
+        self.value_plus(slack_value(self.soft_rows().iter(), x, default_price), x)
+    }
+
+    /// [`QpBuilder::value`] of a term added to this builder with [`QpBuilder::costs_only`],
+    /// its soft rows taken from `rows` — the builder the same term filled, about the same
+    /// state and linearisation and with the same redundant rows left out — under `tag`. The
+    /// rows `rows` pruned as redundant in the box hold at `x` (in the box) and add +0, so the
+    /// value is the one building the term's rows here gives, to the bit.
+    pub fn value_with_rows_of(
+        &self,
+        rows: &QpBuilder,
+        tag: u16,
+        x: &[f64],
+        default_price: f64,
+    ) -> f64 {
+        let mine = rows.soft_rows().iter().filter(|r| r.tag == tag);
+        self.value_plus(slack_value(mine, x, default_price), x)
+    }
+
+    /// The smooth part plus `slack`, the slack costs of the rows built.
+    fn value_plus(&self, slack: f64, x: &[f64]) -> f64 {
         // The rows left out add +0 (a sum of none is −0, and −0 + 0 = +0).
         let slack = if self.skipped_soft {
             slack + 0.0
@@ -440,6 +463,15 @@ impl QpBuilder {
             *o += q;
         }
     }
+}
+
+/// `ρσ + ½σ²` summed over `rows` at `x`, σ = max(0, gᵀx − h) (in the rows' order).
+fn slack_value<'a>(rows: impl Iterator<Item = &'a Row>, x: &[f64], default_price: f64) -> f64 {
+    rows.map(|r| {
+        let sigma = (r.g.iter().zip(x).map(|(g, x)| g * x).sum::<f64>() - r.h).max(0.0);
+        r.price.unwrap_or(default_price) * sigma + 0.5 * sigma * sigma
+    })
+    .sum()
 }
 
 /// [`QpBuilder`]'s affine map, `dirᵀ·quantity = c + gᵀx` at step s, written into `g`

@@ -16,6 +16,9 @@ pub struct SqpScratch {
     relinearized: Vec<DVec3>,
     /// The next pass's linearisation.
     candidate: Vec<DVec3>,
+    /// Whether the solver's builder holds the terms about the linearisation
+    /// [`price_terms`] prices about (its rows can then be priced as they are).
+    builder_priced: bool,
 }
 
 impl SqpScratch {
@@ -57,6 +60,7 @@ pub fn solve_with_sqp(
     add_terms(solver.begin(ctx.position, ctx.velocity), terms, ctx);
     let mut outcome = solver.finish(params);
     let mut refined = false;
+    scratch.builder_priced = true;
     for _ in 1..params.sqp_iterations {
         if !outcome.is_solved() {
             break;
@@ -74,7 +78,11 @@ pub fn solve_with_sqp(
                 refined = true;
                 std::mem::swap(&mut scratch.relinearized, &mut scratch.candidate);
             }
-            None => break,
+            None => {
+                // The builder holds the failed pass's rows, not the kept one's.
+                scratch.builder_priced = false;
+                break;
+            }
         }
     }
     (outcome, refined)
@@ -95,6 +103,7 @@ pub fn price_terms(
         pricing,
         x,
         relinearized,
+        builder_priced,
         ..
     } = scratch;
     let ctx = TermContext {
@@ -125,10 +134,18 @@ pub fn price_terms(
         (true, _) => pricing.skip_redundant_rows(a_max),
         (false, _) => pricing.keep_every_row(),
     }
+    // The solver's builder holds every term's rows, built about this linearisation with the
+    // same rows left out (and more pruned, which hold in the box): only the costs are built
+    // again, each term's rows are priced where they are.
+    let reuse = *builder_priced && in_box;
+    pricing.costs_only(reuse);
     last.clear();
-    for term in terms {
+    for (k, term) in terms.iter().enumerate() {
         pricing.reset(ctx.position, ctx.velocity);
         term.add_to(&ctx, pricing);
-        last.push(pricing.value(x, params.slack_weight));
+        last.push(match reuse {
+            true => pricing.value_with_rows_of(solver.builder(), k as u16, x, params.slack_weight),
+            false => pricing.value(x, params.slack_weight),
+        });
     }
 }
