@@ -133,6 +133,13 @@ impl QpBuilder {
         self.costs_only = on;
     }
 
+    /// Whether rows added are stored. When not ([`QpBuilder::costs_only`]: the term is being
+    /// priced and its rows are priced from another builder), a term may skip computing its
+    /// rows — but must still add every cost, as always.
+    pub fn stores_rows(&self) -> bool {
+        !self.costs_only
+    }
+
     /// Builds every row again (undoes [`QpBuilder::skip_redundant_rows`]).
     pub fn keep_every_row(&mut self) {
         self.skip_a_max = None;

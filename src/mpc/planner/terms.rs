@@ -237,7 +237,8 @@ impl PlannerTerm for ObstacleAvoidance {
                     }
                 }
                 Avoidance::Constraint => {
-                    if clearance >= o.danger_m + reach {
+                    // Rows only: nothing to add when they are not stored.
+                    if clearance >= o.danger_m + reach || !qp.stores_rows() {
                         continue;
                     }
                     let bound = obs.radius + o.margin_m + o.buffer_m;
@@ -317,6 +318,13 @@ impl PlannerTerm for VehicleAvoidance {
                 }
                 Avoidance::Constraint => {
                     if d >= 2.0 * v.danger_m + reach {
+                        continue;
+                    }
+                    if !qp.stores_rows() {
+                        // Only whether j is closing adds anything then (the right-hand rule).
+                        let near =
+                            |(lin, q): (&DVec3, &DVec3)| (*lin - *q).length() < 2.0 * v.danger_m;
+                        any_closing |= ctx.linearization.iter().zip(plan).any(near);
                         continue;
                     }
                     let mut closing = false;
