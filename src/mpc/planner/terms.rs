@@ -320,43 +320,7 @@ impl PlannerTerm for VehicleAvoidance {
                     if d >= 2.0 * v.danger_m + reach {
                         continue;
                     }
-                    if !qp.stores_rows() {
-                        // Only whether j is closing adds anything then (the right-hand rule).
-                        let near =
-                            |(lin, q): (&DVec3, &DVec3)| (*lin - *q).length() < 2.0 * v.danger_m;
-                        any_closing |= ctx.linearization.iter().zip(plan).any(near);
-                        continue;
-                    }
-                    let mut closing = false;
-                    let mut last_normal = DVec3::ZERO;
-                    for (s, lin) in ctx.linearization.iter().enumerate() {
-                        // A neighbour whose plan comes within the danger distance 2 d_D.
-                        closing |= (*lin - plan[s]).length() < 2.0 * v.danger_m;
-                        let n = unit_or(*lin - plan[s], DVec3::X);
-                        let m = if v.tie_break_rad == 0.0 {
-                            n
-                        } else {
-                            turn(n, cos_sin.0, cos_sin.1)
-                        };
-                        let mid = 0.5 * (*lin + plan[s]);
-                        let bound = m.dot(mid) + v.margin_m + 0.5 * v.buffer_m;
-                        qp.add_lower_bound(Quantity::Position, s + 1, m, bound, true);
-                        last_normal = m;
-                        if v.segment_rows && s > 0 {
-                            qp.add_lower_bound(Quantity::Position, s, m, bound, true);
-                        }
-                    }
-                    if closing && v.terminal == Terminal::NoClosing {
-                        // The shifted plan continues at the end velocity: not towards j.
-                        qp.add_lower_bound(
-                            Quantity::Velocity,
-                            qp.horizon(),
-                            last_normal,
-                            0.0,
-                            true,
-                        );
-                    }
-                    any_closing |= closing;
+                    any_closing |= separating_rows(ctx, qp, plan, cos_sin);
                 }
             }
         }
@@ -373,6 +337,47 @@ impl PlannerTerm for VehicleAvoidance {
             right_hand_push(ctx, qp);
         }
     }
+}
+
+/// The buffered separating half-spaces (§3.7) against one neighbour's plan, soft, with the
+/// tie-break turn, the segment rows and the no-closing terminal row as configured. Returns
+/// whether the neighbour is closing (its plan comes within the danger distance 2 d_D).
+/// `cos_sin`: cosine and sine of the tie-break angle.
+fn separating_rows(
+    ctx: &TermContext<'_>,
+    qp: &mut QpBuilder,
+    plan: &[DVec3],
+    cos_sin: (f64, f64),
+) -> bool {
+    let v = &ctx.params.vehicle;
+    if !qp.stores_rows() {
+        // Only whether j is closing adds anything then (the right-hand rule's costs).
+        let near = |(lin, q): (&DVec3, &DVec3)| (*lin - *q).length() < 2.0 * v.danger_m;
+        return ctx.linearization.iter().zip(plan).any(near);
+    }
+    let mut closing = false;
+    let mut last_normal = DVec3::ZERO;
+    for (s, lin) in ctx.linearization.iter().enumerate() {
+        closing |= (*lin - plan[s]).length() < 2.0 * v.danger_m;
+        let n = unit_or(*lin - plan[s], DVec3::X);
+        let m = if v.tie_break_rad == 0.0 {
+            n
+        } else {
+            turn(n, cos_sin.0, cos_sin.1)
+        };
+        let mid = 0.5 * (*lin + plan[s]);
+        let bound = m.dot(mid) + v.margin_m + 0.5 * v.buffer_m;
+        qp.add_lower_bound(Quantity::Position, s + 1, m, bound, true);
+        last_normal = m;
+        if v.segment_rows && s > 0 {
+            qp.add_lower_bound(Quantity::Position, s, m, bound, true);
+        }
+    }
+    if closing && v.terminal == Terminal::NoClosing {
+        // The shifted plan continues at the end velocity: not towards j.
+        qp.add_lower_bound(Quantity::Velocity, qp.horizon(), last_normal, 0.0, true);
+    }
+    closing
 }
 
 /// Speed below which a vehicle with closing neighbours and a distant target counts as stuck
