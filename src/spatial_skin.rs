@@ -32,6 +32,14 @@ fn clearance(p: DVec3, o: &SphereObstacle) -> f64 {
     (p - o.center).length() - o.radius
 }
 
+/// Whether some point is `limit` or more from where it was (or is not finite).
+fn moved(built_at: &[DVec3], points: &[DVec3], limit: f64) -> bool {
+    built_at
+        .iter()
+        .zip(points)
+        .any(|(a, p)| !((*p - *a).length() < limit))
+}
+
 impl ObstacleSkin {
     /// Writes into `offsets` / `out` (CSR, one list per point, ascending obstacle index) the
     /// obstacles whose surface is closer than `range` to each point: exactly
@@ -64,12 +72,7 @@ impl ObstacleSkin {
     /// Whether the lists are for other points, or a point moved half the skin or more (or is
     /// not finite) since they were built.
     fn stale(&self, ids: &[u32], points: &[DVec3]) -> bool {
-        self.ids != ids
-            || self
-                .built_at
-                .iter()
-                .zip(points)
-                .any(|(a, p)| !((*p - *a).length() < 0.5 * SKIN_M))
+        self.ids != ids || moved(&self.built_at, points, 0.5 * SKIN_M)
     }
 
     fn rebuild(&mut self, obstacles: &[SphereObstacle], ids: &[u32], points: &[DVec3], range: f64) {
@@ -149,13 +152,7 @@ impl PairSkin {
     /// Whether the pairs are for other points or another range, or a point moved half the
     /// skin or more (or is not finite) since they were built.
     fn stale(&self, ids: &[u32], points: &[DVec3], range: f64) -> bool {
-        self.range != range
-            || self.ids != ids
-            || self
-                .built_at
-                .iter()
-                .zip(points)
-                .any(|(a, p)| !((*p - *a).length() < 0.5 * PAIR_SKIN_M))
+        self.range != range || self.ids != ids || moved(&self.built_at, points, 0.5 * PAIR_SKIN_M)
     }
 
     fn rebuild(&mut self, ids: &[u32], points: &[DVec3], range: f64) {

@@ -89,7 +89,9 @@ pub fn solve_with_sqp(
 }
 
 /// Each term's cost at the accelerations the solver holds, into `last` (one per term),
-/// linearised as the accepted pass was (`refined`, from [`solve_with_sqp`]).
+/// linearised as the accepted pass was (`refined`, from [`solve_with_sqp`]). Call it right
+/// after [`solve_with_sqp`] with the same solver and scratch: the scratch says whether the
+/// solver's builder still holds the rows to price.
 pub fn price_terms(
     terms: &[Box<dyn PlannerTerm>],
     ctx: &TermContext<'_>,
