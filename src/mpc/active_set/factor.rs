@@ -41,6 +41,7 @@ impl ActiveSet {
         self.gram[k * cap + k] = zz.sqrt();
         self.active.push(p);
         self.in_active[p] = true;
+        self.pricing.hold(p);
         self.u.push(up);
     }
 
@@ -51,6 +52,7 @@ impl ActiveSet {
     pub(super) fn drop_active(&mut self, idx: usize) {
         let p = self.active.remove(idx);
         self.in_active[p] = false;
+        self.pricing.release(p);
         self.u.remove(idx);
         let (k, cap) = (self.active.len(), self.cap);
         let g = &mut self.gram;

@@ -1,6 +1,7 @@
 //! After the last step: iterative refinement of the multipliers, x from y, and the KKT check
 //! every answer passes before it is used.
 
+use super::dots::dots_first;
 use super::factor::{backward, lower_solve};
 use super::{ActiveSet, ActiveSetFailure, KKT_TOL, NO_SLACK};
 
@@ -37,13 +38,10 @@ impl ActiveSet {
         backward(&self.chol, &mut self.x);
     }
 
-    /// Stationarity, primal and dual feasibility and complementarity in the original units.
-    pub(super) fn kkt_check(&mut self) -> Result<(), ActiveSetFailure> {
-        let (n, m) = (self.n, self.rows());
-        if !self.x.iter().chain(&self.sigma).all(|v| v.is_finite()) {
-            return Err(ActiveSetFailure::Kkt);
-        }
-        // λᵢ = uᵢ·scaleᵢ in the original row's units.
+    /// Every row's multiplier in its original units into `tmp` (λᵢ = uᵢ·scaleᵢ; a pinned
+    /// slack's μⱼ on its own row); false when one is negative beyond rounding.
+    fn original_multipliers(&mut self) -> bool {
+        let m = self.rows();
         self.tmp.clear();
         self.tmp.resize(m, 0.0);
         // Dual feasibility to the same tolerance: refinement may leave a multiplier that
@@ -51,25 +49,41 @@ impl ActiveSet {
         let u_floor = -KKT_TOL * self.u.iter().fold(1.0f64, |a, u| a.max(u.abs()));
         for (&i, &ui) in self.active.iter().zip(&self.u) {
             if ui < u_floor {
-                return Err(ActiveSetFailure::Kkt);
+                return false;
             }
             self.tmp[i] = ui * self.scale[i];
         }
-        for j in 0..self.soft {
+        // Each soft row's multiplier (0 when not in A), found in one pass over A.
+        let (hard, soft) = (self.hard, self.soft);
+        self.v.clear();
+        self.v.resize(soft, 0.0);
+        for (&i, &ui) in self.active.iter().zip(&self.u) {
+            if (hard..hard + soft).contains(&i) {
+                self.v[i - hard] = ui;
+            }
+        }
+        for j in 0..soft {
             if self.pinned[j] {
-                let soft_row = self.hard + j;
-                let u = self
-                    .active
-                    .iter()
-                    .position(|&i| i == soft_row)
-                    .map_or(0.0, |idx| self.u[idx]);
-                let mu = self.slack_multiplier(j, u);
+                let mu = self.slack_multiplier(j, self.v[j]);
                 if mu < u_floor {
-                    return Err(ActiveSetFailure::Kkt);
+                    return false;
                 }
                 // The slack row −σⱼ ≤ 0 has unit norm: μ is already in its units.
                 self.tmp[self.hard + self.soft + j] = mu;
             }
+        }
+        true
+    }
+
+    /// Stationarity, primal and dual feasibility and complementarity in the original units.
+    pub(super) fn kkt_check(&mut self) -> Result<(), ActiveSetFailure> {
+        let (n, m) = (self.n, self.rows());
+        if !self.x.iter().chain(&self.sigma).all(|v| v.is_finite()) {
+            return Err(ActiveSetFailure::Kkt);
+        }
+        // λᵢ = uᵢ·scaleᵢ in the original row's units.
+        if !self.original_multipliers() {
+            return Err(ActiveSetFailure::Kkt);
         }
         let mut grad = std::mem::take(&mut self.grad);
         grad.clear();
@@ -86,9 +100,14 @@ impl ActiveSet {
         }
         let mut worst_primal = 0.0f64;
         let mut worst_comp = 0.0f64;
-        for i in 0..m {
+        // The explicit rows' left sides, four rows at a time; the slacks' own rows have no
+        // dense part (their zero coefficients would add only zeros, to the gradient too).
+        let explicit = self.hard + self.soft;
+        let mut lhs_all = std::mem::take(&mut self.lhs);
+        dots_first(&self.orig_c, explicit, &self.x, &mut lhs_all);
+        for i in 0..explicit {
             let c = &self.orig_c[i * n..(i + 1) * n];
-            let lhs: f64 = c.iter().zip(&self.x).map(|(c, x)| c * x).sum();
+            let lhs = lhs_all[i];
             let j = self.slack_of[i];
             let slack = if j == NO_SLACK {
                 0.0
@@ -110,8 +129,20 @@ impl ActiveSet {
                 mag = mag.max(lambda * c.iter().map(|v| v.abs()).fold(0.0, f64::max));
             }
         }
+        // After the explicit rows, as they come in the numbering (`mag` has grown by then).
+        for i in explicit..m {
+            let j = self.slack_of[i] as usize;
+            let res = -self.sigma[j];
+            worst_primal = worst_primal.max(res);
+            let lambda = self.tmp[i];
+            if lambda != 0.0 {
+                worst_comp = worst_comp.max((lambda * res).abs() / mag);
+                grad[n + j] -= lambda;
+            }
+        }
         let worst_grad = grad.iter().map(|g| g.abs()).fold(0.0, f64::max) / mag;
         self.grad = grad;
+        self.lhs = lhs_all;
         if worst_grad <= KKT_TOL && worst_primal <= KKT_TOL && worst_comp <= KKT_TOL {
             Ok(())
         } else {

@@ -29,6 +29,7 @@
 
 mod bounds;
 mod box_qp;
+mod dots;
 mod factor;
 mod kkt;
 mod pricing;
@@ -125,6 +126,8 @@ pub struct ActiveSet {
     r: Vec<f64>,
     tmp: Vec<f64>,
     grad: Vec<f64>,
+    /// The explicit rows' left sides cᵢᵀx at the answer (the KKT check).
+    lhs: Vec<f64>,
     /// Rows already scaled (see [`ActiveSet::finish_rows`]).
     scaled: usize,
     /// Residuals remembered between pricings (`pricing.rs`).
@@ -273,6 +276,15 @@ impl ActiveSet {
         }
         let warm_kept = self.warm_start(warm);
         self.pricing.start(self.rows());
+        // Rows that are no candidates now wait at one comparison each: the active rows, the
+        // rows that hold for every x, the rows of pinned slacks (most of a dense swap's).
+        let explicit = self.hard + self.soft;
+        for i in 0..self.rows() {
+            let pinned_slack = i >= explicit && self.pinned[i - explicit];
+            if self.trivial[i] || self.in_active[i] || pinned_slack {
+                self.pricing.hold(i);
+            }
+        }
         // Each row of the final set is added at least once; more than a few passes over the
         // dimension means cycling or slow progress, which clarabel then answers.
         let cap = 3 * (self.n + self.soft) + 30;
@@ -318,6 +330,12 @@ impl ActiveSet {
         self.trivial.truncate(self.scaled);
         self.scale.truncate(self.scaled);
         for i in self.scaled..m {
+            if i >= self.hard + soft {
+                // A slack's own row −σⱼ ≤ 0 already has unit norm (zeros and −1).
+                self.trivial.push(false);
+                self.scale.push(1.0);
+                continue;
+            }
             let row = &mut self.a[i * n..(i + 1) * n];
             let norm =
                 (row.iter().map(|v| v * v).sum::<f64>() + self.coef[i] * self.coef[i]).sqrt();

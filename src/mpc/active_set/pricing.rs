@@ -13,6 +13,7 @@
 //! and its hardest QPs take 100-200 steps: pricing them all at every step was the largest
 //! part of those solves.
 
+use super::dots::dots;
 use super::{ActiveSet, FEAS_TOL};
 
 /// Relative margin on the skipping bound: rounding in a residual is ~n·ε·‖y‖, ~1e-14 here.
@@ -27,6 +28,9 @@ pub(super) struct Pricing {
     moved: f64,
     /// The primal point at the last pricing (empty: none yet this solve).
     prev: Vec<f64>,
+    /// The rows due at this pricing, and their dense parts' inner products with y.
+    due: Vec<usize>,
+    values: Vec<f64>,
     /// Tests only: evaluate every row, as the plain method does.
     #[cfg(test)]
     pub(super) full: bool,
@@ -42,6 +46,21 @@ impl Pricing {
         self.deadline.resize(rows, f64::NEG_INFINITY);
         self.moved = 0.0;
         self.prev.clear();
+    }
+
+    /// Row i cannot be chosen until [`Pricing::release`] (it is in the active set, or a pinned
+    /// slack's row): one comparison skips it.
+    pub(super) fn hold(&mut self, i: usize) {
+        if let Some(d) = self.deadline.get_mut(i) {
+            *d = f64::INFINITY;
+        }
+    }
+
+    /// Row i is a candidate again: the next pricing evaluates it.
+    pub(super) fn release(&mut self, i: usize) {
+        if let Some(d) = self.deadline.get_mut(i) {
+            *d = f64::NEG_INFINITY;
+        }
     }
 
     /// Adds the distance from the last pricing's point to (y, σ), remembers (y, σ), and
@@ -85,12 +104,15 @@ impl Pricing {
 
 impl ActiveSet {
     /// The row with the largest residual above `FEAS_TOL` (the first of equals), if any.
+    /// The rows due are listed first, then their dense parts are evaluated four at a time
+    /// ([`dots`]), then they are judged in order.
     pub(super) fn most_violated(&mut self) -> Option<usize> {
         let mut pricing = std::mem::take(&mut self.pricing);
         let norm = pricing.advance(&self.y, &self.sigma);
         let moved = pricing.moved;
-        let mut best = (FEAS_TOL, None);
         let explicit = self.hard + self.soft;
+        let mut due = std::mem::take(&mut pricing.due);
+        due.clear();
         for i in 0..self.rows() {
             if moved < pricing.deadline[i] && !pricing.evaluate_all() {
                 continue;
@@ -101,12 +123,23 @@ impl ActiveSet {
             if i >= explicit && self.pinned[self.slack_of[i] as usize] {
                 continue;
             }
-            let r = self.residual(i);
+            due.push(i);
+        }
+        // Rows are numbered hard, soft, then the slacks' own rows (no dense part).
+        let dense = due.partition_point(|&i| i < explicit);
+        dots(&self.a, &due[..dense], &self.y, &mut pricing.values);
+        let mut best = (FEAS_TOL, None);
+        for (k, &i) in due.iter().enumerate() {
+            let r = match pricing.values.get(k) {
+                Some(&d) => self.residual_from(i, d),
+                None => self.residual(i),
+            };
             pricing.deadline[i] = pricing.deadline_after(r, norm);
             if r > best.0 {
                 best = (r, Some(i));
             }
         }
+        pricing.due = due;
         self.pricing = pricing;
         best.1
     }

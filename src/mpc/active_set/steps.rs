@@ -38,7 +38,13 @@ impl ActiveSet {
             return self.coef[i] * self.sigma[self.slack_of[i] as usize] - self.b[i];
         }
         let a = &self.a[i * n..(i + 1) * n];
-        let mut s: f64 = a.iter().zip(&self.y).map(|(a, b)| a * b).sum();
+        let s: f64 = a.iter().zip(&self.y).map(|(a, b)| a * b).sum();
+        self.residual_from(i, s)
+    }
+
+    /// Row i's residual (a hard or soft row) from `dense` = ñᵢᵀy.
+    pub(super) fn residual_from(&self, i: usize, dense: f64) -> f64 {
+        let mut s = dense;
         let j = self.slack_of[i];
         if j != NO_SLACK {
             s += self.coef[i] * self.sigma[j as usize];
@@ -255,9 +261,12 @@ impl ActiveSet {
     pub(super) fn set_pinned(&mut self, j: usize, pinned: bool) {
         if self.pinned[j] != pinned {
             self.pinned[j] = pinned;
+            let row = self.hard + self.soft + j;
             if pinned {
+                self.pricing.hold(row);
                 self.freed -= 1;
             } else {
+                self.pricing.release(row);
                 self.freed += 1;
             }
         }
