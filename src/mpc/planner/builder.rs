@@ -73,8 +73,10 @@ pub struct QpBuilder {
     nonzero: Vec<usize>,
     /// Tag of the rows being added.
     tag: u16,
-    /// The key the next row gets ([`Row::key`]): tag, subject, rows requested for it so far.
-    next_key: u64,
+    /// Tag and subject bits of the next row's key ([`Row::key`]).
+    key_base: u64,
+    /// Rows requested for the current subject so far, per quantity and step.
+    key_count: Vec<u8>,
     /// When set (the box |xᵢ| ≤ a_max will be enforced), rows that clearly hold for every x
     /// in the box are not stored (see [`QpBuilder::skip_redundant_rows`]).
     skip_a_max: Option<f64>,
@@ -105,7 +107,8 @@ impl QpBuilder {
             scratch: vec![0.0; n],
             nonzero: Vec::with_capacity(n),
             tag: 0,
-            next_key: 0,
+            key_base: 0,
+            key_count: Vec::new(),
             skip_a_max: None,
             skipped_soft: false,
             costs_only: false,
@@ -182,7 +185,8 @@ impl QpBuilder {
     /// rows keep their keys however many other subjects come and go. Terms that never call
     /// it get keys by their place in the term's own rows.
     pub fn set_subject(&mut self, subject: u32) {
-        self.next_key = (self.tag as u64) << 48 | (subject as u64) << 16;
+        self.key_base = (self.tag as u64) << 48 | (subject as u64) << 16;
+        self.key_count.clear();
     }
 
     /// Clears the QP and sets the measured initial state.
@@ -324,6 +328,18 @@ impl QpBuilder {
         self.push_row(quantity, s, dir, bound, true, Some(price));
     }
 
+    /// The key of a row on `quantity` at step `s` for the current subject: tag, subject, step,
+    /// quantity, and how many such rows the subject requested before (see [`row_key`]).
+    fn next_key(&mut self, quantity: Quantity, s: usize) -> u64 {
+        let slot = 3 * s + quantity as usize;
+        if self.key_count.len() <= slot {
+            self.key_count.resize(slot + 1, 0);
+        }
+        let count = self.key_count[slot];
+        self.key_count[slot] = count.wrapping_add(1);
+        row_key(self.key_base, quantity, s, count)
+    }
+
     fn push_row(
         &mut self,
         quantity: Quantity,
@@ -333,10 +349,7 @@ impl QpBuilder {
         soft: bool,
         price: Option<f64>,
     ) {
-        // Past 65 535 rows for one subject the count runs into the subject's bits: keys may
-        // then repeat, which costs the warm start iterations, never an answer.
-        let key = self.next_key;
-        self.next_key = self.next_key.wrapping_add(1);
+        let key = self.next_key(quantity, s);
         if self.costs_only || self.surely_redundant(quantity, s, dir, bound) {
             self.skipped_soft |= soft;
             return;
@@ -529,9 +542,79 @@ pub enum Quantity {
     Acceleration,
 }
 
+/// Bits of a [`Row::key`] below the tag (16) and subject (32): the step (7 bits), the
+/// quantity (2) and the count of earlier rows on the same quantity and step for the same
+/// subject (7). Past 127 steps or rows the bits wrap: keys may then repeat, which costs the
+/// warm start iterations, never an answer.
+const STEP_SHIFT: u32 = 9;
+const STEP_MASK: u64 = 0x7f << STEP_SHIFT;
+
+fn row_key(base: u64, quantity: Quantity, s: usize, count: u8) -> u64 {
+    base | ((s as u64) << STEP_SHIFT & STEP_MASK) | (quantity as u64) << 7 | (count as u64 & 0x7f)
+}
+
+/// Last tick's keys as guesses for this tick's: the horizon moved one step, so a row tight at
+/// step s may now be tight at s − 1 (what it spoke about is one step closer), or still at s
+/// (a situation that holds, like a vehicle pressed against its neighbour at every step). Both
+/// are kept: `keys` gains each key moved one step earlier (step 1's rows are past). Sorted,
+/// without repeats. Measured against either alone, on the active-set iterations of the ready
+/// scenarios and the 64-swap: docs/solvers.md.
+pub fn carry_keys(keys: &mut Vec<u64>) {
+    let n = keys.len();
+    for k in 0..n {
+        let key = keys[k];
+        let step = (key & STEP_MASK) >> STEP_SHIFT;
+        if step >= 2 {
+            keys.push(key & !STEP_MASK | (step - 1) << STEP_SHIFT);
+        }
+    }
+    keys.sort_unstable();
+    keys.dedup();
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn row_keys_name_step_and_subject_and_carry_one_step_earlier() {
+        let mut b = QpBuilder::new(Prediction::new(0.35, 5));
+        b.reset(DVec3::ZERO, DVec3::ZERO);
+        b.set_tag(3);
+        b.set_subject(7);
+        // A neighbour's rows: position at steps 1..5, one more at step 2 (a segment row).
+        for s in 1..=5 {
+            b.add_lower_bound(Quantity::Position, s, DVec3::X, -100.0, true);
+        }
+        b.add_lower_bound(Quantity::Position, 2, DVec3::Y, -100.0, true);
+        let keys: Vec<u64> = b.soft_rows().iter().map(|r| r.key).collect();
+        let base = 3u64 << 48 | 7u64 << 16;
+        let at = |s: usize, count: u8| row_key(base, Quantity::Position, s, count);
+        let want: Vec<u64> = (1..=5).map(|s| at(s, 0)).chain([at(2, 1)]).collect();
+        assert_eq!(keys, want);
+        // Another subject's rows do not renumber these.
+        b.set_subject(9);
+        b.add_lower_bound(Quantity::Position, 1, DVec3::X, -100.0, true);
+        assert_eq!(
+            b.soft_rows().last().map(|r| r.key >> 16 & 0xffff_ffff),
+            Some(9)
+        );
+        // Tight at steps 1, 3 and 5 (and the segment row at 2) last tick: this tick's guess
+        // keeps them and adds each one step earlier.
+        let mut tight = vec![at(1, 0), at(3, 0), at(5, 0), at(2, 1)];
+        carry_keys(&mut tight);
+        let mut want = vec![
+            at(1, 0),
+            at(3, 0),
+            at(5, 0),
+            at(2, 1),
+            at(2, 0),
+            at(4, 0),
+            at(1, 1),
+        ];
+        want.sort_unstable();
+        assert_eq!(tight, want);
+    }
 
     #[test]
     fn affine_rows_match_a_full_pass_bit_for_bit() {

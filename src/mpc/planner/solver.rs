@@ -7,7 +7,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSolver, IPSolver, SupportedConeT};
 use glam::DVec3;
 
-use super::builder::{QpBuilder, Quantity};
+use super::builder::{QpBuilder, Quantity, carry_keys};
 use super::{PlannerParams, Prediction};
 use crate::mpc::QpSolver;
 use crate::mpc::active_set::{ActiveSet, ActiveSetFailure};
@@ -78,6 +78,8 @@ pub struct PlannerSolver {
     warm_keys: Vec<u64>,
     /// Keys of the soft rows whose slack was free at the last active-set answer (sorted).
     warm_free_keys: Vec<u64>,
+    /// Ticks begun since the warm keys were stored (each moves the horizon one step).
+    warm_age: usize,
     warm: Vec<usize>,
     warm_free: Vec<usize>,
     /// Which solver answered, summed.
@@ -121,6 +123,7 @@ impl PlannerSolver {
             active_set: ActiveSet::default(),
             warm_keys: Vec::new(),
             warm_free_keys: Vec::new(),
+            warm_age: 0,
             warm_free: Vec::new(),
             warm: Vec::new(),
             counts: QpCounts::default(),
@@ -160,6 +163,12 @@ impl PlannerSolver {
     /// Adds the common rows of §3.8 (acceleration box, feasibility-preserving velocity bound,
     /// soft ground), solves, and stores the accelerations. Never panics; never leaves NaN.
     pub fn finish(&mut self, params: &PlannerParams) -> PlanOutcome {
+        self.warm_age += 1;
+        self.finish_pass(params)
+    }
+
+    /// [`PlannerSolver::finish`] within the tick (the horizon has not moved).
+    fn finish_pass(&mut self, params: &PlannerParams) -> PlanOutcome {
         self.add_common_rows(params);
         self.builder.prune_redundant(params.max_accel_mps2);
         let n = self.builder.prediction().vars();
@@ -192,7 +201,7 @@ impl PlannerSolver {
         let kept = self.accelerations.clone();
         let kept_x = self.x.clone();
         let failures = self.consecutive_failures;
-        let outcome = self.finish(params);
+        let outcome = self.finish_pass(params);
         if outcome.is_solved() {
             return Some(outcome);
         }
@@ -284,6 +293,12 @@ impl PlannerSolver {
         for r in soft {
             s.push_soft(&r.g, r.h, price(r));
         }
+        let horizon = b.prediction().horizon;
+        for _ in 0..self.warm_age.min(horizon) {
+            carry_keys(&mut self.warm_keys);
+            carry_keys(&mut self.warm_free_keys);
+        }
+        self.warm_age = 0;
         self.warm.clear();
         let was_tight = |r: &super::Row| self.warm_keys.binary_search(&r.key).is_ok();
         for (i, r) in hard.iter().enumerate() {
