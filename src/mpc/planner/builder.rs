@@ -75,8 +75,9 @@ pub struct QpBuilder {
     tag: u16,
     /// Tag and subject bits of the next row's key ([`Row::key`]).
     key_base: u64,
-    /// Rows requested for the current subject so far, per quantity and step.
-    key_count: Vec<u8>,
+    /// Rows requested for the current subject so far, per quantity and step (slot 3s + q,
+    /// wrapping past step 20: keys may then repeat, which costs iterations, never answers).
+    key_count: [u8; KEY_SLOTS],
     /// When set (the box |xᵢ| ≤ a_max will be enforced), rows that clearly hold for every x
     /// in the box are not stored (see [`QpBuilder::skip_redundant_rows`]).
     skip_a_max: Option<f64>,
@@ -108,7 +109,7 @@ impl QpBuilder {
             nonzero: Vec::with_capacity(n),
             tag: 0,
             key_base: 0,
-            key_count: Vec::new(),
+            key_count: [0; KEY_SLOTS],
             skip_a_max: None,
             skipped_soft: false,
             costs_only: false,
@@ -186,7 +187,7 @@ impl QpBuilder {
     /// it get keys by their place in the term's own rows.
     pub fn set_subject(&mut self, subject: u32) {
         self.key_base = (self.tag as u64) << 48 | (subject as u64) << 16;
-        self.key_count.clear();
+        self.key_count = [0; KEY_SLOTS];
     }
 
     /// Clears the QP and sets the measured initial state.
@@ -331,10 +332,7 @@ impl QpBuilder {
     /// The key of a row on `quantity` at step `s` for the current subject: tag, subject, step,
     /// quantity, and how many such rows the subject requested before (see [`row_key`]).
     fn next_key(&mut self, quantity: Quantity, s: usize) -> u64 {
-        let slot = 3 * s + quantity as usize;
-        if self.key_count.len() <= slot {
-            self.key_count.resize(slot + 1, 0);
-        }
+        let slot = (3 * s + quantity as usize) % KEY_SLOTS;
         let count = self.key_count[slot];
         self.key_count[slot] = count.wrapping_add(1);
         row_key(self.key_base, quantity, s, count)
@@ -547,6 +545,7 @@ pub enum Quantity {
 /// subject (7). Past 127 steps or rows the bits wrap: keys may then repeat, which costs the
 /// warm start iterations, never an answer.
 const STEP_SHIFT: u32 = 9;
+const KEY_SLOTS: usize = 64;
 const STEP_MASK: u64 = 0x7f << STEP_SHIFT;
 
 fn row_key(base: u64, quantity: Quantity, s: usize, count: u8) -> u64 {
