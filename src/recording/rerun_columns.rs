@@ -66,36 +66,63 @@ pub struct Columns {
     strips: Vec<StripSeries>,
     points: Vec<PointSeries>,
     swarm: SwarmSeries,
-    /// (kind, path) -> index into that kind's series.
-    index: HashMap<(u8, String), usize>,
+    /// Per kind of series, path -> index into that kind's series (looked up by `&str`, so a
+    /// row costs no allocation).
+    index: [HashMap<String, usize>; 4],
+    /// Per kind, the series after the one used last: the logger adds its rows in the same
+    /// order every sample, so this is nearly always the one asked for next, and comparing
+    /// its path is cheaper than hashing the asked one.
+    next: [usize; 4],
 }
 
-/// Finds or adds `path`'s series of one kind.
-fn slot<T>(
-    index: &mut HashMap<(u8, String), usize>,
+/// A series with an entity path.
+trait Named {
+    fn path(&self) -> &str;
+}
+
+macro_rules! named {
+    ($($t:ty),*) => {
+        $(impl Named for $t {
+            fn path(&self) -> &str {
+                &self.path
+            }
+        })*
+    };
+}
+named!(ScalarSeries, PoseSeries, StripSeries, PointSeries);
+
+/// Finds or adds `path`'s series in `series` (one kind's, indexed by `index`), trying the
+/// series `next` points at first, and moves `next` past it.
+fn slot<T: Named>(
+    (index, next): (&mut HashMap<String, usize>, &mut usize),
     series: &mut Vec<T>,
-    kind: u8,
     path: &str,
     new: impl FnOnce() -> T,
 ) -> usize {
-    if let Some(&k) = index.get(&(kind, path.to_string())) {
-        return k;
-    }
-    series.push(new());
-    index.insert((kind, path.to_string()), series.len() - 1);
-    series.len() - 1
+    let k = match series.get(*next) {
+        Some(s) if s.path() == path => *next,
+        _ => match index.get(path) {
+            Some(&k) => k,
+            None => {
+                series.push(new());
+                index.insert(path.to_string(), series.len() - 1);
+                series.len() - 1
+            }
+        },
+    };
+    *next = k + 1;
+    k
 }
 
 impl Columns {
     /// Adds a row of scalars (always the same count per entity) at `t_s`.
     pub fn scalars(&mut self, path: &str, t_s: f64, values: &[f64]) {
-        let k = slot(&mut self.index, &mut self.scalars, 0, path, || {
-            ScalarSeries {
-                path: path.to_string(),
-                width: values.len(),
-                times: Vec::new(),
-                values: Vec::new(),
-            }
+        let at = (&mut self.index[0], &mut self.next[0]);
+        let k = slot(at, &mut self.scalars, path, || ScalarSeries {
+            path: path.to_string(),
+            width: values.len(),
+            times: Vec::new(),
+            values: Vec::new(),
         });
         let s = &mut self.scalars[k];
         debug_assert_eq!(s.width, values.len(), "{path}: rows of one width");
@@ -105,7 +132,8 @@ impl Columns {
 
     /// Adds a pose (translation and rotation) at `t_s`.
     pub fn pose(&mut self, path: &str, t_s: f64, translation: [f32; 3], rotation: glam::Quat) {
-        let k = slot(&mut self.index, &mut self.poses, 1, path, || PoseSeries {
+        let at = (&mut self.index[1], &mut self.next[1]);
+        let k = slot(at, &mut self.poses, path, || PoseSeries {
             path: path.to_string(),
             times: Vec::new(),
             translations: Vec::new(),
@@ -125,7 +153,8 @@ impl Columns {
         strips: Vec<Vec<[f32; 3]>>,
         color: rerun::Color,
     ) {
-        let k = slot(&mut self.index, &mut self.strips, 2, path, || StripSeries {
+        let at = (&mut self.index[2], &mut self.next[2]);
+        let k = slot(at, &mut self.strips, path, || StripSeries {
             path: path.to_string(),
             color,
             times: Vec::new(),
@@ -140,7 +169,8 @@ impl Columns {
 
     /// Adds a row of one point of `radius` at `t_s`.
     pub fn point(&mut self, path: &str, t_s: f64, point: [f32; 3], radius: f32) {
-        let k = slot(&mut self.index, &mut self.points, 3, path, || PointSeries {
+        let at = (&mut self.index[3], &mut self.next[3]);
+        let k = slot(at, &mut self.points, path, || PointSeries {
             path: path.to_string(),
             radius,
             times: Vec::new(),

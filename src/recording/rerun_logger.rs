@@ -54,6 +54,9 @@ struct Logger {
     pair_paths: Vec<((u32, u32), String)>,
     planner_seen: (u64, f64, u64),
     term_paths: Vec<String>,
+    slack_paths: Vec<String>,
+    /// Each formation's links and reference-point paths, formatted once.
+    formation_paths: Vec<(String, String)>,
     samples: u64,
     /// The time series (scalars, poses), sent as columns every [`FLUSH_SAMPLES`] samples.
     columns: Columns,
@@ -79,6 +82,8 @@ impl RerunThread {
             pair_paths: Vec::new(),
             planner_seen: (0, 0.0, 0),
             term_paths: Vec::new(),
+            slack_paths: Vec::new(),
+            formation_paths: Vec::new(),
             samples: 0,
             columns: Columns::default(),
         };
@@ -169,16 +174,16 @@ impl Logger {
         }
     }
 
-    fn pair_path(&mut self, a: u32, b: u32) -> &str {
-        let k = match self.pair_paths.binary_search_by_key(&(a, b), |p| p.0) {
+    /// Index of pair (a, b)'s series path in `pair_paths` (formatted on first use).
+    fn pair_index(&mut self, a: u32, b: u32) -> usize {
+        match self.pair_paths.binary_search_by_key(&(a, b), |p| p.0) {
             Ok(k) => k,
             Err(k) => {
                 self.pair_paths
                     .insert(k, ((a, b), format!("plots/pair_distance_m/{a}-{b}")));
                 k
             }
-        };
-        &self.pair_paths[k].1
+        }
     }
 
     /// Logs one sample of every vehicle and the run-wide series.
@@ -238,7 +243,14 @@ impl Logger {
         }
         self.strips(&rec, s, trail_now);
         self.distances(s, per_vehicle, (min_clear, min_near, max_form));
-        formation_links(&mut self.columns, s);
+        while self.formation_paths.len() < s.formations {
+            let f = self.formation_paths.len();
+            self.formation_paths.push((
+                format!("world/formations/{f}/links"),
+                format!("world/reference/{f}/now"),
+            ));
+        }
+        formation_links(&mut self.columns, &self.formation_paths, s);
         self.planner_series(s);
         self.events(&rec, s);
     }
@@ -334,8 +346,8 @@ impl Logger {
             for i in 0..rows.len() {
                 for j in i + 1..rows.len() {
                     let d = (rows[i].state.position - rows[j].state.position).length();
-                    let path = self.pair_path(rows[i].id, rows[j].id).to_string();
-                    self.columns.scalars(&path, s.t_s, &[d]);
+                    let k = self.pair_index(rows[i].id, rows[j].id);
+                    self.columns.scalars(&self.pair_paths[k].1, s.t_s, &[d]);
                 }
             }
             return;
@@ -362,9 +374,15 @@ impl Logger {
         c.scalars("plots/planner/fallbacks", t, &[fallbacks as f64]);
         self.planner_seen = s.planner;
         if let Some(slack) = &s.slack_m {
-            for (kind, v) in crate::components::RowKind::NAMES.iter().zip(slack) {
-                let path = format!("plots/planner/slack_m/{kind}");
-                self.columns.scalars(&path, s.t_s, &[*v]);
+            let names = crate::components::RowKind::NAMES;
+            if self.slack_paths.len() != names.len() {
+                self.slack_paths = names
+                    .iter()
+                    .map(|kind| format!("plots/planner/slack_m/{kind}"))
+                    .collect();
+            }
+            for (path, v) in self.slack_paths.iter().zip(slack) {
+                self.columns.scalars(path, s.t_s, &[*v]);
             }
         }
         if let Some(sums) = &s.term_cost_sums {
@@ -430,9 +448,10 @@ fn swarm_bodies(columns: &mut Columns, t_s: f64, rows: &[VehicleSnapshot]) {
     columns.swarm(t_s, &centers, quats, colors, ups);
 }
 
-/// Each formation's leader-to-follower links and its current reference point.
-fn formation_links(columns: &mut Columns, s: &Sample) {
-    for f in 0..s.formations {
+/// Each formation's leader-to-follower links and its current reference point; `paths[f]` are
+/// formation f's (links, reference point).
+fn formation_links(columns: &mut Columns, paths: &[(String, String)], s: &Sample) {
+    for (f, (links, now_path)) in paths.iter().enumerate().take(s.formations) {
         let members: Vec<&VehicleSnapshot> =
             s.vehicles.iter().filter(|r| r.formation == f).collect();
         let Some(leader) = members.iter().find(|r| r.slot == 0) else {
@@ -445,8 +464,8 @@ fn formation_links(columns: &mut Columns, s: &Sample) {
             .map(|r| vec![lp, f3(r.state.position)])
             .collect();
         let color = rerun::Color::from_unmultiplied_rgba(200, 200, 200, 120);
-        columns.strips(&format!("world/formations/{f}/links"), s.t_s, strips, color);
+        columns.strips(links, s.t_s, strips, color);
         let now = f3(leader.reference.position);
-        columns.point(&format!("world/reference/{f}/now"), s.t_s, now, 0.08);
+        columns.point(now_path, s.t_s, now, 0.08);
     }
 }
