@@ -374,32 +374,16 @@ impl Logger {
         c.scalars("plots/planner/fallbacks", t, &[fallbacks as f64]);
         self.planner_seen = s.planner;
         if let Some(slack) = &s.slack_m {
-            let names = crate::components::RowKind::NAMES;
-            if self.slack_paths.len() != names.len() {
-                self.slack_paths = names
-                    .iter()
-                    .map(|kind| format!("plots/planner/slack_m/{kind}"))
-                    .collect();
-            }
-            for (path, v) in self.slack_paths.iter().zip(slack) {
-                self.columns.scalars(path, s.t_s, &[*v]);
-            }
+            let names = &crate::components::RowKind::NAMES;
+            let paths = (&mut self.slack_paths, "plots/planner/slack_m");
+            named_scalars(&mut self.columns, paths, names, slack, s.t_s);
         }
         if let Some(sums) = &s.term_cost_sums {
-            let names = &s.term_names;
-            if self.term_paths.len() != names.len() {
-                self.term_paths = names
-                    .iter()
-                    .map(|n| format!("plots/planner/term_cost/{n}"))
-                    .collect();
-            }
-            for (path, v) in self.term_paths.iter().zip(sums) {
-                self.columns.scalars(path, s.t_s, &[*v]);
-            }
+            let paths = (&mut self.term_paths, "plots/planner/term_cost");
+            named_scalars(&mut self.columns, paths, &s.term_names, sums, s.t_s);
         }
     }
 
-    /// A warning line whenever the contact counts grew.
     /// The run's events (`events/swarm`), each contact that began (`events/contacts`, with
     /// the totals so far) and each plan that relaxed its rows by more than 1 cm
     /// (`events/slack`) since the last sample, as text logs.
@@ -432,6 +416,26 @@ impl Logger {
                 &rerun::TextLog::new(text).with_level(rerun::TextLogLevel::WARN),
             );
         }
+    }
+}
+
+/// One scalar per name under `prefix/NAME` at `t_s`; `paths` (formatted when the names
+/// change) is kept by the caller.
+fn named_scalars(
+    columns: &mut Columns,
+    (paths, prefix): (&mut Vec<String>, &str),
+    names: &[impl AsRef<str>],
+    values: &[f64],
+    t_s: f64,
+) {
+    if paths.len() != names.len() {
+        *paths = names
+            .iter()
+            .map(|n| format!("{prefix}/{}", n.as_ref()))
+            .collect();
+    }
+    for (path, v) in paths.iter().zip(values) {
+        columns.scalars(path, t_s, &[*v]);
     }
 }
 
