@@ -83,6 +83,36 @@ impl ActiveSet {
         }
     }
 
+    /// The factor of G ± c²·e_idx e_idxᵀ (`add`: +), in place in O((|A| − idx)²): rows above
+    /// idx are untouched, the rest are rotated as in the classical rank-one update. False
+    /// (the factor half-updated, to be rebuilt) when a downdate would leave a pivot below
+    /// √DEPENDENT relative to the old one.
+    pub(super) fn diagonal_rank_one(&mut self, idx: usize, c: f64, add: bool) -> bool {
+        let (k, cap) = (self.active.len(), self.cap);
+        let g = &mut self.gram;
+        let w = &mut self.tmp;
+        w.clear();
+        w.resize(k, 0.0);
+        w[idx] = c;
+        let sign = if add { 1.0 } else { -1.0 };
+        for col in idx..k {
+            let l = g[col * cap + col];
+            let r2 = l * l + sign * w[col] * w[col];
+            if !(r2 > DEPENDENT * l * l) {
+                return false;
+            }
+            let r = r2.sqrt();
+            let (cs, sn) = (r / l, w[col] / l);
+            g[col * cap + col] = r;
+            for i in col + 1..k {
+                let lic = (g[i * cap + col] + sign * sn * w[i]) / cs;
+                g[i * cap + col] = lic;
+                w[i] = cs * w[i] - sn * lic;
+            }
+        }
+        true
+    }
+
     pub(super) fn refactor(&mut self) {
         let k = self.active.len();
         let cap = self.cap;

@@ -257,7 +257,10 @@ impl ActiveSet {
     }
 
     /// Pins or frees slack j. Its coordinate enters or leaves the inner products of its soft
-    /// row, so the factor is rebuilt.
+    /// row only (no other row has it, and its own row never enters A), so only that row's
+    /// diagonal entry of the Gram matrix moves, by ±coef²: a rank-one update or downdate of
+    /// the factor from that row on, and nothing when the row is not in A. A downdate that
+    /// would lose the factor's definiteness rebuilds it instead.
     pub(super) fn set_pinned(&mut self, j: usize, pinned: bool) {
         if self.pinned[j] != pinned {
             self.pinned[j] = pinned;
@@ -270,7 +273,13 @@ impl ActiveSet {
                 self.freed += 1;
             }
         }
-        self.refactor();
+        let soft_row = self.hard + j;
+        if let Some(idx) = self.active.iter().position(|&i| i == soft_row) {
+            let c = self.coef[soft_row];
+            if !self.diagonal_rank_one(idx, c, !pinned) {
+                self.refactor();
+            }
+        }
     }
 
     /// p's multiplier was positive but p turned out dependent and satisfied: express it
