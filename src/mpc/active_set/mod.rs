@@ -291,7 +291,8 @@ impl ActiveSet {
         let mut iterations = 0u32;
         loop {
             self.primal();
-            let Some(p) = self.most_violated() else {
+            let by_class = (iterations as usize) < self.n + self.soft;
+            let Some(p) = self.most_violated(by_class) else {
                 break;
             };
             iterations += self.add_row(p, cap as u32 - iterations.min(cap as u32))?;

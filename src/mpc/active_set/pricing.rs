@@ -8,8 +8,8 @@
 //! by at most the distance moved). Until the point has moved that far the row is not
 //! evaluated, so a pass over a dense swap's ~250 rows is one comparison for most of them.
 //! The rows evaluated are evaluated exactly as before and the skipped ones could not have
-//! been chosen, so the choice — the largest residual above `FEAS_TOL`, the first on ties — is
-//! the one a full pass makes. A dense swap's QP has hundreds of rows, most far from binding,
+//! been chosen (their residual is at most `FEAS_TOL`), so the choice — by class, then the
+//! largest residual above `FEAS_TOL`, the first on ties — is the one a full pass makes. A dense swap's QP has hundreds of rows, most far from binding,
 //! and its hardest QPs take 100-200 steps: pricing them all at every step was the largest
 //! part of those solves.
 
@@ -103,10 +103,18 @@ impl Pricing {
 }
 
 impl ActiveSet {
-    /// The row with the largest residual above `FEAS_TOL` (the first of equals), if any.
-    /// The rows due are listed first, then their dense parts are evaluated four at a time
-    /// ([`dots`]), then they are judged in order.
-    pub(super) fn most_violated(&mut self) -> Option<usize> {
+    /// The row to add: a violated slack row (a free slack gone negative) if any, else a
+    /// violated soft row, else a violated hard row; within the class the one with the
+    /// largest residual above `FEAS_TOL` (the first of equals). The dual method converges
+    /// whichever violated row it adds; this order keeps the acceleration box's hard rows,
+    /// which the soft rows then push out again, from entering early (on the 64-swap's
+    /// planner QPs: −27 % steps against the most violated row overall, see
+    /// docs/solvers.md). Without `by_class` (a solve that has taken one pass over the
+    /// dimension already: an infeasible problem's soft rows could keep the method from ever
+    /// reaching the hard row that proves it) the most violated row overall. The rows due
+    /// are listed first, their dense parts evaluated four at a time ([`dots`]), then judged
+    /// in order.
+    pub(super) fn most_violated(&mut self, by_class: bool) -> Option<usize> {
         let mut pricing = std::mem::take(&mut self.pricing);
         let norm = pricing.advance(&self.y, &self.sigma);
         let moved = pricing.moved;
@@ -128,20 +136,38 @@ impl ActiveSet {
         // Rows are numbered hard, soft, then the slacks' own rows (no dense part).
         let dense = due.partition_point(|&i| i < explicit);
         dots(&self.a, &due[..dense], &self.y, &mut pricing.values);
-        let mut best = (FEAS_TOL, None);
+        // The most violated row of each class: slacks' own rows, soft rows, hard rows.
+        let mut best = [(FEAS_TOL, None); 3];
         for (k, &i) in due.iter().enumerate() {
             let r = match pricing.values.get(k) {
                 Some(&d) => self.residual_from(i, d),
                 None => self.residual(i),
             };
             pricing.deadline[i] = pricing.deadline_after(r, norm);
-            if r > best.0 {
-                best = (r, Some(i));
+            let class = if i >= explicit {
+                0
+            } else if i >= self.hard {
+                1
+            } else {
+                2
+            };
+            if r > best[class].0 {
+                best[class] = (r, Some(i));
             }
         }
         pricing.due = due;
         self.pricing = pricing;
-        best.1
+        if by_class {
+            best.iter().find_map(|b| b.1)
+        } else {
+            // The most violated row overall (of equals the first in row order, as the
+            // classes come hard, soft, slack rows there).
+            let top = best
+                .iter()
+                .rev()
+                .fold((FEAS_TOL, None), |a, b| if b.0 > a.0 { *b } else { a });
+            top.1
+        }
     }
 }
 
