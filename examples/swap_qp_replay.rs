@@ -1,0 +1,106 @@
+//! Replays the planner QPs of a circle swap through the active-set method, warm-started as in
+//! the run, to time the solver alone (BENCHMARKS.md: "QP replay").
+//!
+//! ```sh
+//! cargo run --release --example swap_qp_replay -- [VEHICLES=64] [SECONDS=110]
+//! ```
+//!
+//! Flies the swap once with QP capture on, then solves every captured planner QP three times
+//! and keeps the fastest; prints the sum, p98 and p99 of those times and of the steps, and
+//! the time per QP of the 40 slowest solved 200 times each (the tail, with less timer noise).
+
+use std::time::Instant;
+
+use quadswarm::generate::{self, BenchCommon};
+use quadswarm::mpc::active_set::ActiveSet;
+use quadswarm::mpc::qp_capture::{self, QpOrigin, QpSnapshot};
+use quadswarm::prelude::*;
+
+fn arg(k: usize, default: f64) -> f64 {
+    match std::env::args().nth(k) {
+        None => default,
+        Some(s) => s.parse().unwrap_or_else(|_| {
+            eprintln!("argument {k} must be a number, got {s:?}");
+            std::process::exit(2)
+        }),
+    }
+}
+
+/// The planner QPs of an `n`-vehicle swap flown for `seconds`.
+fn capture(n: usize, seconds: f64) -> Vec<QpSnapshot> {
+    let c = BenchCommon::default();
+    let g = generate::circle_swap(n, generate::swap_radius(n, 3.0), 0.0, &c);
+    let scenario = Scenario::from_toml(&g.toml).and_then(|s| s.validate());
+    let valid = scenario.unwrap_or_else(|e| {
+        eprintln!("swap scenario: {e}");
+        std::process::exit(2)
+    });
+    let options = SimOptions {
+        duration_s: Some(seconds),
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(&valid, &options).expect("the generated swap builds");
+    qp_capture::start();
+    sim.run(None, |_, _| {});
+    let (qps, _) = qp_capture::take();
+    qps.into_iter()
+        .filter(|q| q.origin == QpOrigin::Planner)
+        .collect()
+}
+
+/// One warm solve as in the run: (µs, steps; steps are 0 for a QP the method declines).
+fn solve(s: &mut ActiveSet, qp: &QpSnapshot) -> (f64, u32) {
+    let t = Instant::now();
+    let steps = match qp.load(s) {
+        Ok(()) => s
+            .solve_warm(&qp.warm, &qp.warm_free)
+            .map_or(0, |st| st.iterations),
+        Err(_) => 0,
+    };
+    (t.elapsed().as_secs_f64() * 1e6, steps)
+}
+
+fn quantile(v: &[f64], q: f64) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(f64::total_cmp);
+    v.get(((v.len().max(1) - 1) as f64 * q) as usize)
+        .copied()
+        .unwrap_or(0.0)
+}
+
+fn main() {
+    let (n, seconds) = (arg(1, 64.0) as usize, arg(2, 110.0));
+    let qps = capture(n, seconds);
+    let mut s = ActiveSet::default();
+    let (mut times, mut steps) = (Vec::new(), Vec::new());
+    for qp in &qps {
+        let best = (0..3)
+            .map(|_| solve(&mut s, qp))
+            .fold((f64::MAX, 0), |a, b| if b.0 < a.0 { b } else { a });
+        times.push(best.0);
+        steps.push(best.1 as f64);
+    }
+    println!(
+        "{} planner QPs of the {n}-swap ({seconds} s), best of 3 warm solves: sum {:.0} us, p98 {:.0} us, p99 {:.0} us; steps sum {:.0}, p99 {:.0}",
+        qps.len(),
+        times.iter().sum::<f64>(),
+        quantile(&times, 0.98),
+        quantile(&times, 0.99),
+        steps.iter().sum::<f64>(),
+        quantile(&steps, 0.99)
+    );
+    let mut order: Vec<usize> = (0..qps.len()).collect();
+    order.sort_by(|a, b| times[*b].total_cmp(&times[*a]));
+    let tail: Vec<&QpSnapshot> = order.iter().take(40).map(|&k| &qps[k]).collect();
+    let t = Instant::now();
+    for _ in 0..200 {
+        tail.iter().for_each(|qp| {
+            std::hint::black_box(solve(&mut s, qp));
+        });
+    }
+    let per = t.elapsed().as_secs_f64() * 1e6 / (200 * tail.len().max(1)) as f64;
+    println!(
+        "the {} slowest, 200 times each: {per:.1} us a QP",
+        tail.len()
+    );
+}
