@@ -13,9 +13,9 @@
 //! With H = LLᵀ and y = Lᵀx it is a least-distance problem, `min ½‖y + ĝ‖²` over rows
 //! ñᵀ(y, σ) ≤ b scaled to unit norm, where every row touches the dense part y and at most one
 //! slack coordinate. The method keeps a dual-feasible set A of tight rows with multipliers
-//! u ≥ 0 and the primal point y = −ĝ − Σ_A uᵢñᵢ, adds the most violated row, and drops a row
-//! whose multiplier would turn negative. Only the Gram matrix of A (via its Cholesky factor)
-//! is needed: ‖(I − P_A)ñ‖² = ‖ñ‖² − vᵀG⁻¹v, v = Ñ_Aᵀñ. Slacks held at zero are left out of
+//! u ≥ 0 and the primal point y = −ĝ − Σ_A uᵢñᵢ, adds a violated row (slack rows, then
+//! soft, then hard: `pricing.rs`), and drops a row whose multiplier would turn negative.
+//! Only the Gram matrix of A (via its Cholesky factor) is needed: ‖(I − P_A)ñ‖² = ‖ñ‖² − vᵀG⁻¹v, v = Ñ_Aᵀñ. Slacks held at zero are left out of
 //! every inner product (their multipliers follow from stationarity), so a step costs
 //! O(n·|A| + |A|²) plus one pass over the rows however many soft rows there are.
 //!

@@ -1,4 +1,4 @@
-//! Pricing: the most violated row at the current primal point, skipping rows that provably
+//! Pricing: the row to add at the current primal point, skipping rows that provably
 //! cannot be violated yet.
 //!
 //! Every row is scaled to unit norm over (y, σ), so between two primal points its residual
@@ -9,9 +9,9 @@
 //! evaluated, so a pass over a dense swap's ~250 rows is one comparison for most of them.
 //! The rows evaluated are evaluated exactly as before and the skipped ones could not have
 //! been chosen (their residual is at most `FEAS_TOL`), so the choice — by class, then the
-//! largest residual above `FEAS_TOL`, the first on ties — is the one a full pass makes. A dense swap's QP has hundreds of rows, most far from binding,
-//! and its hardest QPs take 100-200 steps: pricing them all at every step was the largest
-//! part of those solves.
+//! largest residual above `FEAS_TOL`, the first on ties — is the one a full pass makes. A
+//! dense swap's QP has hundreds of rows, most far from binding, and its hardest QPs take
+//! 100-200 steps: pricing them all at every step was the largest part of those solves.
 
 use super::dots::dots;
 use super::{ActiveSet, FEAS_TOL};
