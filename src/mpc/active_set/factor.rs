@@ -169,6 +169,53 @@ pub(super) fn forward(l: &Mat, start: &[usize], b: &mut [f64]) {
     }
 }
 
+/// [`forward`] on every row of the row-major `rows` (stride `l.rows`): rows in groups of
+/// four that start at the same column are solved side by side (four independent chains of
+/// the same sums in the same order, so the same bits), the others one by one.
+pub(super) fn forward_rows(l: &Mat, start: &[usize], rows: &mut [f64]) {
+    let n = l.rows;
+    let first = |b: &[f64]| b.iter().position(|v| *v != 0.0).unwrap_or(n);
+    let mut groups = rows.chunks_exact_mut(4 * n);
+    for g in &mut groups {
+        let (a, rest) = g.split_at_mut(n);
+        let (b, rest) = rest.split_at_mut(n);
+        let (c, d) = rest.split_at_mut(n);
+        let f = first(a);
+        if [&*b, &*c, &*d].iter().all(|r| first(r) == f) {
+            forward4(l, start, [a, b, c, d], f);
+        } else {
+            for r in [a, b, c, d] {
+                forward(l, start, r);
+            }
+        }
+    }
+    for r in groups.into_remainder().chunks_exact_mut(n) {
+        forward(l, start, r);
+    }
+}
+
+/// [`forward`] on four rows whose first nonzero entry is at column `first`.
+fn forward4(l: &Mat, start: &[usize], rows: [&mut [f64]; 4], first: usize) {
+    let n = l.rows;
+    let [a, b, c, d] = rows;
+    for i in first..n {
+        let lo = first.max(start[i]);
+        let row = &l.data[i * n + lo..i * n + i];
+        let mut s = [-0.0f64; 4];
+        for (k, lk) in (lo..i).zip(row) {
+            s[0] += lk * a[k];
+            s[1] += lk * b[k];
+            s[2] += lk * c[k];
+            s[3] += lk * d[k];
+        }
+        let diag = l.data[i * n + i];
+        a[i] = (a[i] - s[0]) / diag;
+        b[i] = (b[i] - s[1]) / diag;
+        c[i] = (c[i] - s[2]) / diag;
+        d[i] = (d[i] - s[3]) / diag;
+    }
+}
+
 /// The first nonzero column of each row of the lower-triangular `l`, into `start`.
 pub(super) fn row_starts(l: &Mat, start: &mut Vec<usize>) {
     let n = l.rows;
@@ -185,5 +232,48 @@ pub(super) fn backward(l: &Mat, b: &mut [f64]) {
             s -= l.data[k * n + i] * b[k];
         }
         b[i] = s / l.data[i * n + i];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{forward, forward_rows, row_starts};
+    use crate::mpc::dense::Mat;
+
+    #[test]
+    fn rows_four_at_a_time_give_the_bits_of_one_at_a_time() {
+        let mut s = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let n = 15;
+        let mut l = Mat::zeros(n, n);
+        for i in 0..n {
+            for k in 0..i {
+                // Zero blocks, as H's factor has over the axes.
+                if (i / 5 == k / 5) || i % 3 == 0 {
+                    l[(i, k)] = next();
+                }
+            }
+            l[(i, i)] = 1.0 + next().abs();
+        }
+        let mut start = Vec::new();
+        row_starts(&l, &mut start);
+        // 23 rows: runs that start at column 0 and rows with leading zeros mixed in.
+        let mut rows: Vec<f64> = Vec::new();
+        for r in 0..23 {
+            let lead = if r % 5 == 4 { r % n } else { 0 };
+            rows.extend((0..n).map(|k| if k < lead { 0.0 } else { next() }));
+        }
+        let mut one = rows.clone();
+        for r in one.chunks_exact_mut(n) {
+            forward(&l, &start, r);
+        }
+        forward_rows(&l, &start, &mut rows);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&rows), bits(&one));
     }
 }

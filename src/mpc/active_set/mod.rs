@@ -37,7 +37,7 @@ mod steps;
 
 pub use bounds::{BoundsWorkspace, BoxWarm, solve_bounds};
 pub use box_qp::solve_box;
-use factor::{forward, row_starts};
+use factor::{forward, forward_rows, row_starts};
 
 use super::dense::Mat;
 
@@ -199,9 +199,8 @@ impl ActiveSet {
         let n = self.n;
         self.orig_c.extend_from_slice(&c[..n]);
         self.orig_d.push(d);
-        let start = self.a.len();
+        // ñ = L⁻¹c comes in `finish_rows`, four rows at a time.
         self.a.extend_from_slice(&c[..n]);
-        forward(&self.chol, &self.chol_start, &mut self.a[start..]);
         let (j, coef) = slack.unwrap_or((NO_SLACK, 0.0));
         self.slack_of.push(j);
         self.coef.push(coef);
@@ -319,6 +318,9 @@ impl ActiveSet {
             soft == 0 || self.scaled == 0,
             "soft problems are solved once"
         );
+        let explicit = self.hard + soft;
+        let rows = &mut self.a[self.scaled * n..explicit * n];
+        forward_rows(&self.chol, &self.chol_start, rows);
         for j in 0..soft {
             self.orig_c.extend(std::iter::repeat_n(0.0, n));
             self.orig_d.push(0.0);
