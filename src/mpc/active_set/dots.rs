@@ -52,13 +52,7 @@ mod tests {
 
     #[test]
     fn same_bits_as_one_row_at_a_time() {
-        let mut s = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut next = super::super::test_numbers(0x9e37_79b9_7f4a_7c15);
         for n in [1, 3, 15, 16] {
             let a: Vec<f64> = (0..23 * n).map(|_| next() * 1e3).collect();
             let y: Vec<f64> = (0..n).map(|_| next()).collect();

@@ -242,13 +242,7 @@ mod tests {
 
     #[test]
     fn rows_four_at_a_time_give_the_bits_of_one_at_a_time() {
-        let mut s = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut next = super::super::test_numbers(0x2545_f491_4f6c_dd1d);
         let n = 15;
         let mut l = Mat::zeros(n, n);
         for i in 0..n {

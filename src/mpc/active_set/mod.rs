@@ -71,6 +71,18 @@ pub fn slack_row(hard: usize, soft: usize, j: usize) -> usize {
     hard + soft + j
 }
 
+/// Tests' numbers: uniform in [−1, 1) from a xorshift generator seeded with `seed` (≠ 0).
+#[cfg(test)]
+pub(super) fn test_numbers(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed;
+    move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+}
+
 const NO_SLACK: u32 = u32::MAX;
 /// A step shorter than this relative to the row norm counts as linearly dependent.
 const DEPENDENT: f64 = 1e-12;
