@@ -48,8 +48,8 @@ impl Pricing {
         self.prev.clear();
     }
 
-    /// Row i cannot be chosen until [`Pricing::release`] (it is in the active set, or a pinned
-    /// slack's row): one comparison skips it.
+    /// Row i cannot be chosen until [`Pricing::release`] (it is in the active set, a pinned
+    /// slack's row, or holds for every x): one comparison skips it.
     pub(super) fn hold(&mut self, i: usize) {
         if let Some(d) = self.deadline.get_mut(i) {
             *d = f64::INFINITY;
@@ -125,6 +125,7 @@ impl ActiveSet {
             if moved < pricing.deadline[i] && !pricing.evaluate_all() {
                 continue;
             }
+            // Held rows stop at the deadline; these tests matter to the tests' full passes.
             if self.trivial[i] || self.in_active[i] {
                 continue;
             }
