@@ -1,7 +1,9 @@
-//! Samples handed to a writer thread in small batches: one queue operation (and at most one
-//! wake-up of the thread) per batch instead of per sample. A batch goes when it holds
-//! [`BATCH_SAMPLES`] samples or its first sample is [`BATCH_WALL_S`] old in wall time, so a
-//! paced live view is never more than that behind.
+//! Samples handed to a writer thread in batches: one queue operation (and at most one wake-up
+//! of the thread, a context switch on each side) per batch instead of per sample. A batch goes
+//! when it holds [`BATCH_SAMPLES`] samples or [`BATCH_ROWS`] vehicle rows, or its first sample
+//! is [`BATCH_WALL_S`] old in wall time, so a paced live view is never more than that behind.
+//! The row bound keeps what waits in the queue small for large swarms: at most
+//! ([`QUEUE_BATCHES`] + 1) batches, a few thousand vehicle rows.
 
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender};
@@ -9,18 +11,22 @@ use std::time::Instant;
 
 use super::sample::Sample;
 
-/// Samples per batch.
-pub const BATCH_SAMPLES: usize = 10;
+/// Most samples per batch (a second of simulated time at 50 Hz).
+pub const BATCH_SAMPLES: usize = 50;
+/// A batch goes once its samples hold this many vehicle rows (20 samples of 50 vehicles, one
+/// of a thousand).
+pub const BATCH_ROWS: usize = 1000;
 /// Longest wall time a sample waits in a batch [s].
 pub const BATCH_WALL_S: f64 = 0.05;
-/// Batches that may wait for a writer before the simulation waits for it (about the 32
-/// samples a writer could lag behind before batching).
+/// Batches that may wait for a writer before the simulation waits for it.
 pub const QUEUE_BATCHES: usize = 4;
 
 /// The batch being filled.
 #[derive(Debug)]
 pub struct Batcher<T> {
     pending: Vec<T>,
+    /// Vehicle rows in `pending`.
+    rows: usize,
     first: Option<Instant>,
 }
 
@@ -28,24 +34,28 @@ impl<T> Default for Batcher<T> {
     fn default() -> Self {
         Self {
             pending: Vec::new(),
+            rows: 0,
             first: None,
         }
     }
 }
 
 impl<T> Batcher<T> {
-    /// Adds a sample; returns the batch when it is due.
-    pub fn push(&mut self, item: T) -> Option<Vec<T>> {
+    /// Adds a sample of `rows` vehicle rows; returns the batch when it is due.
+    pub fn push(&mut self, item: T, rows: usize) -> Option<Vec<T>> {
         let first = *self.first.get_or_insert_with(Instant::now);
         self.pending.push(item);
-        let due =
-            self.pending.len() >= BATCH_SAMPLES || first.elapsed().as_secs_f64() >= BATCH_WALL_S;
+        self.rows += rows;
+        let due = self.pending.len() >= BATCH_SAMPLES
+            || self.rows >= BATCH_ROWS
+            || first.elapsed().as_secs_f64() >= BATCH_WALL_S;
         if due { self.take() } else { None }
     }
 
     /// The samples not sent yet (none: nothing pending).
     pub fn take(&mut self) -> Option<Vec<T>> {
         self.first = None;
+        self.rows = 0;
         (!self.pending.is_empty())
             .then(|| std::mem::replace(&mut self.pending, Vec::with_capacity(BATCH_SAMPLES)))
     }
@@ -79,7 +89,8 @@ impl<F> Feed<F> {
     /// Queues a sample (in batches), waiting while the queue is full; false when the thread
     /// has stopped or the feed is closed.
     pub fn send(&mut self, sample: Arc<Sample>) -> bool {
-        match self.batch.push(sample) {
+        let rows = sample.vehicles.len();
+        match self.batch.push(sample, rows) {
             Some(batch) => self.send_job(Job::Samples(batch)),
             None => self.tx.is_some(),
         }

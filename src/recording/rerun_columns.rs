@@ -30,10 +30,10 @@ struct PoseSeries {
     rotations: Vec<rerun::Quaternion>,
 }
 
-/// One entity's rows of line strips (of one color).
+/// One entity's rows of line strips (of one color, or the viewer's default).
 struct StripSeries {
     path: String,
-    color: rerun::Color,
+    color: Option<rerun::Color>,
     times: Vec<f64>,
     lengths: Vec<usize>,
     strips: Vec<Vec<[f32; 3]>>,
@@ -145,13 +145,13 @@ impl Columns {
         p.rotations.push(rotation.into());
     }
 
-    /// Adds a row of line strips drawn in `color` at `t_s`.
+    /// Adds a row of line strips drawn in `color` (none: the viewer's default) at `t_s`.
     pub fn strips(
         &mut self,
         path: &str,
         t_s: f64,
         strips: Vec<Vec<[f32; 3]>>,
-        color: rerun::Color,
+        color: Option<rerun::Color>,
     ) {
         let at = (&mut self.index[2], &mut self.next[2]);
         let k = slot(at, &mut self.strips, path, || StripSeries {
@@ -260,10 +260,11 @@ impl Columns {
             }
             let times = TimeColumn::new_duration_secs("sim_time", l.times.drain(..));
             let n = l.strips.len();
-            let cols = rerun::LineStrips3D::update_fields()
-                .with_strips(l.strips.drain(..))
-                .with_colors(std::iter::repeat_n(l.color, n))
-                .columns(l.lengths.drain(..).collect::<Vec<_>>());
+            let mut fields = rerun::LineStrips3D::update_fields().with_strips(l.strips.drain(..));
+            if let Some(color) = l.color {
+                fields = fields.with_colors(std::iter::repeat_n(color, n));
+            }
+            let cols = fields.columns(l.lengths.drain(..).collect::<Vec<_>>());
             if let Ok(cols) = cols {
                 let _ = rec.send_columns(l.path.as_str(), [times], cols);
             }

@@ -241,7 +241,7 @@ impl Logger {
         if !per_vehicle {
             swarm_bodies(&mut self.columns, s.t_s, rows);
         }
-        self.strips(&rec, s, trail_now);
+        self.strips(s, trail_now);
         self.distances(s, per_vehicle, (min_clear, min_near, max_form));
         while self.formation_paths.len() < s.formations {
             let f = self.formation_paths.len();
@@ -256,15 +256,15 @@ impl Logger {
     }
 
     /// The trails (every `TRAIL_EVERY` samples) and the current plans (when they changed) as
-    /// line strips.
-    fn strips(&self, rec: &RecordingStream, s: &Sample, trail_now: bool) {
+    /// line strips, buffered with the other series.
+    fn strips(&mut self, s: &Sample, trail_now: bool) {
         let rows = &s.vehicles;
         if trail_now {
             let strips: Vec<Vec<[f32; 3]>> = rows
                 .iter()
                 .map(|r| self.trails[r.id as usize].iter().copied().collect())
                 .collect();
-            let _ = rec.log("world/trails", &rerun::LineStrips3D::new(strips));
+            self.columns.strips("world/trails", s.t_s, strips, None);
         }
         if s.plans_changed {
             let strips: Vec<Vec<[f32; 3]>> = rows
@@ -277,11 +277,9 @@ impl Logger {
                         .collect()
                 })
                 .collect();
-            let _ = rec.log(
-                "world/plans",
-                &rerun::LineStrips3D::new(strips)
-                    .with_colors([rerun::Color::from_rgb(250, 200, 30)]),
-            );
+            let color = rerun::Color::from_rgb(250, 200, 30);
+            self.columns
+                .strips("world/plans", s.t_s, strips, Some(color));
         }
     }
 
@@ -468,7 +466,7 @@ fn formation_links(columns: &mut Columns, paths: &[(String, String)], s: &Sample
             .map(|r| vec![lp, f3(r.state.position)])
             .collect();
         let color = rerun::Color::from_unmultiplied_rgba(200, 200, 200, 120);
-        columns.strips(links, s.t_s, strips, color);
+        columns.strips(links, s.t_s, strips, Some(color));
         let now = f3(leader.reference.position);
         columns.point(now_path, s.t_s, now, 0.08);
     }
