@@ -4,10 +4,10 @@
     python3 benches/recording_overhead.py --rounds 9 OLD_BIN NEW_BIN [SCENARIO ...]
 
 Each round runs every variant once, interleaved (off, MCAP, rerun, both; old binary then
-new), so the ±30 % drift of this VM hits all variants alike. Reports, per scenario and
-binary, the median and the minimum of the process wall time (the whole run: set-up, stepping,
-finishing the files) and the ratio of medians against sinks off, and the file sizes per
-simulated minute. A binary without a flag (an older build) is left out of the variants it
+new, and new then old in the next round), so the ±30 % drift of this VM hits all variants
+alike. Reports, per scenario and binary, the median and the minimum of the process wall
+time (the whole run: set-up, stepping, finishing the files) and the ratio of medians against
+sinks off, and the file sizes per simulated minute. A binary without a flag (an older build) is left out of the variants it
 cannot run.
 """
 
@@ -65,7 +65,12 @@ def main():
             sizes = {}
             sim_s = None
             for r in range(a.rounds + 1):  # round 0 warms the page cache, not counted
-                for b, binary in bins.items():
+                # The binaries take turns going first, so an order effect (the second run of
+                # a pair finding the machine warmer or busier) hits both alike.
+                order = list(bins.items())
+                if r % 2:
+                    order.reverse()
+                for b, binary in order:
                     for v, args in VARIANTS.items():
                         wall, sim_s, sz = run(binary, path, args, tmp)
                         if r > 0:

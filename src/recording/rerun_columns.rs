@@ -1,6 +1,6 @@
 //! Time series for rerun, buffered per entity and sent as columns (`send_columns`): one chunk
-//! per entity every [`FLUSH_SAMPLES`] samples or [`FLUSH_WALL_S`] of wall time, whichever comes
-//! first, instead of one `log` call per entity per sample, which was most of the rerun sink's
+//! per entity every [`FLUSH_SAMPLES`] samples, [`FLUSH_ROWS`] vehicle rows or [`FLUSH_WALL_S`]
+//! of wall time, whichever comes first, instead of one `log` call per entity per sample, which was most of the rerun sink's
 //! cost (several µs a call, ~20 calls a sample, and a chunk each for the file writer to
 //! encode). The rows, their `sim_time` stamps and their values are the same as one `log` per
 //! sample would give; a live viewer sees them at most [`FLUSH_WALL_S`] late.
@@ -9,8 +9,15 @@ use std::collections::HashMap;
 
 use rerun::{RecordingStream, TimeColumn};
 
-/// Most samples buffered before the series are sent (10 s of simulated time at 50 Hz).
-pub const FLUSH_SAMPLES: u64 = 500;
+/// Most samples buffered before the series are sent (20 s of simulated time at 50 Hz). Each
+/// chunk costs rerun's file writer about a million instructions besides its rows (schema,
+/// checks, the footer's manifest), so fewer, longer chunks are cheaper; the writer still
+/// encodes them while the run goes on.
+pub const FLUSH_SAMPLES: u64 = 1000;
+/// Most vehicle rows buffered before the series are sent (500 samples of 50 vehicles, 25 of
+/// a thousand): a swarm's rows outweigh the per-chunk cost, and a large final flush would
+/// only lengthen the wait at the end of the run.
+pub const FLUSH_ROWS: usize = 25_000;
 /// Longest wall time the series are buffered [s] (what a paced live view lags at most).
 pub const FLUSH_WALL_S: f64 = 0.25;
 

@@ -11,7 +11,7 @@ use glam::DVec3;
 use rerun::RecordingStream;
 
 use super::batch::{Feed, Job};
-use super::rerun_columns::{Columns, FLUSH_SAMPLES, FLUSH_WALL_S};
+use super::rerun_columns::{Columns, FLUSH_ROWS, FLUSH_SAMPLES, FLUSH_WALL_S};
 use crate::mpc::planner::SphereObstacle;
 use crate::recording::sample::{Sample, VehicleSnapshot};
 
@@ -140,18 +140,24 @@ fn role_color(slot: usize) -> rerun::Color {
 impl Logger {
     fn serve(mut self, rx: Receiver<Job<()>>) {
         let mut flushed = std::time::Instant::now();
+        // Samples and vehicle rows buffered since the last flush.
+        let (mut samples, mut rows) = (0u64, 0usize);
         for job in rx {
             match job {
                 Job::Samples(batch) => {
                     for s in &batch {
                         self.log(s);
-                        if self.samples.is_multiple_of(FLUSH_SAMPLES) {
+                        samples += 1;
+                        rows += s.vehicles.len();
+                        if samples >= FLUSH_SAMPLES || rows >= FLUSH_ROWS {
                             self.columns.flush(&self.rec);
+                            (samples, rows) = (0, 0);
                             flushed = std::time::Instant::now();
                         }
                     }
                     if flushed.elapsed().as_secs_f64() >= FLUSH_WALL_S {
                         self.columns.flush(&self.rec);
+                        (samples, rows) = (0, 0);
                         flushed = std::time::Instant::now();
                     }
                 }
