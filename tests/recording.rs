@@ -74,8 +74,17 @@ fn expect_rerun_content(rows: &BTreeMap<String, usize>, samples: usize) {
         "/plots/formation_error_m/1",
         "/plots/planner/mean_solve_time_us",
         "/plots/planner/fallbacks",
+        "/plots/planner/term_cost",
+        "/plots/planner/slack_m",
     ] {
         assert!(paths.contains(p), "missing {p}; have {paths:?}");
+    }
+    // A planner plot's named series are one entity (one chunk per flush), not one each.
+    for prefix in ["/plots/planner/term_cost/", "/plots/planner/slack_m/"] {
+        assert!(
+            !paths.iter().any(|p| p.starts_with(prefix)),
+            "no entities under {prefix}; have {paths:?}"
+        );
     }
     for p in [
         "/world/vehicles/1",

@@ -53,8 +53,9 @@ struct Logger {
     logged_bodies: Vec<bool>,
     pair_paths: Vec<((u32, u32), String)>,
     planner_seen: (u64, f64, u64),
-    term_paths: Vec<String>,
-    slack_paths: Vec<String>,
+    /// The series names logged on `plots/planner/term_cost` and `.../slack_m`.
+    term_names: Vec<String>,
+    slack_names: Vec<String>,
     /// Each formation's links and reference-point paths, formatted once.
     formation_paths: Vec<(String, String)>,
     samples: u64,
@@ -81,8 +82,8 @@ impl RerunThread {
             logged_bodies: Vec::new(),
             pair_paths: Vec::new(),
             planner_seen: (0, 0.0, 0),
-            term_paths: Vec::new(),
-            slack_paths: Vec::new(),
+            term_names: Vec::new(),
+            slack_names: Vec::new(),
             formation_paths: Vec::new(),
             samples: 0,
             columns: Columns::default(),
@@ -377,14 +378,16 @@ impl Logger {
         }
         c.scalars("plots/planner/fallbacks", t, &[fallbacks as f64]);
         self.planner_seen = s.planner;
+        let sinks = (&mut self.columns, &self.rec);
         if let Some(slack) = &s.slack_m {
             let names = &crate::components::RowKind::NAMES;
-            let paths = (&mut self.slack_paths, "plots/planner/slack_m");
-            named_scalars(&mut self.columns, paths, names, slack, s.t_s);
+            let entity = (&mut self.slack_names, "plots/planner/slack_m");
+            named_scalars(sinks, entity, names, slack, s.t_s);
         }
+        let sinks = (&mut self.columns, &self.rec);
         if let Some(sums) = &s.term_cost_sums {
-            let paths = (&mut self.term_paths, "plots/planner/term_cost");
-            named_scalars(&mut self.columns, paths, &s.term_names, sums, s.t_s);
+            let entity = (&mut self.term_names, "plots/planner/term_cost");
+            named_scalars(sinks, entity, &s.term_names, sums, s.t_s);
         }
     }
 
@@ -423,24 +426,24 @@ impl Logger {
     }
 }
 
-/// One scalar per name under `prefix/NAME` at `t_s`; `paths` (formatted when the names
-/// change) is kept by the caller.
+/// One row of named scalars at `t_s` on the entity `path`: one series per name in one
+/// entity, as for the attitude plots. The names go out once, as the entity's static
+/// `SeriesLines`, when `logged` (kept by the caller) does not hold them yet; a run's names
+/// are fixed, so one entity (one chunk per flush, against one per name) keeps rerun's file
+/// writer, whose cost goes mostly by chunk, cheaper.
 fn named_scalars(
-    columns: &mut Columns,
-    (paths, prefix): (&mut Vec<String>, &str),
+    (columns, rec): (&mut Columns, &RecordingStream),
+    (logged, path): (&mut Vec<String>, &str),
     names: &[impl AsRef<str>],
     values: &[f64],
     t_s: f64,
 ) {
-    if paths.len() != names.len() {
-        *paths = names
-            .iter()
-            .map(|n| format!("{prefix}/{}", n.as_ref()))
-            .collect();
+    if logged.len() != names.len() || logged.iter().zip(names).any(|(a, b)| a != b.as_ref()) {
+        *logged = names.iter().map(|n| n.as_ref().to_string()).collect();
+        let lines = rerun::SeriesLines::new().with_names(logged.iter().map(String::as_str));
+        let _ = rec.log_static(path, &lines);
     }
-    for (path, v) in paths.iter().zip(values) {
-        columns.scalars(path, t_s, &[*v]);
-    }
+    columns.scalars(path, t_s, values);
 }
 
 /// A swarm: every body in one batch (box per vehicle, rotated; up-axis arrows).
