@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Recording overhead, sinks off and on, old and new binary side by side.
 
-    python3 benches/recording_overhead.py --rounds 9 OLD_BIN NEW_BIN [SCENARIO ...]
+    python3 benches/recording_overhead.py --rounds 9 [--record-hz HZ] OLD_BIN NEW_BIN [SCENARIO ...]
 
 Each round runs every variant once, interleaved (off, MCAP, rerun, both; old binary then
 new, and new then old in the next round), so the ±30 % drift of this VM hits all variants
@@ -31,9 +31,11 @@ VARIANTS = {
 }
 
 
-def run(binary, scenario, args, tmp):
+def run(binary, scenario, args, tmp, record_hz):
     cmd = [binary, "run", scenario, "--quiet", "--summary", f"{tmp}/summary.json"]
     cmd += [a.format(dir=tmp) for a in args]
+    if args and record_hz is not None:
+        cmd += ["--record-hz", str(record_hz)]
     started = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     wall = time.perf_counter() - started
@@ -55,6 +57,8 @@ def main():
     p.add_argument("new")
     p.add_argument("scenarios", nargs="*", default=DEFAULT_SCENARIOS)
     p.add_argument("--rounds", type=int, default=9)
+    p.add_argument("--record-hz", type=int, default=None,
+                   help="sample rate of the sinks (default: the binary's, 50 Hz)")
     a = p.parse_args()
     bins = {"old": a.old, "new": a.new}
     out = {}
@@ -72,13 +76,14 @@ def main():
                     order.reverse()
                 for b, binary in order:
                     for v, args in VARIANTS.items():
-                        wall, sim_s, sz = run(binary, path, args, tmp)
+                        wall, sim_s, sz = run(binary, path, args, tmp, a.record_hz)
                         if r > 0:
                             times[(b, v)].append(wall)
                             for ext, n in sz.items():
                                 sizes[(b, ext)] = n
             name = os.path.basename(scenario)
-            print(f"\n{name} ({sim_s:g} s simulated, {a.rounds} interleaved rounds)")
+            hz = f", sinks at {a.record_hz} Hz" if a.record_hz else ""
+            print(f"\n{name} ({sim_s:g} s simulated, {a.rounds} interleaved rounds{hz})")
             print(f"{'binary':<6} {'variant':<6} {'median s':>9} {'min s':>7} {'median/off':>10}")
             for b in bins:
                 off = statistics.median(times[(b, "off")])
