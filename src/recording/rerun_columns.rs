@@ -1,8 +1,8 @@
 //! Time series for rerun, buffered per entity and sent as columns (`send_columns`): one chunk
 //! per entity every [`FLUSH_SAMPLES`] samples, [`FLUSH_ROWS`] vehicle rows or [`FLUSH_WALL_S`]
-//! of wall time, whichever comes first, instead of one `log` call per entity per sample, which was most of the rerun sink's
-//! cost (several µs a call, ~20 calls a sample, and a chunk each for the file writer to
-//! encode). The rows, their `sim_time` stamps and their values are the same as one `log` per
+//! of wall time, whichever comes first, instead of one `log` call per entity per sample, which
+//! was most of the rerun sink's cost (several µs a call, ~20 calls a sample, a wake-up of
+//! rerun's batcher thread each, and a chunk each for the file writer to encode). The rows, their `sim_time` stamps and their values are the same as one `log` per
 //! sample would give; a live viewer sees them at most [`FLUSH_WALL_S`] late.
 
 use std::collections::HashMap;

@@ -142,23 +142,23 @@ impl Logger {
     fn serve(mut self, rx: Receiver<Job<()>>) {
         let mut flushed = std::time::Instant::now();
         // Samples and vehicle rows buffered since the last flush.
-        let (mut samples, mut rows) = (0u64, 0usize);
+        let (mut buffered, mut buffered_rows) = (0u64, 0usize);
         for job in rx {
             match job {
                 Job::Samples(batch) => {
                     for s in &batch {
                         self.log(s);
-                        samples += 1;
-                        rows += s.vehicles.len();
-                        if samples >= FLUSH_SAMPLES || rows >= FLUSH_ROWS {
+                        buffered += 1;
+                        buffered_rows += s.vehicles.len();
+                        if buffered >= FLUSH_SAMPLES || buffered_rows >= FLUSH_ROWS {
                             self.columns.flush(&self.rec);
-                            (samples, rows) = (0, 0);
+                            (buffered, buffered_rows) = (0, 0);
                             flushed = std::time::Instant::now();
                         }
                     }
                     if flushed.elapsed().as_secs_f64() >= FLUSH_WALL_S {
                         self.columns.flush(&self.rec);
-                        (samples, rows) = (0, 0);
+                        (buffered, buffered_rows) = (0, 0);
                         flushed = std::time::Instant::now();
                     }
                 }
@@ -378,16 +378,15 @@ impl Logger {
         }
         c.scalars("plots/planner/fallbacks", t, &[fallbacks as f64]);
         self.planner_seen = s.planner;
-        let sinks = (&mut self.columns, &self.rec);
+        let (c, rec) = (&mut self.columns, &self.rec);
         if let Some(slack) = &s.slack_m {
             let names = &crate::components::RowKind::NAMES;
             let entity = (&mut self.slack_names, "plots/planner/slack_m");
-            named_scalars(sinks, entity, names, slack, s.t_s);
+            named_scalars((c, rec), entity, names, slack, s.t_s);
         }
-        let sinks = (&mut self.columns, &self.rec);
         if let Some(sums) = &s.term_cost_sums {
             let entity = (&mut self.term_names, "plots/planner/term_cost");
-            named_scalars(sinks, entity, &s.term_names, sums, s.t_s);
+            named_scalars((c, rec), entity, &s.term_names, sums, s.t_s);
         }
     }
 
