@@ -7,8 +7,9 @@ Each round runs every variant once, interleaved (off, MCAP, rerun, both; old bin
 new, and new then old in the next round), so the ±30 % drift of this VM hits all variants
 alike. Reports, per scenario and binary, the median and the minimum of the process wall
 time (the whole run: set-up, stepping, finishing the files) and the ratio of medians against
-sinks off, and the file sizes per simulated minute. A binary without a flag (an older build) is left out of the variants it
-cannot run.
+sinks off, and the file sizes per simulated minute. A binary without a flag (an older build)
+is left out of the variants it cannot run. `--record-hz` passes the sample rate to every run
+that records.
 """
 
 import argparse
