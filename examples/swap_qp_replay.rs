@@ -2,12 +2,14 @@
 //! the run, to time the solver alone (BENCHMARKS.md: "QP replay").
 //!
 //! ```sh
-//! cargo run --release --example swap_qp_replay -- [VEHICLES=64] [SECONDS=110]
+//! cargo run --release --example swap_qp_replay -- [VEHICLES=64] [SECONDS=110] [TABLE=0]
 //! ```
 //!
 //! Flies the swap once with QP capture on, then solves every captured planner QP three times
 //! and keeps the fastest; prints the sum, p98 and p99 of those times and of the steps, and
 //! the time per QP of the 40 slowest solved 200 times each (the tail, with less timer noise).
+//! With TABLE = k > 0 it also lists the k slowest: their size, the run's warm start, what
+//! the warm start kept, the final active set and the steps, and the same solved cold.
 
 use std::time::Instant;
 
@@ -103,4 +105,34 @@ fn main() {
         "the {} slowest, 200 times each: {per:.1} us a QP",
         tail.len()
     );
+    let table = arg(3, 0.0) as usize;
+    if table > 0 {
+        print_tail(&mut s, &qps, &order[..table.min(order.len())], &times);
+    }
+}
+
+/// The slowest QPs (`order`, slowest first) warm as in the run and cold (no guess).
+fn print_tail(s: &mut ActiveSet, qps: &[QpSnapshot], order: &[usize], times: &[f64]) {
+    println!(
+        "us | n hard soft | warm rows, freed slacks | kept, active, steps | cold: active, steps"
+    );
+    for &k in order {
+        let qp = &qps[k];
+        let mut stats = |warm: &[usize], free: &[usize]| {
+            qp.load(s)
+                .and_then(|()| s.solve_warm(warm, free))
+                .map_or((0, 0, 0), |st| (st.warm_kept, st.active, st.iterations))
+        };
+        let (kept, active, steps) = stats(&qp.warm, &qp.warm_free);
+        let (_, cold_active, cold_steps) = stats(&[], &[]);
+        println!(
+            "{:.0} | {} {} {} | {} {} | {kept} {active} {steps} | {cold_active} {cold_steps}",
+            times[k],
+            qp.linear.len(),
+            qp.hard.len(),
+            qp.soft.len(),
+            qp.warm.len(),
+            qp.warm_free.len(),
+        );
+    }
 }
