@@ -141,7 +141,8 @@ fn rerun_swarm_is_batched_and_aggregated() {
     ] {
         assert_eq!(rows.get(p), Some(&samples), "{p}");
     }
-    assert_eq!(rows["/world/trails"], samples / 5);
+    // A swarm's trails are refreshed every 10th sample.
+    assert_eq!(rows["/world/trails"], samples / 10);
     assert!(
         !rows.contains_key("/world/vehicles/1"),
         "no per-vehicle poses"

@@ -15,9 +15,12 @@ use super::rerun_columns::{Columns, FLUSH_ROWS, FLUSH_SAMPLES, FLUSH_WALL_S};
 use crate::mpc::planner::SphereObstacle;
 use crate::recording::sample::{Sample, VehicleSnapshot};
 
-/// Trail points kept per vehicle, and the samples between two trail points.
-const TRAIL_POINTS: usize = 60;
-const TRAIL_EVERY: u64 = 5;
+/// Trail points kept per vehicle, and the samples between two trail points (6 s at 50 Hz):
+/// (points, every) for a few vehicles, and for a swarm, whose trails are most of a
+/// recording's data otherwise (each point is sent again at every refresh while it is in the
+/// window: 25.7 of ~47 MB in a 75 s swarm of 50); its trails are as long, half as dense.
+const TRAIL_FEW: (usize, u64) = (60, 5);
+const TRAIL_SWARM: (usize, u64) = (30, 10);
 /// Up to this many vehicles every vehicle gets its own series (and every pair its distance);
 /// beyond it the plots show swarm aggregates (and leaders' attitude), which stay readable and
 /// keep recording cheap.
@@ -199,7 +202,8 @@ impl Logger {
         rec.set_duration_secs("sim_time", s.t_s);
         let rows = &s.vehicles;
         let per_vehicle = rows.len() <= PER_VEHICLE_UP_TO;
-        let trail_now = self.samples.is_multiple_of(TRAIL_EVERY);
+        let (trail_points, trail_every) = if per_vehicle { TRAIL_FEW } else { TRAIL_SWARM };
+        let trail_now = self.samples.is_multiple_of(trail_every);
         self.samples += 1;
         let (mut min_near, mut min_clear, mut max_form) = (f64::INFINITY, f64::INFINITY, 0.0f64);
         // Each formation's leader position, found once per sample.
@@ -214,7 +218,7 @@ impl Logger {
             let p = &r.state.position;
             if trail_now {
                 let trail = &mut self.trails[r.id as usize];
-                if trail.len() == TRAIL_POINTS {
+                while trail.len() >= trail_points {
                     trail.pop_front();
                 }
                 trail.push_back(f3(*p));
@@ -262,7 +266,7 @@ impl Logger {
         self.events(&rec, s);
     }
 
-    /// The trails (every `TRAIL_EVERY` samples) and the current plans (when they changed) as
+    /// The trails (when they were refreshed) and the current plans (when they changed) as
     /// line strips, buffered with the other series.
     fn strips(&mut self, s: &Sample, trail_now: bool) {
         let rows = &s.vehicles;
@@ -448,12 +452,14 @@ fn named_scalars(
 /// A swarm: every body in one batch (box per vehicle, rotated; up-axis arrows).
 fn swarm_bodies(columns: &mut Columns, t_s: f64, rows: &[VehicleSnapshot]) {
     let centers: Vec<[f32; 3]> = rows.iter().map(|r| f3(r.state.position)).collect();
-    let quats = rows
+    // The attitude as a quaternion once per vehicle (trigonometry), for the box and the arrow.
+    let orientations: Vec<glam::DQuat> = rows.iter().map(|r| r.state.orientation()).collect();
+    let quats = orientations
         .iter()
-        .map(|r| rerun::Quaternion::from(r.state.orientation().as_quat()));
-    let ups = rows
+        .map(|q| rerun::Quaternion::from(q.as_quat()));
+    let ups = orientations
         .iter()
-        .map(|r| f3(r.state.orientation() * DVec3::new(0.0, 0.0, 0.35)));
+        .map(|q| f3(*q * DVec3::new(0.0, 0.0, 0.35)));
     let colors = rows.iter().map(|r| role_color(r.slot));
     columns.swarm(t_s, &centers, quats, colors, ups);
 }
