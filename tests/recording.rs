@@ -224,3 +224,58 @@ fn sigint_stops_the_run_and_leaves_every_recording_readable() {
         assert!(png.starts_with(b"\x89PNG"), "{stem}.png is a PNG");
     }
 }
+
+/// Counts the samples it is given; takes them only if `wants`.
+struct Counting {
+    wants: bool,
+    seen: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+}
+
+impl quadswarm::recording::Sink for Counting {
+    fn write(&mut self, _sample: &std::sync::Arc<quadswarm::recording::sample::Sample>) {
+        self.seen.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    }
+    fn finish(
+        self: Box<Self>,
+        _summary: &quadswarm::summary::Summary,
+    ) -> Result<(), quadswarm::recording::RecordError> {
+        Ok(())
+    }
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+    fn wants_samples(&self) -> bool {
+        self.wants
+    }
+}
+
+/// No sample is taken while no sink wants one (a live view without clients); while any sink
+/// does, every sink gets every sample.
+#[test]
+fn samples_are_taken_only_while_a_sink_wants_them() {
+    let run = |sinks: &[bool]| -> Vec<usize> {
+        let v = short_paper(1.0);
+        let mut sim = Simulation::new(&v, &SimOptions::default()).expect("simulation builds");
+        let counters: Vec<_> = sinks
+            .iter()
+            .map(|&wants| {
+                let seen = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+                let sink = Counting {
+                    wants,
+                    seen: seen.clone(),
+                };
+                sim.add_sink(sink, RecordRate { every: 10 });
+                seen
+            })
+            .collect();
+        sim.run(None, |_, _| {});
+        let (_, errors) = sim.finish();
+        assert!(errors.is_empty(), "{errors:?}");
+        counters
+            .iter()
+            .map(|c| c.load(std::sync::atomic::Ordering::Relaxed))
+            .collect()
+    };
+    assert_eq!(run(&[false]), [0], "an idle sink alone: no samples");
+    assert_eq!(run(&[false, true]), [50, 50], "1 s at 50 Hz, to both");
+}

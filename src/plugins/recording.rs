@@ -1,6 +1,6 @@
 //! One plugin for every recording sink: it takes an already opened sink (opening can fail; a
 //! plugin cannot report errors), adds it to the [`Sinks`], and the first one registers the
-//! snapshot system in the `Record` set (it samples at the record rate).
+//! recording systems in the `Record` set (messages every tick, a sample at the record rate).
 
 use std::sync::Mutex;
 
@@ -10,7 +10,9 @@ use bevy_ecs::prelude::*;
 use super::schedule::{SimStep, SimSystems};
 use crate::recording::{RecordRate, Sink};
 use crate::resources::{CollisionStarted, SlackUsed, SwarmEvent};
-use crate::systems::record::{Sinks, record_sample};
+use crate::systems::record::{
+    SinceLastSample, Sinks, gather_run_messages, on_record_tick, record_sample,
+};
 
 /// Records to a sink (MCAP and live view, rerun, figures, or one of one's own) at the record
 /// rate. Several can be added; they share the rate of the first and one sample per record
@@ -43,6 +45,7 @@ impl Plugin for SinkPlugin {
         if first {
             world.insert_resource(Sinks::default());
             world.insert_resource(self.rate);
+            world.init_resource::<SinceLastSample>();
             // The recorder reads these even when no plugin writes them.
             world.init_resource::<Messages<SwarmEvent>>();
             world.init_resource::<Messages<CollisionStarted>>();
@@ -54,8 +57,11 @@ impl Plugin for SinkPlugin {
         if first {
             app.add_systems(
                 SimStep,
-                // Every tick: it reads the run's messages, and samples on record ticks.
-                record_sample.in_set(SimSystems::Record),
+                // The messages every tick (they last two ticks); the sample, with its costly
+                // queries, only on record ticks.
+                (gather_run_messages, record_sample.run_if(on_record_tick))
+                    .chain()
+                    .in_set(SimSystems::Record),
             );
         }
     }

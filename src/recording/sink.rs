@@ -21,4 +21,12 @@ pub trait Sink: Send + Sync + 'static {
 
     /// The sink as `Any`, to reach a concrete sink's state (the figures' series).
     fn as_any(&self) -> &dyn Any;
+
+    /// Whether the sink takes samples now. A live view with nobody connected does not: when
+    /// no sink does, no sample is taken (nor are the events since the last one kept), so an
+    /// idle live view costs the simulation nothing per tick. A client that connects later
+    /// gets the samples from then on and the static scene again.
+    fn wants_samples(&self) -> bool {
+        true
+    }
 }

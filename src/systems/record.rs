@@ -1,6 +1,6 @@
-//! The one recording system: at each record tick it takes a [`Sample`] of the swarm and hands
-//! it to every sink ([`Sinks`]); what each sink makes of it is the sink's business
-//! (`recording::Sink`).
+//! The recording systems: every tick one keeps the run's messages ([`gather_run_messages`]);
+//! at each record tick the other takes a [`Sample`] of the swarm and hands it to every sink
+//! ([`Sinks`]); what each sink makes of it is the sink's business (`recording::Sink`).
 
 use std::sync::Arc;
 
@@ -44,17 +44,38 @@ pub struct RunMessages<'w, 's> {
     slack: MessageReader<'w, 's, SlackUsed>,
 }
 
-/// What the system remembers between samples.
+/// The run's messages since the last sample, gathered every tick by
+/// [`gather_run_messages`] (messages last two ticks; samples come every few).
+#[derive(Resource, Default)]
+pub struct SinceLastSample {
+    /// The events, in the order they were written.
+    events: Vec<crate::resources::Event>,
+    /// The contacts that began.
+    contacts: Vec<CollisionStarted>,
+    /// The relaxed plans.
+    slack: Vec<SlackUsed>,
+}
+
+/// What the sampler remembers between samples.
 #[derive(Default)]
 pub struct SampleSeen {
     plans: PlanTicks,
     term_names: Option<Arc<[String]>>,
-    /// The events since the last sample, in the order they were written.
-    events: Vec<crate::resources::Event>,
-    /// The contacts that began since the last sample.
-    contacts: Vec<CollisionStarted>,
-    /// The relaxed plans since the last sample.
-    slack: Vec<SlackUsed>,
+}
+
+/// Every tick: keeps the run's events, contacts and relaxed plans for the next sample.
+pub fn gather_run_messages(mut messages: RunMessages, mut since: ResMut<SinceLastSample>) {
+    let since = &mut *since;
+    since
+        .events
+        .extend(messages.events.read().map(SwarmEvent::record));
+    since.contacts.extend(messages.contacts.read().copied());
+    since.slack.extend(messages.slack.read().copied());
+}
+
+/// Run condition of [`record_sample`]: this tick ends a record interval.
+pub fn on_record_tick(clock: Res<SimClock>, rate: Res<RecordRate>) -> bool {
+    rate.is_sample_tick(&clock)
 }
 
 /// The planner's totals over the swarm: solves, their wall time [s], fallbacks.
@@ -136,30 +157,28 @@ fn vehicle_snapshot(
     }
 }
 
-/// Every tick: reads the run's events and contacts; at each record tick, takes one sample of every vehicle,
-/// the run-wide counters and the events since the last sample, and gives it to every sink.
+/// At each record tick ([`on_record_tick`]): takes one sample of every vehicle, the run-wide
+/// counters and the messages since the last sample, and gives it to every sink. When no sink
+/// takes samples now (a live view without clients), none is taken, and the messages since
+/// the last one go unrecorded, as for a client that connects later.
 #[allow(clippy::too_many_arguments, reason = "one query or resource per input")]
 pub fn record_sample(
     clock: Res<SimClock>,
-    rate: Res<RecordRate>,
     mut sinks: ResMut<Sinks>,
     index: Res<SwarmIndex>,
     separation: Res<Separation>,
     contacts: Option<Res<ContactTotals>>,
     terms: Option<Res<PlannerTerms>>,
-    mut messages: RunMessages,
+    mut since: ResMut<SinceLastSample>,
     vehicles: Query<VehicleRow>,
     formations: Query<&Formation>,
     mut seen: Local<SampleSeen>,
 ) {
-    let seen = &mut *seen;
-    seen.events
-        .extend(messages.events.read().map(SwarmEvent::record));
-    seen.contacts.extend(messages.contacts.read().copied());
-    seen.slack.extend(messages.slack.read().copied());
-    if !rate.is_sample_tick(&clock) {
+    if !sinks.0.iter().any(|s| s.wants_samples()) {
+        *since = SinceLastSample::default();
         return;
     }
+    let seen = &mut *seen;
     let names = seen
         .term_names
         .get_or_insert_with(|| terms.map(|t| t.names()).unwrap_or_default().into())
@@ -191,9 +210,11 @@ pub fn record_sample(
         }
         sums
     });
-    let new_events = std::mem::take(&mut seen.events);
-    let new_contacts = std::mem::take(&mut seen.contacts);
-    let new_slack = std::mem::take(&mut seen.slack);
+    let SinceLastSample {
+        events: new_events,
+        contacts: new_contacts,
+        slack: new_slack,
+    } = std::mem::take(&mut *since);
     let contacts = contacts.map_or((0, 0), |c| (c.vehicle_contacts, c.obstacle_contacts));
     let sample = Arc::new(Sample {
         ns,

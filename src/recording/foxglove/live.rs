@@ -3,6 +3,7 @@
 //! writer thread logs them again, to that client only.
 
 use std::net::SocketAddr;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 use foxglove::websocket::{ChannelView, Client, ServerListener};
@@ -10,23 +11,42 @@ use foxglove::{ChannelId, Context, SinkId, WebSocketServerHandle};
 
 use crate::recording::RecordError;
 
-/// Subscriptions made since the writer last looked: (the client's sink, the channel).
+/// What the server tells the run: the subscriptions made since the writer last looked
+/// (the client's sink, the channel), and how many clients are connected.
 #[derive(Default)]
-pub struct Subscriptions(Mutex<Vec<(SinkId, ChannelId)>>);
+pub struct Subscriptions {
+    queued: Mutex<Vec<(SinkId, ChannelId)>>,
+    clients: AtomicUsize,
+}
 
 impl Subscriptions {
     /// Takes the subscriptions queued so far.
     pub fn take(&self) -> Vec<(SinkId, ChannelId)> {
-        std::mem::take(&mut *self.0.lock().unwrap_or_else(|p| p.into_inner()))
+        std::mem::take(&mut *self.queued.lock().unwrap_or_else(|p| p.into_inner()))
+    }
+
+    /// Clients connected now.
+    pub fn clients(&self) -> usize {
+        self.clients.load(Ordering::Relaxed)
     }
 }
 
 impl ServerListener for Subscriptions {
     fn on_subscribe(&self, client: Client, channel: ChannelView) {
         if let Some(sink) = client.sink_id() {
-            let mut q = self.0.lock().unwrap_or_else(|p| p.into_inner());
+            let mut q = self.queued.lock().unwrap_or_else(|p| p.into_inner());
             q.push((sink, channel.id()));
         }
+    }
+
+    fn on_client_connect(&self) {
+        self.clients.fetch_add(1, Ordering::Relaxed);
+    }
+
+    fn on_client_disconnect(&self) {
+        let _ = self
+            .clients
+            .fetch_update(Ordering::Relaxed, Ordering::Relaxed, |n| n.checked_sub(1));
     }
 }
 

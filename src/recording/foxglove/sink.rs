@@ -68,4 +68,8 @@ impl Sink for FoxgloveSink {
     fn as_any(&self) -> &dyn Any {
         self
     }
+
+    fn wants_samples(&self) -> bool {
+        self.writer.wants_samples()
+    }
 }

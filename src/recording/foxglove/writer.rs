@@ -81,6 +81,10 @@ pub struct WriterThread {
     feed: Feed<Box<Summary>>,
     worker: Option<JoinHandle<Result<(), String>>>,
     live_addr: Option<SocketAddr>,
+    /// Whether there is a file (which takes every sample).
+    has_file: bool,
+    /// The live server's news, for its client count.
+    live: Option<Arc<super::live::Subscriptions>>,
 }
 
 fn mcap_options() -> McapWriteOptions {
@@ -124,6 +128,8 @@ impl WriterThread {
             None => None,
         };
         let live_addr = live.as_ref().map(|l| l.addr);
+        let live_news = live.as_ref().map(|l| l.subscriptions.clone());
+        let has_file = mcap.is_some();
         let mut w = Writer {
             tf: Typed::new(&ctx, "/tf"),
             scene: Typed::new(&ctx, "/scene"),
@@ -159,12 +165,19 @@ impl WriterThread {
             feed,
             worker: Some(worker),
             live_addr,
+            has_file,
+            live: live_news,
         })
     }
 
     /// The live server's address, when there is one.
     pub fn live_addr(&self) -> Option<SocketAddr> {
         self.live_addr
+    }
+
+    /// Whether samples go anywhere now: to the file, or to a connected client.
+    pub fn wants_samples(&self) -> bool {
+        self.has_file || self.live.as_ref().is_some_and(|l| l.clients() > 0)
     }
 
     /// Queues a sample (in batches), waiting while the queue is full; false when the writer
@@ -388,5 +401,64 @@ impl Writer {
             self.last_flush_wall = Instant::now();
             self.last_flush_ns = ns;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Targets, WriterThread};
+    use crate::recording::RunContext;
+
+    fn context() -> RunContext {
+        RunContext {
+            name: "test".into(),
+            obstacles: Vec::new(),
+            obstacle_min_m: 0.5,
+            obstacle_danger_m: 1.0,
+            vehicle_min_m: 0.3,
+            vehicle_danger_m: 0.6,
+            formations: Vec::new(),
+        }
+    }
+
+    /// A live view takes samples only while a client is connected; a file always does.
+    #[test]
+    fn an_idle_live_view_wants_no_samples_and_a_file_does() {
+        let live = Targets {
+            mcap: None,
+            live: Some("127.0.0.1:0".parse().unwrap()),
+        };
+        let w = WriterThread::create(&live, &context(), 0.0).expect("server starts");
+        assert!(!w.wants_samples(), "nobody is connected");
+        let addr = w.live_addr().expect("listening");
+        let stream = std::net::TcpStream::connect(addr).expect("connects");
+        let mut req =
+            tungstenite::client::IntoClientRequest::into_client_request(format!("ws://{addr}"))
+                .unwrap();
+        req.headers_mut()
+            .insert("Sec-WebSocket-Protocol", "foxglove.sdk.v1".parse().unwrap());
+        let (mut ws, _) = tungstenite::client(req, stream).expect("handshake");
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+        while !w.wants_samples() {
+            assert!(
+                std::time::Instant::now() < deadline,
+                "the client is not seen"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        let _ = ws.close(None);
+        // Dropped without `finish`: the server stops (as after a panic elsewhere).
+        drop(w);
+
+        let dir = std::env::temp_dir().join(format!("quadswarm-wants-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = Targets {
+            mcap: Some(dir.join("run.mcap")),
+            live: None,
+        };
+        let w = WriterThread::create(&file, &context(), 0.0).expect("file opens");
+        assert!(w.wants_samples());
+        drop(w);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
