@@ -24,8 +24,8 @@ pub trait Sink: Send + Sync + 'static {
 
     /// Whether the sink takes samples now. A live view with nobody connected does not: when
     /// no sink does, no sample is taken (nor are the events since the last one kept), so an
-    /// idle live view costs the simulation nothing per tick. A client that connects later
-    /// gets the samples from then on and the static scene again.
+    /// idle live view costs the simulation no snapshots. A client that connects later gets
+    /// the samples from then on and the static scene again.
     fn wants_samples(&self) -> bool {
         true
     }
