@@ -25,7 +25,7 @@ impl Subscriptions {
         std::mem::take(&mut *self.queued.lock().unwrap_or_else(|p| p.into_inner()))
     }
 
-    /// Clients connected now.
+    /// Clients connected now (what the writer's owner reads, from its own thread).
     pub fn clients(&self) -> usize {
         self.clients.load(Ordering::Relaxed)
     }
@@ -79,11 +79,6 @@ impl LiveServer {
             addr,
             subscriptions,
         })
-    }
-
-    /// Clients connected now.
-    pub fn clients(&self) -> usize {
-        self.handle.as_ref().map_or(0, |h| h.client_count())
     }
 
     /// Stops the server, waiting for its clients to be sent what was logged.
