@@ -279,3 +279,84 @@ fn samples_are_taken_only_while_a_sink_wants_them() {
     assert_eq!(run(&[false]), [0], "an idle sink alone: no samples");
     assert_eq!(run(&[false, true]), [50, 50], "1 s at 50 Hz, to both");
 }
+
+/// The run's messages as the samples carried them: (sample time, message time, what).
+type Carried = Vec<(f64, f64, String)>;
+
+struct Collecting(std::sync::Arc<std::sync::Mutex<Carried>>);
+
+impl quadswarm::recording::Sink for Collecting {
+    fn write(&mut self, s: &std::sync::Arc<quadswarm::recording::sample::Sample>) {
+        let mut seen = self.0.lock().unwrap();
+        for e in &s.new_events {
+            seen.push((s.t_s, e.time_s, format!("event {} {}", e.what, e.who)));
+        }
+        for c in &s.new_contacts {
+            seen.push((s.t_s, c.time_s, format!("contact {}", c.describe())));
+        }
+        for l in &s.new_slack {
+            seen.push((s.t_s, l.time_s, format!("slack {}", l.describe())));
+        }
+    }
+    fn finish(
+        self: Box<Self>,
+        _summary: &quadswarm::summary::Summary,
+    ) -> Result<(), quadswarm::recording::RecordError> {
+        Ok(())
+    }
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+}
+
+/// Every event, contact and relaxed plan reaches the samples once, in order, at the first
+/// sample at or after it, whatever the sample rate: sampling every 7 or 10 ticks carries the
+/// same messages as sampling every tick (up to the last sample).
+#[test]
+fn run_messages_reach_the_samples_once_at_any_rate() {
+    for (file, seconds) in [("crossing.toml", 20.0), ("leader_loss.toml", 40.0)] {
+        let run = |every: u64| -> (Carried, Vec<quadswarm::resources::Event>) {
+            let v = common::scenario_file(file)
+                .with_duration_s(seconds)
+                .unwrap();
+            let mut sim = Simulation::new(&v, &SimOptions::default()).expect("simulation builds");
+            let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+            sim.add_sink(Collecting(seen.clone()), RecordRate { every });
+            sim.run(None, |_, _| {});
+            let (summary, errors) = sim.finish();
+            assert!(errors.is_empty(), "{errors:?}");
+            let seen = seen.lock().unwrap().clone();
+            (seen, summary.events)
+        };
+        let (every_tick, events) = run(1);
+        assert!(
+            every_tick.len() >= 3,
+            "{file}: too few messages to test ({})",
+            every_tick.len()
+        );
+        let carried_events = every_tick.iter().filter(|m| m.2.starts_with("event"));
+        assert_eq!(carried_events.count(), events.len(), "{file}: events");
+        for every in [7, 10] {
+            let (sparse, _) = run(every);
+            let dt_record = every as f64 * 0.002 + 1e-9;
+            for (sample_s, at_s, what) in &sparse {
+                assert!(
+                    at_s <= sample_s && *sample_s < at_s + dt_record,
+                    "{file}, every {every}: {what} at {at_s} s in the sample of {sample_s} s"
+                );
+            }
+            let strip = |m: &Carried| m.iter().map(|x| (x.1, x.2.clone())).collect::<Vec<_>>();
+            let (a, b) = (strip(&sparse), strip(&every_tick));
+            assert_eq!(
+                a[..],
+                b[..a.len()],
+                "{file}, every {every}: the same messages"
+            );
+            let last_sample = sparse.last().map_or(0.0, |m| m.0);
+            assert!(
+                b[a.len()..].iter().all(|m| m.0 > last_sample - dt_record),
+                "{file}, every {every}: only the messages after the last sample are missing"
+            );
+        }
+    }
+}

@@ -10,9 +10,7 @@ use bevy_ecs::prelude::*;
 use super::schedule::{SimStep, SimSystems};
 use crate::recording::{RecordRate, Sink};
 use crate::resources::{CollisionStarted, SlackUsed, SwarmEvent};
-use crate::systems::record::{
-    SinceLastSample, Sinks, gather_run_messages, on_record_tick, record_sample,
-};
+use crate::systems::record::{SinceLastSample, Sinks, on_record_tick, record_sample};
 
 /// Records to a sink (MCAP and live view, rerun, figures, or one of one's own) at the record
 /// rate. Several can be added; they share the rate of the first and one sample per record
@@ -57,10 +55,10 @@ impl Plugin for SinkPlugin {
         if first {
             app.add_systems(
                 SimStep,
-                // The messages every tick (they last two ticks); the sample, with its costly
-                // queries, only on record ticks.
-                (gather_run_messages, record_sample.run_if(on_record_tick))
-                    .chain()
+                // Only on record ticks: the sample's queries are costly, and the messages in
+                // between are kept by their buffers' rotation (`SinceLastSample`).
+                record_sample
+                    .run_if(on_record_tick)
                     .in_set(SimSystems::Record),
             );
         }

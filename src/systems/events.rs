@@ -3,6 +3,7 @@
 
 use bevy_ecs::prelude::*;
 
+use super::record::SinceLastSample;
 use crate::resources::{CollisionStarted, EventLog, SlackUsed, SwarmEvent};
 
 /// Appends this tick's events to the [`EventLog`], in the order they were written.
@@ -12,19 +13,31 @@ pub fn log_events(mut events: MessageReader<SwarmEvent>, mut log: ResMut<EventLo
 
 /// Rotates the buffers of the run's own messages once a tick, first (one system for the
 /// three kinds: a system run costs more than the rotation). A plugin that leaves one out
-/// (no faults, no monitor, no planner) has no buffer to rotate.
+/// (no faults, no monitor, no planner) has no buffer to rotate. When the run records, the
+/// messages the sampler has not read yet are kept for it first ([`SinceLastSample`]), so
+/// the ticks between samples need no recording system of their own.
 pub fn rotate_run_messages(
     events: Option<ResMut<Messages<SwarmEvent>>>,
     contacts: Option<ResMut<Messages<CollisionStarted>>>,
     slack: Option<ResMut<Messages<SlackUsed>>>,
+    mut since: Option<ResMut<SinceLastSample>>,
 ) {
     if let Some(mut m) = events {
+        if let Some(s) = since.as_deref_mut() {
+            s.keep_events(&m);
+        }
         m.update();
     }
     if let Some(mut m) = contacts {
+        if let Some(s) = since.as_deref_mut() {
+            s.keep_contacts(&m);
+        }
         m.update();
     }
     if let Some(mut m) = slack {
+        if let Some(s) = since.as_deref_mut() {
+            s.keep_slack(&m);
+        }
         m.update();
     }
 }

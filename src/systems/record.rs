@@ -1,9 +1,12 @@
-//! The recording systems: every tick one keeps the run's messages ([`gather_run_messages`]);
-//! at each record tick the other takes a [`Sample`] of the swarm and hands it to every sink
-//! ([`Sinks`]); what each sink makes of it is the sink's business (`recording::Sink`).
+//! The recording system: at each record tick it takes a [`Sample`] of the swarm and hands it
+//! to every sink ([`Sinks`]); what each sink makes of it is the sink's business
+//! (`recording::Sink`). The run's messages between samples are kept in [`SinceLastSample`]
+//! by the rotation of their buffers, which runs every tick anyway, so recording adds no
+//! system to the ticks between samples.
 
 use std::sync::Arc;
 
+use bevy_ecs::message::MessageCursor;
 use bevy_ecs::prelude::*;
 use glam::DVec3;
 
@@ -36,16 +39,10 @@ type VehicleRow<'a> = (
     Option<&'a PlannerStats>,
 );
 
-/// The run's messages the recorder reads every tick.
-#[derive(bevy_ecs::system::SystemParam)]
-pub struct RunMessages<'w, 's> {
-    events: MessageReader<'w, 's, SwarmEvent>,
-    contacts: MessageReader<'w, 's, CollisionStarted>,
-    slack: MessageReader<'w, 's, SlackUsed>,
-}
-
-/// The run's messages since the last sample, gathered every tick by
-/// [`gather_run_messages`] (messages last two ticks; samples come every few).
+/// The run's messages since the last sample. Messages last two ticks and samples come every
+/// few, so what the sampler has not read yet is kept here at the start of every tick, before
+/// the buffers rotate (`systems::events::rotate_run_messages`), and the sampler reads the
+/// rest itself. One cursor per kind: no message is kept twice or lost.
 #[derive(Resource, Default)]
 pub struct SinceLastSample {
     /// The events, in the order they were written.
@@ -54,6 +51,60 @@ pub struct SinceLastSample {
     contacts: Vec<CollisionStarted>,
     /// The relaxed plans.
     slack: Vec<SlackUsed>,
+    cursors: (
+        MessageCursor<SwarmEvent>,
+        MessageCursor<CollisionStarted>,
+        MessageCursor<SlackUsed>,
+    ),
+}
+
+impl SinceLastSample {
+    /// Keeps the events not read yet.
+    pub fn keep_events(&mut self, m: &Messages<SwarmEvent>) {
+        self.events
+            .extend(self.cursors.0.read(m).map(SwarmEvent::record));
+    }
+
+    /// Keeps the contacts not read yet.
+    pub fn keep_contacts(&mut self, m: &Messages<CollisionStarted>) {
+        self.contacts.extend(self.cursors.1.read(m).copied());
+    }
+
+    /// Keeps the relaxed plans not read yet.
+    pub fn keep_slack(&mut self, m: &Messages<SlackUsed>) {
+        self.slack.extend(self.cursors.2.read(m).copied());
+    }
+}
+
+/// What the sampler reads of the run's messages: those kept since the last sample and
+/// those of this tick.
+#[derive(bevy_ecs::system::SystemParam)]
+pub struct RunMessages<'w> {
+    since: ResMut<'w, SinceLastSample>,
+    events: Res<'w, Messages<SwarmEvent>>,
+    contacts: Res<'w, Messages<CollisionStarted>>,
+    slack: Res<'w, Messages<SlackUsed>>,
+}
+
+impl RunMessages<'_> {
+    /// Every message since the last sample, in the order written; none is kept after.
+    fn take(
+        &mut self,
+    ) -> (
+        Vec<crate::resources::Event>,
+        Vec<CollisionStarted>,
+        Vec<SlackUsed>,
+    ) {
+        let since = &mut *self.since;
+        since.keep_events(&self.events);
+        since.keep_contacts(&self.contacts);
+        since.keep_slack(&self.slack);
+        (
+            std::mem::take(&mut since.events),
+            std::mem::take(&mut since.contacts),
+            std::mem::take(&mut since.slack),
+        )
+    }
 }
 
 /// What the sampler remembers between samples.
@@ -61,16 +112,6 @@ pub struct SinceLastSample {
 pub struct SampleSeen {
     plans: PlanTicks,
     term_names: Option<Arc<[String]>>,
-}
-
-/// Every tick: keeps the run's events, contacts and relaxed plans for the next sample.
-pub fn gather_run_messages(mut messages: RunMessages, mut since: ResMut<SinceLastSample>) {
-    let since = &mut *since;
-    since
-        .events
-        .extend(messages.events.read().map(SwarmEvent::record));
-    since.contacts.extend(messages.contacts.read().copied());
-    since.slack.extend(messages.slack.read().copied());
 }
 
 /// Run condition of [`record_sample`]: this tick ends a record interval.
@@ -169,13 +210,13 @@ pub fn record_sample(
     separation: Res<Separation>,
     contacts: Option<Res<ContactTotals>>,
     terms: Option<Res<PlannerTerms>>,
-    mut since: ResMut<SinceLastSample>,
+    mut messages: RunMessages,
     vehicles: Query<VehicleRow>,
     formations: Query<&Formation>,
     mut seen: Local<SampleSeen>,
 ) {
     if !sinks.0.iter().any(|s| s.wants_samples()) {
-        *since = SinceLastSample::default();
+        messages.take();
         return;
     }
     let seen = &mut *seen;
@@ -210,11 +251,7 @@ pub fn record_sample(
         }
         sums
     });
-    let SinceLastSample {
-        events: new_events,
-        contacts: new_contacts,
-        slack: new_slack,
-    } = std::mem::take(&mut *since);
+    let (new_events, new_contacts, new_slack) = messages.take();
     let contacts = contacts.map_or((0, 0), |c| (c.vehicle_contacts, c.obstacle_contacts));
     let sample = Arc::new(Sample {
         ns,
