@@ -16,16 +16,25 @@ cores however well the scheduler packs them: max(simulation thread, all threads 
 simulation with sinks off. A measured ratio can only be above it (the rest is overlap lost:
 the serial end of a run, set-up, threads waiting for a core); a target below the floor
 needs less CPU, not better overlap.
+
+`wall`: the summary's `wall_time_s` (the stepping, without set-up and the files' ends).
+A fifth variant, `busy`, runs with sinks off while an unrelated process keeps the other
+core busy (a Python loop): how much this machine slows the simulation thread when its
+neighbour core works, whatever the work. On a virtual machine whose two vCPUs share a
+physical core or its frequency budget, that alone sets a floor under any recording's
+overhead: a writer thread that keeps the other core busy costs at least this much.
 Needs `perf` (linux-perf) on the PATH.
 """
 
 import argparse
 import collections
+import json
 import os
 import statistics
 import subprocess
 import sys
 import tempfile
+import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -45,7 +54,15 @@ def group_of(comm, tid, pid):
     return "rerun threads"
 
 
-def measure(binary, scenario, args, tmp, hz):
+def measure(binary, scenario, args, tmp, hz, busy=False):
+    if busy:
+        neighbour = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+        try:
+            time.sleep(0.2)
+            return measure(binary, scenario, args, tmp, hz)
+        finally:
+            neighbour.kill()
+            neighbour.wait()
     data = f"{tmp}/perf.data"
     cmd = ["perf", "record", "-q", "-e", "cpu-clock", "-F", str(hz), "-o", data, "--"]
     cmd += [binary, "run", scenario, "--quiet", "--summary", f"{tmp}/summary.json"]
@@ -66,6 +83,8 @@ def measure(binary, scenario, args, tmp, hz):
         pid, tid = (int(x) for x in parts[-1].split("/"))
         comm = " ".join(parts[:-1])
         ms[group_of(comm, tid, pid)] += 1000.0 / hz
+    with open(f"{tmp}/summary.json") as f:
+        ms["wall"] = json.load(f)["wall_time_s"] * 1000.0
     return ms
 
 
@@ -84,21 +103,23 @@ def main():
             for _ in range(a.rounds):
                 for name, args in VARIANTS.items():
                     runs[name].append(measure(a.binary, scenario, args, tmp, a.hz))
+                runs["busy"].append(measure(a.binary, scenario, [], tmp, a.hz, busy=True))
             med = {
-                name: {g: statistics.median(r[g] for r in rs) for g in GROUPS}
+                name: {g: statistics.median(r[g] for r in rs) for g in GROUPS + ["wall"]}
                 for name, rs in runs.items()
             }
             off = med["off"]["simulation"]
             print(f"\n{os.path.basename(scenario)} ({a.rounds} rounds, CPU ms per thread group, median)")
             head = "variant " + "".join(f"{g:>17}" for g in GROUPS)
-            head += f"{'all':>9}{'sim/off':>9}{'floor':>8}"
+            head += f"{'all':>9}{'sim/off':>9}{'floor':>8}{'wall':>8}{'wall/off':>9}"
             print(head)
             for name, m in med.items():
-                total = sum(m.values())
+                total = sum(m[g] for g in GROUPS)
                 sim = m["simulation"]
                 floor = max(sim, total / a.cores) / off
                 cols = "".join(f"{m[g]:17.1f}" for g in GROUPS)
-                print(f"{name:8}{cols}{total:9.1f}{sim / off:8.2f}x{floor:7.2f}x")
+                wall = f"{m['wall']:8.1f}{m['wall'] / med['off']['wall']:8.2f}x"
+                print(f"{name:8}{cols}{total:9.1f}{sim / off:8.2f}x{floor:7.2f}x{wall}")
     return 0
 
 
