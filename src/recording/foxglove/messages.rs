@@ -23,7 +23,7 @@ pub fn v3(v: DVec3) -> Vector3 {
 }
 
 /// `/vehicles/N/state`: the rigid body at a sample.
-#[derive(Debug, Clone, foxglove::Encode)]
+#[derive(Debug, Clone, Default, foxglove::Encode)]
 pub struct VehicleState {
     /// Sample time [s].
     pub t_s: f64,
@@ -223,21 +223,21 @@ impl Scenario {
 }
 
 impl VehicleState {
-    /// The state message of a vehicle snapshot at `t_s`.
-    pub fn of(v: &VehicleSnapshot, t_s: f64) -> Self {
+    /// Writes the state message of a vehicle snapshot at `t_s` over this one (the writer
+    /// keeps one, so the rotor speeds' vector is not allocated per message).
+    pub fn fill(&mut self, v: &VehicleSnapshot, t_s: f64) {
         let s = &v.state;
-        Self {
-            t_s,
-            vehicle: v.id,
-            position_m: v3(s.position),
-            velocity_mps: v3(s.velocity),
-            attitude_rad: v3(s.attitude),
-            rates_radps: v3(s.rates),
-            rotor_speeds_radps: v.rotors.to_vec(),
-            formation: u32::try_from(v.formation).unwrap_or(u32::MAX),
-            slot: u32::try_from(v.slot).unwrap_or(u32::MAX),
-            slot_offset_m: v3(v.slot_offset),
-        }
+        self.t_s = t_s;
+        self.vehicle = v.id;
+        self.position_m = v3(s.position);
+        self.velocity_mps = v3(s.velocity);
+        self.attitude_rad = v3(s.attitude);
+        self.rates_radps = v3(s.rates);
+        self.rotor_speeds_radps.clear();
+        self.rotor_speeds_radps.extend_from_slice(&v.rotors);
+        self.formation = u32::try_from(v.formation).unwrap_or(u32::MAX);
+        self.slot = u32::try_from(v.slot).unwrap_or(u32::MAX);
+        self.slot_offset_m = v3(v.slot_offset);
     }
 }
 

@@ -121,22 +121,27 @@ pub fn body(ns: u64, id: u32) -> SceneEntity {
     e
 }
 
-/// `/tf`: every vehicle's body frame in the world frame, in one message; `frames[k]` is
-/// [`vehicle_frame`] of id k.
-pub fn transforms(sample: &Sample, frames: &[String]) -> FrameTransforms {
+/// `/tf`: every vehicle's body frame in the world frame, in one message, written over `out`
+/// (the writer keeps one: its frame names are copied only when the vehicles change);
+/// `frames[k]` is [`vehicle_frame`] of id k.
+pub fn fill_transforms(out: &mut FrameTransforms, sample: &Sample, frames: &[String]) {
     let timestamp = Some(stamp(sample.ns));
-    FrameTransforms {
-        transforms: sample
-            .vehicles
-            .iter()
-            .map(|v| FrameTransform {
-                timestamp,
+    out.transforms.truncate(sample.vehicles.len());
+    for (k, v) in sample.vehicles.iter().enumerate() {
+        if k == out.transforms.len() {
+            out.transforms.push(FrameTransform {
                 parent_frame_id: WORLD.into(),
-                child_frame_id: frames[v.id as usize].clone(),
-                translation: Some(v3(v.state.position)),
-                rotation: Some(quat(v.state.orientation())),
-            })
-            .collect(),
+                ..Default::default()
+            });
+        }
+        let t = &mut out.transforms[k];
+        let frame = &frames[v.id as usize];
+        if t.child_frame_id != *frame {
+            t.child_frame_id.clone_from(frame);
+        }
+        t.timestamp = timestamp;
+        t.translation = Some(v3(v.state.position));
+        t.rotation = Some(quat(v.state.orientation()));
     }
 }
 

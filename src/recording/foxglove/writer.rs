@@ -70,6 +70,10 @@ struct Writer {
     frames: Vec<String>,
     /// Every message is encoded here before it goes to the sinks.
     buf: Vec<u8>,
+    /// The state and `/tf` messages, written over at each sample (their vectors and
+    /// strings kept, not allocated per message).
+    state: VehicleState,
+    tf_msg: FrameTransforms,
     statics: Statics,
     last_flush_wall: Instant,
     last_flush_ns: u64,
@@ -141,6 +145,8 @@ impl WriterThread {
             vehicles: Vec::new(),
             frames: Vec::new(),
             buf: Vec::with_capacity(1 << 16),
+            state: VehicleState::default(),
+            tf_msg: FrameTransforms::default(),
             statics: Statics {
                 scenario: Scenario::of(context),
                 obstacles: scene::obstacles(context, danger_m),
@@ -290,7 +296,8 @@ impl Writer {
         for v in &sample.vehicles {
             let ch = channels(&mut self.vehicles, &self.ctx, v.id);
             if file || ch.state.has_sinks() {
-                ch.state.log(&VehicleState::of(v, t), ns, buf, None);
+                self.state.fill(v, t);
+                ch.state.log(&self.state, ns, buf, None);
             }
             if file || ch.setpoint.has_sinks() {
                 ch.setpoint.log(&Setpoint::of(v, t), ns, buf, None);
@@ -309,8 +316,8 @@ impl Writer {
                     frames.push(scene::vehicle_frame(frames.len() as u32));
                 }
             }
-            let tf = scene::transforms(sample, frames);
-            self.tf.log(&tf, ns, &mut self.buf, None);
+            scene::fill_transforms(&mut self.tf_msg, sample, frames);
+            self.tf.log(&self.tf_msg, ns, &mut self.buf, None);
         }
         self.log_scene(sample);
         self.log_events(sample);
