@@ -91,11 +91,22 @@ pub struct WriterThread {
     live: Option<Arc<super::live::Subscriptions>>,
 }
 
+/// The chunks' zstd level: −1 (`zstd --fast=1`), zstd's fastest standard level. On our
+/// messages (mostly doubles; ~2.4:1 at level 1) it compresses ~1.5x as fast as level 1 for
+/// ~5 % more bytes, and compression is half of the writer thread's work (BENCHMARKS.md).
+/// `mcap` takes the level as a `u32` and hands it to zstd as an `i32`, so the level goes in
+/// as its two's complement; a test checks that it arrives as −1.
+pub const ZSTD_LEVEL: i32 = -1;
+
 fn mcap_options() -> McapWriteOptions {
+    mcap_options_at(ZSTD_LEVEL)
+}
+
+fn mcap_options_at(zstd_level: i32) -> McapWriteOptions {
     McapWriteOptions::new()
         .compression(Some(foxglove::McapCompression::Zstd))
         .chunk_size(Some(1 << 20))
-        .compression_level(1)
+        .compression_level(zstd_level as u32)
         .compression_threads(0)
         .profile("")
 }
@@ -426,6 +437,47 @@ mod tests {
             vehicle_danger_m: 0.6,
             formations: Vec::new(),
         }
+    }
+
+    /// The chunks' zstd level arrives as −1 through `mcap`'s `u32`: the same messages
+    /// (doubles along smooth paths, like a run's) come out larger than at level 1 and
+    /// smaller than uncompressed, and read back whole.
+    #[test]
+    fn chunks_are_compressed_at_zstd_level_minus_one() {
+        use std::io::Cursor;
+        let write = |options: foxglove::McapWriteOptions| -> Vec<u8> {
+            let mut w = options.create(Cursor::new(Vec::new())).expect("writer");
+            let channel = w
+                .add_channel(0, "/numbers", "raw", &Default::default())
+                .expect("channel");
+            for k in 0..20_000u32 {
+                let t = f64::from(k) * 0.02;
+                let v = [t.sin() * 30.0, (0.7 * t).cos() * 12.0, 1.0 + t * 1e-3];
+                let data: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+                let header = mcap::records::MessageHeader {
+                    channel_id: channel,
+                    sequence: k,
+                    log_time: u64::from(k) * 20_000_000,
+                    publish_time: u64::from(k) * 20_000_000,
+                };
+                w.write_to_known_channel(&header, &data).expect("write");
+            }
+            w.finish().expect("finish");
+            w.into_inner().into_inner()
+        };
+        let fast = write(super::mcap_options());
+        let level1 = write(super::mcap_options_at(1));
+        let plain = write(super::mcap_options().compression(None));
+        assert_eq!(super::ZSTD_LEVEL, -1);
+        assert!(
+            level1.len() < fast.len() && fast.len() < plain.len(),
+            "level 1 {} B, level -1 {} B, uncompressed {} B",
+            level1.len(),
+            fast.len(),
+            plain.len()
+        );
+        let read = mcap::MessageStream::new(&fast).expect("reads").count();
+        assert_eq!(read, 20_000);
     }
 
     /// A live view takes samples only while a client is connected; a file always does.
