@@ -225,15 +225,19 @@ fn sigint_stops_the_run_and_leaves_every_recording_readable() {
     }
 }
 
-/// Counts the samples it is given; takes them only if `wants`.
-struct Counting {
+/// A test sink: hands every sample it is given to `on_sample`; takes samples only if
+/// `wants`.
+struct Probe<F> {
     wants: bool,
-    seen: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+    on_sample: F,
 }
 
-impl quadswarm::recording::Sink for Counting {
-    fn write(&mut self, _sample: &std::sync::Arc<quadswarm::recording::sample::Sample>) {
-        self.seen.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+impl<F> quadswarm::recording::Sink for Probe<F>
+where
+    F: FnMut(&quadswarm::recording::sample::Sample) + Send + Sync + 'static,
+{
+    fn write(&mut self, sample: &std::sync::Arc<quadswarm::recording::sample::Sample>) {
+        (self.on_sample)(sample);
     }
     fn finish(
         self: Box<Self>,
@@ -260,9 +264,12 @@ fn samples_are_taken_only_while_a_sink_wants_them() {
             .iter()
             .map(|&wants| {
                 let seen = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
-                let sink = Counting {
+                let count = seen.clone();
+                let sink = Probe {
                     wants,
-                    seen: seen.clone(),
+                    on_sample: move |_: &quadswarm::recording::sample::Sample| {
+                        count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    },
                 };
                 sim.add_sink(sink, RecordRate { every: 10 });
                 seen
@@ -283,29 +290,17 @@ fn samples_are_taken_only_while_a_sink_wants_them() {
 /// The run's messages as the samples carried them: (sample time, message time, what).
 type Carried = Vec<(f64, f64, String)>;
 
-struct Collecting(std::sync::Arc<std::sync::Mutex<Carried>>);
-
-impl quadswarm::recording::Sink for Collecting {
-    fn write(&mut self, s: &std::sync::Arc<quadswarm::recording::sample::Sample>) {
-        let mut seen = self.0.lock().unwrap();
-        for e in &s.new_events {
-            seen.push((s.t_s, e.time_s, format!("event {} {}", e.what, e.who)));
-        }
-        for c in &s.new_contacts {
-            seen.push((s.t_s, c.time_s, format!("contact {}", c.describe())));
-        }
-        for l in &s.new_slack {
-            seen.push((s.t_s, l.time_s, format!("slack {}", l.describe())));
-        }
+/// What a sample carries of the run's messages, appended to `seen`.
+fn carry(seen: &std::sync::Mutex<Carried>, s: &quadswarm::recording::sample::Sample) {
+    let mut seen = seen.lock().unwrap();
+    for e in &s.new_events {
+        seen.push((s.t_s, e.time_s, format!("event {} {}", e.what, e.who)));
     }
-    fn finish(
-        self: Box<Self>,
-        _summary: &quadswarm::summary::Summary,
-    ) -> Result<(), quadswarm::recording::RecordError> {
-        Ok(())
+    for c in &s.new_contacts {
+        seen.push((s.t_s, c.time_s, format!("contact {}", c.describe())));
     }
-    fn as_any(&self) -> &dyn std::any::Any {
-        self
+    for l in &s.new_slack {
+        seen.push((s.t_s, l.time_s, format!("slack {}", l.describe())));
     }
 }
 
@@ -321,7 +316,12 @@ fn run_messages_reach_the_samples_once_at_any_rate() {
                 .unwrap();
             let mut sim = Simulation::new(&v, &SimOptions::default()).expect("simulation builds");
             let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-            sim.add_sink(Collecting(seen.clone()), RecordRate { every });
+            let into = seen.clone();
+            let sink = Probe {
+                wants: true,
+                on_sample: move |s: &quadswarm::recording::sample::Sample| carry(&into, s),
+            };
+            sim.add_sink(sink, RecordRate { every });
             sim.run(None, |_, _| {});
             let (summary, errors) = sim.finish();
             assert!(errors.is_empty(), "{errors:?}");
