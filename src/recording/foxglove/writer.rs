@@ -92,8 +92,9 @@ pub struct WriterThread {
 }
 
 /// The chunks' zstd level: −1 (`zstd --fast=1`), zstd's fastest standard level. On our
-/// messages (mostly doubles; ~2.4:1 at level 1) it compresses ~1.5x as fast as level 1 for
-/// ~5 % more bytes, and compression is half of the writer thread's work (BENCHMARKS.md).
+/// messages (mostly doubles; ~2.4:1 at level 1) it compresses ~1.5x as fast as level 1, and
+/// a run's file comes out ~3 % larger (paper, swarm50); compression is half of the writer
+/// thread's work (BENCHMARKS.md).
 /// `mcap` takes the level as a `u32` and hands it to zstd as an `i32`, so the level goes in
 /// as its two's complement; a test checks that it arrives as −1.
 pub const ZSTD_LEVEL: i32 = -1;
