@@ -17,7 +17,7 @@ impl ActiveSet {
         self.w.extend_from_slice(&self.v);
         lower_solve(&self.gram, self.cap, &mut self.w);
         // A full set spans every free coordinate (the slacks' only when freed): p depends on it.
-        let free = self.n + self.freed;
+        let free = self.n + self.free.len();
         if k >= free.min(self.cap) {
             return 0.0;
         }

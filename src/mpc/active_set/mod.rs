@@ -114,6 +114,9 @@ pub struct ActiveSet {
     coef: Vec<f64>,
     b: Vec<f64>,
     scale: Vec<f64>,
+    /// Per explicit row, 1/(‖ñ's dense part‖ + pricing's margin): how far y may move per unit
+    /// of the row's room before it could be violated (`pricing.rs`).
+    reach: Vec<f64>,
     /// Rows that hold for every x (zero rows with d ≥ 0) are never candidates.
     trivial: Vec<bool>,
     trivially_infeasible: bool,
@@ -125,8 +128,10 @@ pub struct ActiveSet {
     /// coordinate is simply left out of every inner product, and its multiplier follows from
     /// stationarity, μⱼ = ρⱼ + u_j·c_j (see [`ActiveSet::slack_multiplier`]).
     pinned: Vec<bool>,
-    /// How many slacks are not pinned.
-    freed: usize,
+    /// The slacks that are not pinned, in increasing order. Only they can be nonzero: a
+    /// pinned slack's σⱼ is kept at 0, so the per-step work over the slacks (the primal
+    /// point, pricing) runs over this list rather than over every soft row.
+    free: Vec<u32>,
     u: Vec<f64>,
     gram: Vec<f64>,
     cap: usize,
@@ -280,9 +285,8 @@ impl ActiveSet {
             return Err(ActiveSetFailure::Infeasible);
         }
         for &j in free {
-            if j < self.soft && self.pinned[j] {
-                self.pinned[j] = false;
-                self.freed += 1;
+            if j < self.soft {
+                self.set_pinned(j, false);
             }
         }
         let warm_kept = self.warm_start(warm);
@@ -344,6 +348,7 @@ impl ActiveSet {
         let m = self.rows();
         self.trivial.truncate(self.scaled);
         self.scale.truncate(self.scaled);
+        self.reach.truncate(self.scaled.min(self.hard + soft));
         for i in self.scaled..m {
             if i >= self.hard + soft {
                 // A slack's own row −σⱼ ≤ 0 already has unit norm (zeros and −1).
@@ -352,11 +357,12 @@ impl ActiveSet {
                 continue;
             }
             let row = &mut self.a[i * n..(i + 1) * n];
-            let norm =
-                (row.iter().map(|v| v * v).sum::<f64>() + self.coef[i] * self.coef[i]).sqrt();
+            let dense2 = row.iter().map(|v| v * v).sum::<f64>();
+            let norm = (dense2 + self.coef[i] * self.coef[i]).sqrt();
             if !(norm > 1e-300) || !norm.is_finite() {
                 self.trivial.push(true);
                 self.scale.push(0.0);
+                self.reach.push(0.0);
                 if !(self.b[i] >= 0.0) {
                     self.trivially_infeasible = true;
                 }
@@ -368,6 +374,7 @@ impl ActiveSet {
             self.b[i] *= s;
             self.trivial.push(false);
             self.scale.push(s);
+            self.reach.push(1.0 / (dense2.sqrt() * s + pricing::MARGIN));
         }
         self.scaled = if soft == 0 { m } else { 0 };
         self.cap = n + soft;
@@ -381,10 +388,12 @@ impl ActiveSet {
         // hundreds of soft rows a dense swap has never enter the factor unless they bind.
         self.pinned.clear();
         self.pinned.resize(soft, true);
-        self.freed = 0;
+        self.free.clear();
         self.active.clear();
         self.u.clear();
         self.y.resize(n, 0.0);
+        // Pinned slacks stay at zero from here on; only free ones are written.
+        self.sigma.clear();
         self.sigma.resize(soft, 0.0);
         self.x.resize(n, 0.0);
     }

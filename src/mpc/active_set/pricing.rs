@@ -1,12 +1,17 @@
 //! Pricing: the row to add at the current primal point, skipping rows that provably
 //! cannot be violated yet.
 //!
-//! Every row is scaled to unit norm over (y, σ), so between two primal points its residual
-//! changes by at most the distance the point moved. When a row is evaluated, pricing turns
-//! its residual into a deadline: the total distance the point may move before the row could
-//! be violated (with a wide margin for rounding, which grows with ‖(y, σ)‖ — and that grows
-//! by at most the distance moved). Until the point has moved that far the row is not
-//! evaluated, so a pass over a dense swap's ~250 rows is one comparison for most of them.
+//! A hard row, or a soft row whose slack is pinned (σⱼ = 0), depends on y alone, so between
+//! two primal points its residual changes by at most ‖ñ‖ (its dense part's norm, ≤ 1 as
+//! rows have unit norm over (y, σ)) times the distance y moved. When such a row is
+//! evaluated, pricing turns its residual into a deadline: the total distance y may move
+//! before the row could be violated (with a wide margin for rounding, which grows with
+//! ‖(y, σ)‖ — and that grows by at most the distance moved). Until y has moved that far the
+//! row is not evaluated. A dense swap's soft rows have ‖ñ‖ ≈ 0.1-0.2 (the slack's
+//! coefficient carries most of the norm), so they wait five to ten times as long as the
+//! distance alone would let them. The rows that depend on a free slack (its soft row, its
+//! own row −σⱼ ≤ 0) are few and evaluated at every pricing. A pass over a dense swap's
+//! ~250 rows is then one comparison per block of eight for most of them.
 //! The rows evaluated are evaluated exactly as before and the skipped ones could not have
 //! been chosen (their residual is at most `FEAS_TOL`), so the choice — by class, then the
 //! largest residual above `FEAS_TOL`, the first on ties — is the one a full pass makes. A
@@ -16,17 +21,21 @@
 use super::dots::dots;
 use super::{ActiveSet, FEAS_TOL};
 
+/// Rows whose deadlines are tested together before any of them is looked at.
+const BLOCK: usize = 8;
+
 /// Relative margin on the skipping bound: rounding in a residual is ~n·ε·‖y‖, ~1e-14 here.
-const MARGIN: f64 = 1e-9;
+pub(super) const MARGIN: f64 = 1e-9;
 
 /// What pricing remembers during one solve.
 #[derive(Debug, Clone, Default)]
 pub(super) struct Pricing {
     /// Per row, the value of `moved` below which it cannot be violated (−∞: evaluate it).
     deadline: Vec<f64>,
-    /// Total distance the primal point (y, σ) has moved between pricings of this solve.
+    /// Total distance the dense part y of the primal point has moved between pricings of
+    /// this solve.
     moved: f64,
-    /// The primal point at the last pricing (empty: none yet this solve).
+    /// y at the last pricing (empty: none yet this solve).
     prev: Vec<f64>,
     /// The rows due at this pricing, and their dense parts' inner products with y.
     due: Vec<usize>,
@@ -63,34 +72,51 @@ impl Pricing {
         }
     }
 
-    /// Adds the distance from the last pricing's point to (y, σ), remembers (y, σ), and
-    /// returns ‖(y, σ)‖ (the scale of a residual's rounding).
-    fn advance(&mut self, y: &[f64], sigma: &[f64]) -> f64 {
-        if self.prev.len() != y.len() + sigma.len() {
+    /// Adds the distance y moved since the last pricing, remembers y, and returns
+    /// ‖(y, σ)‖ (the scale of a residual's rounding; only the `free` slacks are nonzero).
+    fn advance(&mut self, y: &[f64], sigma: &[f64], free: &[u32]) -> f64 {
+        if self.prev.len() != y.len() {
             self.prev.clear();
-            self.prev.extend(y.iter().chain(sigma));
+            self.prev.extend_from_slice(y);
         }
         let (mut d2, mut norm2) = (0.0, 0.0);
-        for (p, &v) in self.prev.iter_mut().zip(y.iter().chain(sigma)) {
+        for (p, &v) in self.prev.iter_mut().zip(y) {
             d2 += (v - *p) * (v - *p);
             norm2 += v * v;
             *p = v;
+        }
+        for &j in free {
+            norm2 += sigma[j as usize] * sigma[j as usize];
         }
         self.moved += d2.sqrt();
         norm2.sqrt()
     }
 
-    /// The deadline of a row whose residual is `r` now, at ‖(y, σ)‖ = `norm`: after moving
-    /// Δ further its residual is at most r + Δ and the rounding margin
-    /// `MARGIN·(1 + |r| + norm + Δ)`; the row is skipped while that stays below the tolerance.
-    fn deadline_after(&self, r: f64, norm: f64) -> f64 {
-        // × (1 − MARGIN) ≤ ÷ (1 + MARGIN) for a positive remainder (a negative one is due at
-        // once either way): a multiplication, and never a later deadline.
-        self.moved + (FEAS_TOL - r - MARGIN * (1.0 + r.abs() + norm)) * (1.0 - MARGIN)
+    /// Whether none of `deadlines` is due at `moved` (a branch-free test of a block).
+    fn none_due(&self, deadlines: &[f64]) -> bool {
+        let moved = self.moved;
+        deadlines.iter().fold(true, |all, &d| all & (moved < d))
+    }
+
+    /// The deadline of a row whose residual is `r` now, at ‖(y, σ)‖ = `norm`, whose dense
+    /// part has norm ‖ñ‖ and whose slack (if any) stays pinned: after y moves Δ further its
+    /// residual is at most r + ‖ñ‖Δ and the rounding margin `MARGIN·(1 + |r| + norm + Δ)`;
+    /// the row is skipped while that stays below the tolerance. `reach` = 1/(‖ñ‖ + MARGIN).
+    fn deadline_after(&self, r: f64, norm: f64, reach: f64) -> f64 {
+        self.moved + (FEAS_TOL - r - MARGIN * (1.0 + r.abs() + norm)) * reach
     }
 }
 
 impl Pricing {
+    /// Tests only: whether this is a full pass (no block of rows is skipped either).
+    #[cfg(test)]
+    fn full_pass(&self) -> bool {
+        self.full
+    }
+    #[cfg(not(test))]
+    fn full_pass(&self) -> bool {
+        false
+    }
     #[cfg(test)]
     fn evaluate_all(&mut self) -> bool {
         self.skipped += (!self.full) as u64;
@@ -116,23 +142,34 @@ impl ActiveSet {
     /// in order.
     pub(super) fn most_violated(&mut self, by_class: bool) -> Option<usize> {
         let mut pricing = std::mem::take(&mut self.pricing);
-        let norm = pricing.advance(&self.y, &self.sigma);
+        let norm = pricing.advance(&self.y, &self.sigma, &self.free);
         let moved = pricing.moved;
         let explicit = self.hard + self.soft;
         let mut due = std::mem::take(&mut pricing.due);
         due.clear();
-        for i in 0..self.rows() {
+        // The explicit rows in blocks of eight, most of which are wholly not due; then the
+        // free slacks' own rows in row order, every one (a pinned slack's is never a
+        // candidate).
+        let mut consider = |i: usize, pricing: &mut Pricing| {
             if moved < pricing.deadline[i] && !pricing.evaluate_all() {
-                continue;
+                return;
             }
             // Held rows stop at the deadline; these tests matter to the tests' full passes.
-            if self.trivial[i] || self.in_active[i] {
-                continue;
+            if !self.trivial[i] && !self.in_active[i] {
+                due.push(i);
             }
-            if i >= explicit && self.pinned[self.slack_of[i] as usize] {
-                continue;
+        };
+        for start in (0..explicit).step_by(BLOCK) {
+            let end = (start + BLOCK).min(explicit);
+            if !pricing.none_due(&pricing.deadline[start..end]) || pricing.full_pass() {
+                (start..end).for_each(|i| consider(i, &mut pricing));
             }
-            due.push(i);
+        }
+        for &j in &self.free {
+            let i = explicit + j as usize;
+            if !self.trivial[i] && !self.in_active[i] {
+                due.push(i);
+            }
         }
         // Rows are numbered hard, soft, then the slacks' own rows (no dense part).
         let dense = due.partition_point(|&i| i < explicit);
@@ -144,7 +181,10 @@ impl ActiveSet {
                 Some(&d) => self.residual_from(i, d),
                 None => self.residual(i),
             };
-            pricing.deadline[i] = pricing.deadline_after(r, norm);
+            // Rows on a free slack stay due (their deadline stays −∞).
+            if i < explicit && !self.on_free_slack(i) {
+                pricing.deadline[i] = pricing.deadline_after(r, norm, self.reach[i]);
+            }
             let class = if i >= explicit {
                 0
             } else if i >= self.hard {

@@ -25,6 +25,13 @@ impl ActiveSet {
             .then_some(j as usize)
     }
 
+    /// Whether explicit row i is a soft row whose slack is free (its residual then moves with
+    /// σⱼ too, so pricing evaluates it at every pass).
+    pub(super) fn on_free_slack(&self, i: usize) -> bool {
+        let j = self.slack_of[i];
+        j != NO_SLACK && !self.pinned[j as usize]
+    }
+
     /// μⱼ of a pinned slack j, whose soft row has multiplier `u` (0 when not in A).
     pub(super) fn slack_multiplier(&self, j: usize, u: f64) -> f64 {
         self.g_hat[self.n + j] + u * self.coef[self.hard + j]
@@ -58,8 +65,9 @@ impl ActiveSet {
         for k in 0..n {
             self.y[k] = -self.g_hat[k];
         }
-        for j in 0..self.soft {
-            self.sigma[j] = -self.g_hat[n + j];
+        // Pinned slacks are 0 and stay so (`set_pinned`): only the free ones are formed.
+        for &j in &self.free {
+            self.sigma[j as usize] = -self.g_hat[n + j as usize];
         }
         let terms = self.active.iter().copied().zip(self.u.iter().copied());
         for (i, ui) in terms.chain(extra) {
@@ -71,13 +79,8 @@ impl ActiveSet {
                 *y -= ui * a;
             }
             let j = self.slack_of[i];
-            if j != NO_SLACK {
+            if j != NO_SLACK && !self.pinned[j as usize] {
                 self.sigma[j as usize] -= ui * self.coef[i];
-            }
-        }
-        for (s, pinned) in self.sigma.iter_mut().zip(&self.pinned) {
-            if *pinned {
-                *s = 0.0;
             }
         }
     }
@@ -265,12 +268,20 @@ impl ActiveSet {
         if self.pinned[j] != pinned {
             self.pinned[j] = pinned;
             let row = self.hard + self.soft + j;
+            // The free list stays sorted: pricing takes the slacks' rows in row order.
+            let at = self.free.partition_point(|&f| (f as usize) < j);
             if pinned {
                 self.pricing.hold(row);
-                self.freed -= 1;
+                self.free.remove(at);
+                self.sigma[j] = 0.0;
             } else {
                 self.pricing.release(row);
-                self.freed += 1;
+                self.free.insert(at, j as u32);
+                // Its soft row's deadline assumed σⱼ = 0; from now on it is due at every
+                // pricing (unless in A, which holds it).
+                if !self.in_active[self.hard + j] {
+                    self.pricing.release(self.hard + j);
+                }
             }
         }
         let soft_row = self.hard + j;
