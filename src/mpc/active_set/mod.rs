@@ -154,15 +154,28 @@ pub struct ActiveSet {
 impl ActiveSet {
     /// Starts a problem `min ½xᵀHx + qᵀx`; `Err` when H is not positive definite.
     pub fn reset(&mut self, hessian: &Mat, linear: &[f64]) -> Result<(), ActiveSetFailure> {
+        if !hessian.cholesky_into(&mut self.chol) {
+            return Err(ActiveSetFailure::NotPositiveDefinite);
+        }
+        self.start(hessian, linear);
+        Ok(())
+    }
+
+    /// [`ActiveSet::reset`] with H's Cholesky factor already known (`factor`, as
+    /// [`Mat::cholesky_into`] gives it): the planner has factored H for its closed-form try.
+    pub fn reset_factored(&mut self, hessian: &Mat, factor: &Mat, linear: &[f64]) {
+        self.chol.clone_from(factor);
+        self.start(hessian, linear);
+    }
+
+    /// The rest of a reset once `chol` holds H's factor.
+    fn start(&mut self, hessian: &Mat, linear: &[f64]) {
         let n = hessian.rows;
         self.n = n;
         self.hard = 0;
         self.soft = 0;
         self.h.clear();
         self.h.extend_from_slice(&hessian.data);
-        if !hessian.cholesky_into(&mut self.chol) {
-            return Err(ActiveSetFailure::NotPositiveDefinite);
-        }
         self.q.clear();
         self.q.extend_from_slice(&linear[..n]);
         self.g_hat.clear();
@@ -170,7 +183,6 @@ impl ActiveSet {
         row_starts(&self.chol, &mut self.chol_start);
         forward(&self.chol, &self.chol_start, &mut self.g_hat[..n]);
         self.clear_rows();
-        Ok(())
     }
 
     /// Drops every row (and slack) but keeps H, q and the factor of H.
@@ -214,9 +226,9 @@ impl ActiveSet {
 
     fn push_row(&mut self, c: &[f64], d: f64, slack: Option<(u32, f64)>) {
         let n = self.n;
-        self.orig_c.extend_from_slice(&c[..n]);
         self.orig_d.push(d);
-        // ñ = L⁻¹c comes in `finish_rows`, four rows at a time.
+        // ñ = L⁻¹c comes in `finish_rows`, four rows at a time, after c is kept in `orig_c`
+        // (one copy of every new row there rather than one per row here).
         self.a.extend_from_slice(&c[..n]);
         let (j, coef) = slack.unwrap_or((NO_SLACK, 0.0));
         self.slack_of.push(j);
@@ -336,6 +348,8 @@ impl ActiveSet {
         );
         let explicit = self.hard + soft;
         let rows = &mut self.a[self.scaled * n..explicit * n];
+        self.orig_c.truncate(self.scaled * n);
+        self.orig_c.extend_from_slice(rows);
         forward_rows(&self.chol, &self.chol_start, rows);
         for j in 0..soft {
             self.orig_c.extend(std::iter::repeat_n(0.0, n));

@@ -11,6 +11,7 @@ use super::builder::{QpBuilder, Quantity, carry_keys};
 use super::{PlannerParams, Prediction};
 use crate::mpc::QpSolver;
 use crate::mpc::active_set::{ActiveSet, ActiveSetFailure};
+use crate::mpc::dense::Mat;
 use crate::mpc::qp::{self, QpFailure};
 use crate::mpc::qp_capture::{self, QpOrigin, QpSnapshot};
 
@@ -73,6 +74,9 @@ pub struct QpCounts {
 /// The planner solver state of one vehicle.
 pub struct PlannerSolver {
     builder: QpBuilder,
+    /// The Cholesky factor of this pass's Hessian (from the closed-form try), which the
+    /// active-set method then starts from; `None` when H is not positive definite.
+    h_factor: Option<Mat>,
     active_set: ActiveSet,
     /// Keys of the rows tight at the last active-set answer (sorted).
     warm_keys: Vec<u64>,
@@ -120,6 +124,7 @@ impl PlannerSolver {
         builder.skip_redundant_rows(params.max_accel_mps2);
         Self {
             builder,
+            h_factor: None,
             active_set: ActiveSet::default(),
             warm_keys: Vec::new(),
             warm_free_keys: Vec::new(),
@@ -234,9 +239,11 @@ impl PlannerSolver {
     /// Tries the unconstrained optimum; true if it satisfies every row (then it is exact).
     fn closed_form(&mut self) -> bool {
         let b = &self.builder;
-        let Some(l) = b.hessian.cholesky() else {
+        let mut l = self.h_factor.take().unwrap_or_default();
+        if !b.hessian.cholesky_into(&mut l) {
             return false;
-        };
+        }
+        let l = self.h_factor.insert(l);
         for (x, q) in self.x.iter_mut().zip(&b.linear) {
             *x = -q;
         }
@@ -286,7 +293,9 @@ impl PlannerSolver {
         let nh = hard.len();
         let price = |r: &super::Row| r.price.unwrap_or(params.slack_weight);
         let s = &mut self.active_set;
-        s.reset(&b.hessian, &b.linear)?;
+        let factor = self.h_factor.as_ref().filter(|l| l.rows == b.hessian.rows);
+        let factor = factor.ok_or(ActiveSetFailure::NotPositiveDefinite)?;
+        s.reset_factored(&b.hessian, factor, &b.linear);
         for r in hard {
             s.push_hard(&r.g, r.h);
         }
