@@ -71,13 +71,21 @@ pub struct QpCounts {
     pub warm_rows_kept: u64,
 }
 
+thread_local! {
+    /// The active-set method's workspace, one per thread and shared by the vehicles it
+    /// plans for. A solve reads nothing a previous one left (every buffer is rebuilt or
+    /// written before it is read), so sharing changes no answer; it keeps ~100 KB of row,
+    /// factor and pricing buffers warm in the cache instead of one cold copy per vehicle
+    /// (64 vehicles' copies are ~8 MB).
+    static WORKSPACE: std::cell::RefCell<ActiveSet> = std::cell::RefCell::new(ActiveSet::default());
+}
+
 /// The planner solver state of one vehicle.
 pub struct PlannerSolver {
     builder: QpBuilder,
     /// The Cholesky factor of this pass's Hessian (from the closed-form try), which the
     /// active-set method then starts from; `None` when H is not positive definite.
     h_factor: Option<Mat>,
-    active_set: ActiveSet,
     /// Keys of the rows tight at the last active-set answer (sorted).
     warm_keys: Vec<u64>,
     /// Keys of the soft rows whose slack was free at the last active-set answer (sorted).
@@ -125,7 +133,6 @@ impl PlannerSolver {
         Self {
             builder,
             h_factor: None,
-            active_set: ActiveSet::default(),
             warm_keys: Vec::new(),
             warm_free_keys: Vec::new(),
             warm_age: 0,
@@ -287,12 +294,20 @@ impl PlannerSolver {
     /// The active-set method on the slack formulation, warm-started from the rows (by
     /// [`Row::key`](super::Row::key)) that were tight at this vehicle's last answer.
     fn solve_active_set(&mut self, params: &PlannerParams) -> Result<(), ActiveSetFailure> {
+        WORKSPACE.with_borrow_mut(|s| self.solve_active_set_in(s, params))
+    }
+
+    /// [`PlannerSolver::solve_active_set`] in the thread's workspace `s`.
+    fn solve_active_set_in(
+        &mut self,
+        s: &mut ActiveSet,
+        params: &PlannerParams,
+    ) -> Result<(), ActiveSetFailure> {
         let b = &self.builder;
         let nv = b.prediction().vars();
         let (hard, soft) = (b.hard_rows(), b.soft_rows());
         let nh = hard.len();
         let price = |r: &super::Row| r.price.unwrap_or(params.slack_weight);
-        let s = &mut self.active_set;
         let factor = self.h_factor.as_ref().filter(|l| l.rows == b.hessian.rows);
         let factor = factor.ok_or(ActiveSetFailure::NotPositiveDefinite)?;
         s.reset_factored(&b.hessian, factor, &b.linear);
