@@ -12,8 +12,8 @@ use crate::components::{
 };
 use crate::faults::{LinkModel, dropped};
 use crate::mpc::planner::{
-    PlanOutcome, PlannerParams, PlannerRole, PlannerTerm, SqpScratch, TermContext, price_terms,
-    solve_with_sqp,
+    PlanOutcome, PlannerParams, PlannerRole, PlannerTerm, QpBuilder, SqpScratch, TermContext,
+    price_terms, solve_with_sqp,
 };
 use crate::resources::{
     ActiveFaults, ObstacleList, Parallelism, PlanExchange, PlannerConfig, PlannerTerms, SimClock,
@@ -28,6 +28,8 @@ struct Scratch {
     neighbour_plans: Vec<DVec3>,
     leader_plan: Vec<DVec3>,
     sqp: SqpScratch,
+    /// The row builder the thread lends each vehicle's solver for its tick.
+    rows: Option<QpBuilder>,
 }
 
 thread_local! {
@@ -149,6 +151,7 @@ fn plan_vehicle(
         params,
     };
     let solver = &mut solver.0;
+    solver.swap_builder(&mut scratch.rows);
     let (outcome, refined) = solve_with_sqp(solver, inputs.terms, &ctx, params, &mut scratch.sqp);
     let acc = &solver.accelerations;
     write_plan(&mut plan, clock.tick, p0, v0, acc, params.dt_s, outcome);
@@ -176,6 +179,7 @@ fn plan_vehicle(
         n,
     );
     stats.0.record_plan(outcome, us, &solver.counts);
+    solver.swap_builder(&mut scratch.rows);
 }
 
 /// The vehicle's role from its slot, and (for a leader) its reference over the horizon.

@@ -204,6 +204,14 @@ impl QpBuilder {
         self.set_subject(NO_SUBJECT);
     }
 
+    /// Whether `other` builds the same QPs from the same terms: the same prediction model and
+    /// the same rows left out.
+    pub fn same_configuration(&self, other: &QpBuilder) -> bool {
+        self.pred == other.pred
+            && self.skip_a_max == other.skip_a_max
+            && self.costs_only == other.costs_only
+    }
+
     /// The prediction model.
     pub fn prediction(&self) -> &Prediction {
         &self.pred

@@ -162,6 +162,20 @@ impl PlannerSolver {
         &mut self.builder
     }
 
+    /// Exchanges this solver's row builder with a thread's `spare`. Called before and after
+    /// a vehicle's tick, it lets every vehicle a thread plans for build its rows in the same
+    /// memory, which stays in the cache, rather than each in its own (a 64-vehicle swap's
+    /// rows are ~40 KB a vehicle). A builder keeps nothing from one tick to the next but its
+    /// configuration, so this changes no answer. `spare` becomes a copy of this solver's
+    /// builder when it holds none or one of another configuration.
+    pub fn swap_builder(&mut self, spare: &mut Option<QpBuilder>) {
+        let spare = match spare {
+            Some(b) if b.same_configuration(&self.builder) => b,
+            _ => spare.insert(self.builder.clone()),
+        };
+        std::mem::swap(&mut self.builder, spare);
+    }
+
     /// The QP as assembled so far.
     pub fn builder(&self) -> &QpBuilder {
         &self.builder
