@@ -25,9 +25,7 @@ pub fn solve_pair_norm(
     feed_forward: (f64, f64),
     limit: f64,
 ) -> Result<(Vec<f64>, Vec<f64>, usize), ActiveSetFailure> {
-    let n = hess.rows;
     let (p, q) = super::qp::pair_problem(hess, gx, gy);
-    let (fx, fy) = feed_forward;
     // Start from the unconstrained moves' directions.
     let mut x = p
         .cholesky()
@@ -38,8 +36,27 @@ pub fn solve_pair_norm(
         })
         .ok_or(ActiveSetFailure::NotPositiveDefinite)?;
     let mut cuts: Vec<(usize, f64, f64)> = Vec::new();
-    let mut solver = ActiveSet::default();
-    solver.reset(&p, &q)?;
+    WORKSPACE.with_borrow_mut(|solver| {
+        solver.reset(&p, &q)?;
+        cut_rounds(solver, &mut x, &mut cuts, feed_forward, limit)
+    })
+}
+
+thread_local! {
+    /// The thread's workspace for the rounds of cuts (nothing carries over between solves).
+    static WORKSPACE: std::cell::RefCell<ActiveSet> = std::cell::RefCell::new(ActiveSet::default());
+}
+
+/// Adds cuts where the moves leave the disc and solves again, until none does.
+fn cut_rounds(
+    solver: &mut ActiveSet,
+    x: &mut [f64],
+    cuts: &mut Vec<(usize, f64, f64)>,
+    feed_forward: (f64, f64),
+    limit: f64,
+) -> Result<(Vec<f64>, Vec<f64>, usize), ActiveSetFailure> {
+    let n = x.len() / 2;
+    let (fx, fy) = feed_forward;
     let mut row = vec![0.0; 2 * n];
     let mut warm: Vec<usize> = Vec::new();
     let mut pushed = 0;

@@ -351,10 +351,9 @@ impl ActiveSet {
         self.orig_c.truncate(self.scaled * n);
         self.orig_c.extend_from_slice(rows);
         forward_rows(&self.chol, &self.chol_start, rows);
+        // The slacks' own rows −σⱼ ≤ 0: no dense part is stored (`dense` has none for them).
         for j in 0..soft {
-            self.orig_c.extend(std::iter::repeat_n(0.0, n));
             self.orig_d.push(0.0);
-            self.a.extend(std::iter::repeat_n(0.0, n));
             self.slack_of.push(j as u32);
             self.coef.push(-1.0);
             self.b.push(0.0);

@@ -6,11 +6,18 @@ use super::factor::lower_solve;
 use super::{ActiveSet, ActiveSetFailure, DEPENDENT, FEAS_TOL, NO_SLACK};
 
 impl ActiveSet {
+    /// Row i's dense part ñᵢ (over y); `None` for a slack's own row, which has none.
+    pub(super) fn dense(&self, i: usize) -> Option<&[f64]> {
+        let n = self.n;
+        (i < self.hard + self.soft).then(|| &self.a[i * n..(i + 1) * n])
+    }
+
     /// ñᵢᵀñⱼ over the free coordinates (pinned slacks left out).
     pub(super) fn dot(&self, i: usize, j: usize) -> f64 {
-        let n = self.n;
-        let (ai, aj) = (&self.a[i * n..(i + 1) * n], &self.a[j * n..(j + 1) * n]);
-        let mut s: f64 = ai.iter().zip(aj).map(|(a, b)| a * b).sum();
+        let mut s: f64 = match (self.dense(i), self.dense(j)) {
+            (Some(ai), Some(aj)) => ai.iter().zip(aj).map(|(a, b)| a * b).sum(),
+            _ => 0.0,
+        };
         let k = self.slack_of[i];
         if k != NO_SLACK && k == self.slack_of[j] && !self.pinned[k as usize] {
             s += self.coef[i] * self.coef[j];
@@ -74,9 +81,12 @@ impl ActiveSet {
             if ui == 0.0 {
                 continue;
             }
-            let a = &self.a[i * n..(i + 1) * n];
-            for (y, a) in self.y.iter_mut().zip(a) {
-                *y -= ui * a;
+            // A slack's own row has no dense part.
+            if i < self.hard + self.soft {
+                let a = &self.a[i * n..(i + 1) * n];
+                for (y, a) in self.y.iter_mut().zip(a) {
+                    *y -= ui * a;
+                }
             }
             let j = self.slack_of[i];
             if j != NO_SLACK && !self.pinned[j as usize] {
