@@ -101,15 +101,31 @@ impl Mat {
     }
 
     /// [`Mat::cholesky`] into `l`'s storage (reused); false when not positive definite.
+    ///
+    /// The sums skip the columns before each row's first nonzero entry: L is zero there too
+    /// (a Cholesky factor keeps its matrix's envelope), so only products with zero are left
+    /// out and every entry comes out the same. The planner's Hessian is block diagonal over
+    /// the three axes, which leaves a ninth of the work.
     pub fn cholesky_into(&self, l: &mut Mat) -> bool {
         let n = self.rows;
         l.rows = n;
         l.cols = n;
         l.data.clear();
         l.data.resize(n * n, 0.0);
+        let mut on_stack = [0usize; 64];
+        let mut on_heap = Vec::new();
+        let first = if n <= on_stack.len() {
+            &mut on_stack[..n]
+        } else {
+            on_heap.resize(n, 0);
+            &mut on_heap[..]
+        };
+        for (i, f) in first.iter_mut().enumerate() {
+            *f = (0..i).find(|&k| self[(i, k)] != 0.0).unwrap_or(i);
+        }
         for j in 0..n {
             let mut d = self[(j, j)];
-            for k in 0..j {
+            for k in first[j]..j {
                 d -= l[(j, k)] * l[(j, k)];
             }
             if !(d > 0.0) {
@@ -118,8 +134,11 @@ impl Mat {
             let d = d.sqrt();
             l[(j, j)] = d;
             for i in j + 1..n {
+                if first[i] > j {
+                    continue;
+                }
                 let mut s = self[(i, j)];
-                for k in 0..j {
+                for k in first[i].max(first[j])..j {
                     s -= l[(i, k)] * l[(j, k)];
                 }
                 l[(i, j)] = s / d;
@@ -181,6 +200,66 @@ impl std::ops::IndexMut<(usize, usize)> for Mat {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The textbook Cholesky, every sum over every earlier column.
+    fn plain_cholesky(a: &Mat) -> Mat {
+        let n = a.rows;
+        let mut l = Mat::zeros(n, n);
+        for j in 0..n {
+            let mut d = a[(j, j)];
+            for k in 0..j {
+                d -= l[(j, k)] * l[(j, k)];
+            }
+            let d = d.sqrt();
+            l[(j, j)] = d;
+            for i in j + 1..n {
+                let mut s = a[(i, j)];
+                for k in 0..j {
+                    s -= l[(i, k)] * l[(j, k)];
+                }
+                l[(i, j)] = s / d;
+            }
+        }
+        l
+    }
+
+    #[test]
+    fn cholesky_skipping_the_envelope_gives_the_plain_factor() {
+        let mut next = super::super::active_set::test_numbers(0x9e37_79b9_7f4a_7c15);
+        // Dense, block diagonal over three axes (the planner's), and banded.
+        for (n, keep) in [
+            (
+                7,
+                &(|_: usize, _: usize| true) as &dyn Fn(usize, usize) -> bool,
+            ),
+            (15, &|i: usize, k: usize| i / 5 == k / 5),
+            (12, &|i: usize, k: usize| i - k <= 2),
+        ] {
+            let mut m = Mat::zeros(n, n);
+            for i in 0..n {
+                for k in 0..=i {
+                    if keep(i, k) {
+                        m[(i, k)] = next();
+                    }
+                }
+            }
+            let mut a = m.mul(&m.t());
+            for i in 0..n {
+                a[(i, i)] += 1.0;
+            }
+            let fast = a.cholesky().unwrap();
+            let plain = plain_cholesky(&a);
+            // The same entries; zeros may differ only in sign.
+            for (f, p) in fast.data.iter().zip(&plain.data) {
+                let same = if *p == 0.0 {
+                    *f == 0.0
+                } else {
+                    f.to_bits() == p.to_bits()
+                };
+                assert!(same, "{f} vs {p} (n = {n})");
+            }
+        }
+    }
 
     #[test]
     fn spd_solve_inverts() {
