@@ -1,24 +1,48 @@
 //! The Cholesky factor of the active rows' Gram matrix: projection of a new row, the dual
 //! direction, appending, Givens downdate on a drop, rebuild; and the triangular solves.
 
-use super::{ActiveSet, DEPENDENT};
+use super::dots::dots;
+use super::{ActiveSet, DEPENDENT, NO_SLACK};
 use crate::mpc::dense::Mat;
 
 impl ActiveSet {
     /// v = Ñ_Aᵀñ_p, w = L_G⁻¹v; returns ‖ñ_p‖² − wᵀw (= ‖(I − P_A)ñ_p‖², free coordinates).
     pub(super) fn project(&mut self, p: usize) -> f64 {
         let k = self.active.len();
-        self.v.clear();
-        for idx in 0..k {
-            let d = self.dot(self.active[idx], p);
-            self.v.push(d);
+        // The dense parts four rows at a time (the sums of `dot`, in the same order), then
+        // the slack coordinate an active row may share with p.
+        let n = self.n;
+        if p < self.hard + self.soft {
+            dots(
+                &self.a,
+                &self.active,
+                &self.a[p * n..(p + 1) * n],
+                &mut self.v,
+            );
+        } else {
+            self.v.clear();
+            self.v.resize(k, 0.0);
+        }
+        let slack = self.slack_of[p];
+        if slack != NO_SLACK && !self.pinned[slack as usize] {
+            for (v, &i) in self.v.iter_mut().zip(&self.active) {
+                if self.slack_of[i] == slack {
+                    *v += self.coef[i] * self.coef[p];
+                }
+            }
         }
         self.w.clear();
         self.w.extend_from_slice(&self.v);
         lower_solve(&self.gram, self.cap, &mut self.w);
+        self.projected_norm(p)
+    }
+
+    /// ‖ñ_p‖² − wᵀw with the w of the last [`ActiveSet::project`]: after freeing p's own
+    /// slack, which no active row has, only ‖ñ_p‖² moves (v, w and r stay).
+    pub(super) fn projected_norm(&self, p: usize) -> f64 {
         // A full set spans every free coordinate (the slacks' only when freed): p depends on it.
         let free = self.n + self.free.len();
-        if k >= free.min(self.cap) {
+        if self.active.len() >= free.min(self.cap) {
             return 0.0;
         }
         self.dot(p, p) - self.w.iter().map(|v| v * v).sum::<f64>()

@@ -173,18 +173,30 @@ impl ActiveSet {
 
     /// Brings row p into A (dropping blocking rows and freeing blocking slacks on the way);
     /// a slack's own row, once reached, pins that slack instead. Returns the steps taken.
+    /// (y, σ) must be the primal point of the current multipliers (pricing's).
     pub(super) fn add_row(&mut self, p: usize, budget: u32) -> Result<u32, ActiveSetFailure> {
         let mut up = 0.0;
         let mut steps = 0u32;
         let slack_row = p >= self.hard + self.soft;
+        // Whether A, its factor and the direction are as at the last step (only p's own
+        // slack was freed since).
+        let mut same_a = false;
         loop {
             steps += 1;
             if steps > budget {
                 return Err(ActiveSetFailure::IterationCap);
             }
-            let zz = self.project(p);
-            self.dual_direction();
-            self.primal_with(Some((p, up)));
+            let zz = if same_a {
+                self.projected_norm(p)
+            } else {
+                let zz = self.project(p);
+                self.dual_direction();
+                zz
+            };
+            // The first time through, (y, σ) is the point pricing chose p at (up = 0).
+            if steps > 1 {
+                self.primal_with(Some((p, up)));
+            }
             let s = self.residual(p);
             if s <= FEAS_TOL {
                 // Dropping a row already brought p within tolerance: it is not needed.
@@ -224,6 +236,7 @@ impl ActiveSet {
                 }
                 return Ok(steps);
             }
+            same_a = matches!(partial.1, Blocking::Slack(j) if !self.in_active[self.hard + j]);
             match partial.1 {
                 Blocking::Row(idx) => self.drop_active(idx),
                 Blocking::Slack(j) => self.set_pinned(j, false),
