@@ -182,14 +182,25 @@ pub(super) fn upper_solve(l: &[f64], cap: usize, b: &mut [f64]) {
 /// one-axis rows start with many). `start[i]` is the first nonzero column of L's row i
 /// ([`row_starts`]); the zeros before it are skipped too (the planner's H is block diagonal
 /// over the axes when its terms are isotropic, so two thirds of L's lower triangle are 0).
+///
+/// An entry whose row of L reaches no nonzero of z so far and whose b is 0 stays 0 and is
+/// skipped: a box row's L⁻¹c fills only its own axis's block.
 pub(super) fn forward(l: &Mat, start: &[usize], b: &mut [f64]) {
     let n = l.rows;
     let first = b[..n].iter().position(|v| *v != 0.0).unwrap_or(n);
+    // The last nonzero entry of z so far.
+    let mut last = first;
     for i in first..n {
         let lo = first.max(start[i]);
+        if lo > last && b[i] == 0.0 {
+            continue;
+        }
         let row = &l.data[i * n + lo..i * n + i];
         let s: f64 = row.iter().zip(&b[lo..i]).map(|(l, b)| l * b).sum();
         b[i] = (b[i] - s) / l.data[i * n + i];
+        if b[i] != 0.0 {
+            last = i;
+        }
     }
 }
 
@@ -263,6 +274,50 @@ pub(super) fn backward(l: &Mat, b: &mut [f64]) {
 mod tests {
     use super::{forward, forward_rows, row_starts};
     use crate::mpc::dense::Mat;
+
+    #[test]
+    fn skipping_zero_blocks_gives_the_plain_solve() {
+        let mut next = super::super::test_numbers(0x51_7cc1_b727_220a);
+        let n = 15;
+        // Block diagonal over three axes, as the planner's H factor is.
+        let mut l = Mat::zeros(n, n);
+        for i in 0..n {
+            for k in 0..i {
+                if i / 5 == k / 5 {
+                    l[(i, k)] = next();
+                }
+            }
+            l[(i, i)] = 1.0 + next().abs();
+        }
+        let mut start = Vec::new();
+        row_starts(&l, &mut start);
+        for r in 0..40 {
+            // One nonzero (a box row), one axis's block, or every entry.
+            let b: Vec<f64> = (0..n)
+                .map(|k| match r % 3 {
+                    0 if k == r % n => next(),
+                    1 if k / 5 == (r / 3) % 3 => next(),
+                    2 => next(),
+                    _ => 0.0,
+                })
+                .collect();
+            let mut plain = b.clone();
+            for i in 0..n {
+                let s: f64 = (0..i).map(|k| l[(i, k)] * plain[k]).sum();
+                plain[i] = (plain[i] - s) / l[(i, i)];
+            }
+            let mut fast = b.clone();
+            forward(&l, &start, &mut fast);
+            for (f, p) in fast.iter().zip(&plain) {
+                let same = if *p == 0.0 {
+                    *f == 0.0
+                } else {
+                    f.to_bits() == p.to_bits()
+                };
+                assert!(same, "row {r}: {fast:?} vs {plain:?}");
+            }
+        }
+    }
 
     #[test]
     fn rows_four_at_a_time_give_the_bits_of_one_at_a_time() {
