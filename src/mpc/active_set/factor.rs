@@ -275,20 +275,31 @@ mod tests {
     use super::{forward, forward_rows, row_starts};
     use crate::mpc::dense::Mat;
 
-    #[test]
-    fn skipping_zero_blocks_gives_the_plain_solve() {
-        let mut next = super::super::test_numbers(0x51_7cc1_b727_220a);
-        let n = 15;
-        // Block diagonal over three axes, as the planner's H factor is.
+    /// A lower-triangular n×n factor with random entries where `keep(i, k)` (k < i) and a
+    /// diagonal in [1, 2).
+    fn factor(
+        n: usize,
+        keep: impl Fn(usize, usize) -> bool,
+        next: &mut impl FnMut() -> f64,
+    ) -> Mat {
         let mut l = Mat::zeros(n, n);
         for i in 0..n {
             for k in 0..i {
-                if i / 5 == k / 5 {
+                if keep(i, k) {
                     l[(i, k)] = next();
                 }
             }
             l[(i, i)] = 1.0 + next().abs();
         }
+        l
+    }
+
+    #[test]
+    fn skipping_zero_blocks_gives_the_plain_solve() {
+        let mut next = super::super::test_numbers(0x51_7cc1_b727_220a);
+        let n = 15;
+        // Block diagonal over three axes, as the planner's H factor is.
+        let l = factor(n, |i, k| i / 5 == k / 5, &mut next);
         let mut start = Vec::new();
         row_starts(&l, &mut start);
         for r in 0..40 {
@@ -323,16 +334,8 @@ mod tests {
     fn rows_four_at_a_time_give_the_bits_of_one_at_a_time() {
         let mut next = super::super::test_numbers(0x2545_f491_4f6c_dd1d);
         let n = 15;
-        let mut l = Mat::zeros(n, n);
-        for i in 0..n {
-            for k in 0..i {
-                // Zero blocks, as H's factor has over the axes.
-                if (i / 5 == k / 5) || i % 3 == 0 {
-                    l[(i, k)] = next();
-                }
-            }
-            l[(i, i)] = 1.0 + next().abs();
-        }
+        // Zero blocks, as H's factor has over the axes.
+        let l = factor(n, |i, k| (i / 5 == k / 5) || i % 3 == 0, &mut next);
         let mut start = Vec::new();
         row_starts(&l, &mut start);
         // 23 rows: runs that start at column 0 and rows with leading zeros mixed in.
