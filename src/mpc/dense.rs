@@ -197,6 +197,17 @@ impl std::ops::IndexMut<(usize, usize)> for Mat {
     }
 }
 
+/// Tests only: whether `a` and `b` hold the same bits, except that a zero may have either
+/// sign (skipping products with zero can turn −0 into +0, and nothing else).
+#[cfg(test)]
+pub(crate) fn same_bits_but_zero_signs(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len()
+        && a.iter().zip(b).all(|(x, y)| match *y == 0.0 {
+            true => *x == 0.0,
+            false => x.to_bits() == y.to_bits(),
+        })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -249,15 +260,10 @@ mod tests {
             }
             let fast = a.cholesky().unwrap();
             let plain = plain_cholesky(&a);
-            // The same entries; zeros may differ only in sign.
-            for (f, p) in fast.data.iter().zip(&plain.data) {
-                let same = if *p == 0.0 {
-                    *f == 0.0
-                } else {
-                    f.to_bits() == p.to_bits()
-                };
-                assert!(same, "{f} vs {p} (n = {n})");
-            }
+            assert!(
+                same_bits_but_zero_signs(&fast.data, &plain.data),
+                "n = {n}: {fast:?} vs {plain:?}"
+            );
         }
     }
 

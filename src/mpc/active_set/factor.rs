@@ -273,7 +273,7 @@ pub(super) fn backward(l: &Mat, b: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::{forward, forward_rows, row_starts};
-    use crate::mpc::dense::Mat;
+    use crate::mpc::dense::{Mat, same_bits_but_zero_signs};
 
     /// A lower-triangular n×n factor with random entries where `keep(i, k)` (k < i) and a
     /// diagonal in [1, 2).
@@ -319,14 +319,10 @@ mod tests {
             }
             let mut fast = b.clone();
             forward(&l, &start, &mut fast);
-            for (f, p) in fast.iter().zip(&plain) {
-                let same = if *p == 0.0 {
-                    *f == 0.0
-                } else {
-                    f.to_bits() == p.to_bits()
-                };
-                assert!(same, "row {r}: {fast:?} vs {plain:?}");
-            }
+            assert!(
+                same_bits_but_zero_signs(&fast, &plain),
+                "row {r}: {fast:?} vs {plain:?}"
+            );
         }
     }
 
