@@ -157,8 +157,39 @@ impl ActiveSet {
 }
 
 /// Solves L z = b in place for the Gram factor (row-major, stride `cap`, size `b.len()`).
+///
+/// Rows go four at a time: their sums over the entries solved before the four are one loop
+/// (four independent chains, and one loop of a new length per four rows instead of one per
+/// row), then each finishes within the four's own triangle. Every row's sum is formed as
+/// `row[..i]·b[..i]` forms it (from −0.0, term by term in order), so the bits are those of
+/// one row at a time.
 pub(super) fn lower_solve(l: &[f64], cap: usize, b: &mut [f64]) {
-    for i in 0..b.len() {
+    let k = b.len();
+    let mut i0 = 0;
+    while i0 + 4 <= k {
+        let row = |t: usize| &l[(i0 + t) * cap..(i0 + t) * cap + i0 + t + 1];
+        let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
+        let mut s = [-0.0f64; 4];
+        for (j, &bj) in b[..i0].iter().enumerate() {
+            s[0] += r0[j] * bj;
+            s[1] += r1[j] * bj;
+            s[2] += r2[j] * bj;
+            s[3] += r3[j] * bj;
+        }
+        let z0 = (b[i0] - s[0]) / r0[i0];
+        s[1] += r1[i0] * z0;
+        s[2] += r2[i0] * z0;
+        s[3] += r3[i0] * z0;
+        let z1 = (b[i0 + 1] - s[1]) / r1[i0 + 1];
+        s[2] += r2[i0 + 1] * z1;
+        s[3] += r3[i0 + 1] * z1;
+        let z2 = (b[i0 + 2] - s[2]) / r2[i0 + 2];
+        s[3] += r3[i0 + 2] * z2;
+        let z3 = (b[i0 + 3] - s[3]) / r3[i0 + 3];
+        b[i0..i0 + 4].copy_from_slice(&[z0, z1, z2, z3]);
+        i0 += 4;
+    }
+    for i in i0..k {
         let row = &l[i * cap..i * cap + i + 1];
         let s: f64 = row[..i].iter().zip(&b[..i]).map(|(l, b)| l * b).sum();
         b[i] = (b[i] - s) / row[i];
@@ -167,8 +198,34 @@ pub(super) fn lower_solve(l: &[f64], cap: usize, b: &mut [f64]) {
 
 /// Solves Lᵀ z = b in place for the Gram factor, by rows of L (contiguous): once z_i is known
 /// it is removed from every earlier entry.
+///
+/// Rows go four at a time from the last: the four z are solved within their own triangle,
+/// then removed from the earlier entries in one loop, each entry losing the four terms in
+/// the order one row at a time removes them (the same bits; one loop exit per four rows, as
+/// in [`lower_solve`]).
 pub(super) fn upper_solve(l: &[f64], cap: usize, b: &mut [f64]) {
-    for i in (0..b.len()).rev() {
+    let mut end = b.len();
+    while end >= 4 {
+        let i0 = end - 4;
+        let row = |t: usize| &l[(i0 + t) * cap..(i0 + t) * cap + i0 + t + 1];
+        let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
+        let z3 = b[i0 + 3] / r3[i0 + 3];
+        b[i0 + 2] -= r3[i0 + 2] * z3;
+        b[i0 + 1] -= r3[i0 + 1] * z3;
+        b[i0] -= r3[i0] * z3;
+        let z2 = b[i0 + 2] / r2[i0 + 2];
+        b[i0 + 1] -= r2[i0 + 1] * z2;
+        b[i0] -= r2[i0] * z2;
+        let z1 = b[i0 + 1] / r1[i0 + 1];
+        b[i0] -= r1[i0] * z1;
+        let z0 = b[i0] / r0[i0];
+        b[i0..i0 + 4].copy_from_slice(&[z0, z1, z2, z3]);
+        for (j, bj) in b[..i0].iter_mut().enumerate() {
+            *bj = *bj - r3[j] * z3 - r2[j] * z2 - r1[j] * z1 - r0[j] * z0;
+        }
+        end = i0;
+    }
+    for i in (0..end).rev() {
         let row = &l[i * cap..i * cap + i + 1];
         let zi = b[i] / row[i];
         b[i] = zi;
@@ -272,7 +329,7 @@ pub(super) fn backward(l: &Mat, b: &mut [f64]) {
 
 #[cfg(test)]
 mod tests {
-    use super::{forward, forward_rows, row_starts};
+    use super::{forward, forward_rows, lower_solve, row_starts, upper_solve};
     use crate::mpc::dense::{Mat, same_bits_but_zero_signs};
 
     /// A lower-triangular n×n factor with random entries where `keep(i, k)` (k < i) and a
@@ -347,5 +404,41 @@ mod tests {
         forward_rows(&l, &start, &mut rows);
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&rows), bits(&one));
+    }
+
+    #[test]
+    fn gram_solves_four_rows_at_a_time_give_the_plain_bits() {
+        let mut next = super::super::test_numbers(0x9b05_688c_2b3e_6c1f);
+        let cap = 19;
+        for k in 0..=cap {
+            // The factor's rows in a buffer of stride `cap`, stale numbers past the diagonal.
+            let l: Vec<f64> = (0..cap * cap)
+                .map(|e| match (e / cap, e % cap) {
+                    (i, j) if j == i => 1.0 + next().abs(),
+                    _ => next() * 10.0,
+                })
+                .collect();
+            let b: Vec<f64> = (0..k).map(|_| next()).collect();
+            let mut plain = b.clone();
+            for i in 0..k {
+                let s: f64 = (0..i).map(|j| l[i * cap + j] * plain[j]).sum();
+                plain[i] = (plain[i] - s) / l[i * cap + i];
+            }
+            let mut fast = b.clone();
+            lower_solve(&l, cap, &mut fast);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&fast), bits(&plain), "lower, k = {k}");
+            let mut plain = b.clone();
+            for i in (0..k).rev() {
+                let zi = plain[i] / l[i * cap + i];
+                plain[i] = zi;
+                for j in 0..i {
+                    plain[j] -= l[i * cap + j] * zi;
+                }
+            }
+            let mut fast = b;
+            upper_solve(&l, cap, &mut fast);
+            assert_eq!(bits(&fast), bits(&plain), "upper, k = {k}");
+        }
     }
 }
