@@ -332,6 +332,11 @@ mod tests {
     use super::{forward, forward_rows, lower_solve, row_starts, upper_solve};
     use crate::mpc::dense::{Mat, same_bits_but_zero_signs};
 
+    /// The bit patterns of `v`, for comparisons to the bit.
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
     /// A lower-triangular n×n factor with random entries where `keep(i, k)` (k < i) and a
     /// diagonal in [1, 2).
     fn factor(
@@ -402,7 +407,6 @@ mod tests {
             forward(&l, &start, r);
         }
         forward_rows(&l, &start, &mut rows);
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&rows), bits(&one));
     }
 
@@ -426,7 +430,6 @@ mod tests {
             }
             let mut fast = b.clone();
             lower_solve(&l, cap, &mut fast);
-            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&fast), bits(&plain), "lower, k = {k}");
             let mut plain = b.clone();
             for i in (0..k).rev() {
