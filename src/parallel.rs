@@ -174,6 +174,13 @@ impl VehiclePool {
         self.workers.len() + 1
     }
 
+    /// The ranges a [`split`](Self::split) of `0..n` over every thread hands out, in order
+    /// (when the pool is free; a busy or serial pool hands out `0..n` instead).
+    pub fn parts(&self, n: usize) -> impl Iterator<Item = Range<usize>> {
+        let parts = self.threads();
+        (0..parts).map(move |k| part_range(k, parts, n))
+    }
+
     /// Calls `f` once per thread with contiguous, disjoint ranges covering `0..n`, and
     /// returns when all have finished. Parts are claimed, not assigned: the caller works
     /// too, and takes the parts of a worker that has not woken (its core busy with another
@@ -190,7 +197,7 @@ impl VehiclePool {
             drop(guard);
             return f(0..n);
         }
-        let body = |k: usize| f(k * n / parts..(k + 1) * n / parts);
+        let body = |k: usize| f(part_range(k, parts, n));
         let s = &*self.shared;
         // SAFETY: every part of the last job has finished (that call waited for `done`), so
         // no thread reads `job`; `body` outlives every use: this call waits for all parts.
@@ -221,6 +228,11 @@ impl VehiclePool {
             resume_unwind(p);
         }
     }
+}
+
+/// Part `k` of `0..n` cut into `parts` contiguous ranges.
+fn part_range(k: usize, parts: usize, n: usize) -> Range<usize> {
+    k * n / parts..(k + 1) * n / parts
 }
 
 /// A worker's loop: wait for a new epoch (spinning for [`SPIN`], yielding to other threads
