@@ -17,6 +17,13 @@
 //! largest residual above `FEAS_TOL`, the first on ties — is the one a full pass makes. A
 //! dense swap's QP has hundreds of rows, most far from binding, and its hardest QPs take
 //! 100-200 steps: pricing them all at every step was the largest part of those solves.
+//!
+//! Partial pricing on top: a full pass keeps the rows it found violated, and the pricings
+//! after it choose among those still violated (and the free slacks' own rows) the way a
+//! full pass would among them. Only when none of them is violated does the next pricing
+//! pass over every row again, and only a full pass ends a solve, so the answer is the
+//! problem's unique optimum; the path to it (which violated row enters when) differs from
+//! pricing everything every time, and so the answer's last bits.
 
 use super::dots::dots;
 use super::{ActiveSet, FEAS_TOL};
@@ -40,9 +47,15 @@ pub(super) struct Pricing {
     /// The rows due at this pricing, and their dense parts' inner products with y.
     due: Vec<usize>,
     values: Vec<f64>,
+    /// Rows the last full pass found violated and that have not entered yet, in row order:
+    /// the next pricings look at them (and at the free slacks' rows) first.
+    short: Vec<usize>,
     /// Tests only: evaluate every row, as the plain method does.
     #[cfg(test)]
     pub(super) full: bool,
+    /// Tests only: skip rows by their deadlines, but price every time (no shortlist).
+    #[cfg(test)]
+    pub(super) long: bool,
     /// Tests only: rows a full pass would have evaluated that this one skipped.
     #[cfg(test)]
     pub(super) skipped: u64,
@@ -55,6 +68,7 @@ impl Pricing {
         self.deadline.resize(rows, f64::NEG_INFINITY);
         self.moved = 0.0;
         self.prev.clear();
+        self.short.clear();
     }
 
     /// Row i cannot be chosen until [`Pricing::release`] (it is in the active set, a pinned
@@ -117,6 +131,15 @@ impl Pricing {
     fn full_pass(&self) -> bool {
         false
     }
+    /// Tests only: whether the shortlist is off (a full pass at every pricing).
+    #[cfg(test)]
+    fn no_shortlist(&self) -> bool {
+        self.full || self.long
+    }
+    #[cfg(not(test))]
+    fn no_shortlist(&self) -> bool {
+        false
+    }
     #[cfg(test)]
     fn evaluate_all(&mut self) -> bool {
         self.skipped += (!self.full) as u64;
@@ -141,6 +164,9 @@ impl ActiveSet {
     /// are listed first, their dense parts evaluated four at a time ([`dots`]), then judged
     /// in order.
     pub(super) fn most_violated(&mut self, by_class: bool) -> Option<usize> {
+        if let Some(p) = self.from_shortlist(by_class) {
+            return Some(p);
+        }
         let mut pricing = std::mem::take(&mut self.pricing);
         let norm = pricing.advance(&self.y, &self.sigma, &self.free);
         let moved = pricing.moved;
@@ -176,6 +202,7 @@ impl ActiveSet {
         dots(&self.a, &due[..dense], &self.y, &mut pricing.values);
         // The most violated row of each class: slacks' own rows, soft rows, hard rows.
         let mut best = [(FEAS_TOL, None); 3];
+        pricing.short.clear();
         for (k, &i) in due.iter().enumerate() {
             let r = match pricing.values.get(k) {
                 Some(&d) => self.residual_from(i, d),
@@ -195,20 +222,62 @@ impl ActiveSet {
             if r > best[class].0 {
                 best[class] = (r, Some(i));
             }
+            if r > FEAS_TOL && i < explicit {
+                pricing.short.push(i);
+            }
         }
         pricing.due = due;
         self.pricing = pricing;
-        if by_class {
-            best.iter().find_map(|b| b.1)
-        } else {
-            // The most violated row overall (of equals the first in row order, as the
-            // classes come hard, soft, slack rows there).
-            let top = best
-                .iter()
-                .rev()
-                .fold((FEAS_TOL, None), |a, b| if b.0 > a.0 { *b } else { a });
-            top.1
+        choose(&best, by_class)
+    }
+
+    /// The row to add among the last full pass's violated rows and the free slacks' own
+    /// rows, chosen as a full pass would choose among them; `None` (and the list is
+    /// forgotten) when none of them is violated any more.
+    fn from_shortlist(&mut self, by_class: bool) -> Option<usize> {
+        if self.pricing.short.is_empty() || self.pricing.no_shortlist() {
+            return None;
         }
+        let explicit = self.hard + self.soft;
+        let mut best = [(FEAS_TOL, None); 3];
+        let mut short = std::mem::take(&mut self.pricing.short);
+        short.retain(|&i| {
+            if self.in_active[i] {
+                return false;
+            }
+            let r = self.residual(i);
+            let class = if i >= self.hard { 1 } else { 2 };
+            if r > best[class].0 {
+                best[class] = (r, Some(i));
+            }
+            r > FEAS_TOL
+        });
+        for &j in &self.free {
+            let i = explicit + j as usize;
+            if !self.trivial[i] && !self.in_active[i] {
+                let r = self.residual(i);
+                if r > best[0].0 {
+                    best[0] = (r, Some(i));
+                }
+            }
+        }
+        self.pricing.short = short;
+        choose(&best, by_class)
+    }
+}
+
+/// The row to add from each class's most violated row (`best`: slacks' own rows, soft rows,
+/// hard rows): the first class that has one, or (not `by_class`) the most violated overall,
+/// of equals the first in row order (the classes come hard, soft, slack rows there).
+fn choose(best: &[(f64, Option<usize>); 3], by_class: bool) -> Option<usize> {
+    if by_class {
+        best.iter().find_map(|b| b.1)
+    } else {
+        let top = best
+            .iter()
+            .rev()
+            .fold((FEAS_TOL, None), |a, b| if b.0 > a.0 { *b } else { a });
+        top.1
     }
 }
 
@@ -259,7 +328,27 @@ mod tests {
 
     type Answer = Result<(Vec<u64>, u32, Vec<usize>, u64), super::super::ActiveSetFailure>;
 
-    fn solve(full: bool, h: &Mat, q: &[f64], rows: &[Row], warm: &[usize]) -> Answer {
+    /// How a test prices: every row every time, by deadlines, or by deadlines and the
+    /// shortlist (the solver's own way).
+    #[derive(Clone, Copy, PartialEq)]
+    enum Mode {
+        Full,
+        Deadlines,
+        Shortlist,
+    }
+
+    fn solve(mode: Mode, h: &Mat, q: &[f64], rows: &[Row], warm: &[usize]) -> Answer {
+        solve_with(mode, h, q, rows, warm).map(|(ans, _)| ans)
+    }
+
+    /// [`solve`], and the minimiser and slacks as numbers.
+    fn solve_with(
+        mode: Mode,
+        h: &Mat,
+        q: &[f64],
+        rows: &[Row],
+        warm: &[usize],
+    ) -> Result<((Vec<u64>, u32, Vec<usize>, u64), Vec<f64>), super::super::ActiveSetFailure> {
         let mut a = ActiveSet::default();
         a.reset(h, q).unwrap();
         for (c, d, price) in rows {
@@ -268,10 +357,15 @@ mod tests {
                 Some(p) => a.push_soft(c, *d, *p),
             }
         }
-        a.pricing.full = full;
+        a.pricing.full = mode == Mode::Full;
+        a.pricing.long = mode == Mode::Deadlines;
         let stats = a.solve(warm)?;
         let x = a.x().iter().map(|v| v.to_bits()).collect();
-        Ok((x, stats.iterations, a.active().to_vec(), a.pricing.skipped))
+        let numbers = a.x().iter().chain(a.slacks()).copied().collect();
+        Ok((
+            (x, stats.iterations, a.active().to_vec(), a.pricing.skipped),
+            numbers,
+        ))
     }
 
     #[test]
@@ -289,8 +383,8 @@ mod tests {
                 .filter(|k| (k + seed as usize).is_multiple_of(11))
                 .collect();
             for w in [&[][..], &warm[..]] {
-                let skipping = solve(false, &h, &q, &rows, w);
-                let full = solve(true, &h, &q, &rows, w);
+                let skipping = solve(Mode::Deadlines, &h, &q, &rows, w);
+                let full = solve(Mode::Full, &h, &q, &rows, w);
                 let strip = |a: Answer| a.map(|(x, it, act, _)| (x, it, act));
                 if let Ok((.., k)) = skipping {
                     skipped += k;
@@ -306,5 +400,53 @@ mod tests {
             solved > 300 && stepped > 100 && skipped > 10_000,
             "{solved} solved, {stepped} with > 3 steps, {skipped} rows skipped"
         );
+    }
+
+    #[test]
+    fn the_shortlist_reaches_the_same_minimiser() {
+        // The shortlist changes which violated row enters when, not the answer: the QP is
+        // strictly convex, so the minimiser (and the slacks) agree to rounding, and
+        // infeasible problems stay infeasible.
+        let (mut solved, mut changed) = (0, 0);
+        for seed in 0..200 {
+            let (n, hard, soft) = (
+                6 + (seed as usize % 10),
+                20 + seed as usize % 60,
+                (seed as usize * 7) % 40,
+            );
+            let (h, q, rows) = problem(seed, n, hard, soft);
+            let warm: Vec<usize> = (0..hard + soft)
+                .filter(|k| (k + seed as usize).is_multiple_of(11))
+                .collect();
+            for w in [&[][..], &warm[..]] {
+                let short = solve_with(Mode::Shortlist, &h, &q, &rows, w);
+                let long = solve_with(Mode::Deadlines, &h, &q, &rows, w);
+                match (short, long) {
+                    (Ok((s, xs)), Ok((l, xl))) => {
+                        let scale = 1.0 + xl.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                        let gap = xs
+                            .iter()
+                            .zip(&xl)
+                            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                        assert!(
+                            gap <= 1e-9 * scale,
+                            "seed {seed}: answers differ by {gap:e}"
+                        );
+                        solved += 1;
+                        changed += (s.1 != l.1 || s.0 != l.0) as u32;
+                    }
+                    (Err(a), Err(b)) => assert_eq!(a, b, "seed {seed}"),
+                    (a, b) => panic!(
+                        "seed {seed}: {:?} vs {:?}",
+                        a.map(|r| r.0.1),
+                        b.map(|r| r.0.1)
+                    ),
+                }
+            }
+        }
+        assert!(solved > 300, "{solved} solved");
+        // The shortlist is the path the solver takes: it must differ from a full pricing
+        // somewhere, or this test checks nothing.
+        assert!(changed > 20, "the shortlist changed {changed} paths only");
     }
 }
