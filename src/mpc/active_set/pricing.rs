@@ -368,20 +368,28 @@ mod tests {
         ))
     }
 
-    #[test]
-    fn skipping_rows_chooses_what_a_full_pass_chooses() {
-        // Same iterations, same active set, the same minimiser to the bit, cold and warm.
-        let (mut solved, mut stepped, mut skipped) = (0, 0, 0);
-        for seed in 0..200 {
+    /// The tests' 200 problems (seed, H, q, rows) of 6-15 variables, 20-79 hard and 0-39
+    /// soft rows, each with a warm guess of every eleventh row.
+    fn cases() -> impl Iterator<Item = (u64, Mat, Vec<f64>, Vec<Row>, Vec<usize>)> {
+        (0..200u64).map(|seed| {
             let (n, hard, soft) = (
                 6 + (seed as usize % 10),
                 20 + seed as usize % 60,
                 (seed as usize * 7) % 40,
             );
             let (h, q, rows) = problem(seed, n, hard, soft);
-            let warm: Vec<usize> = (0..hard + soft)
+            let warm = (0..hard + soft)
                 .filter(|k| (k + seed as usize).is_multiple_of(11))
                 .collect();
+            (seed, h, q, rows, warm)
+        })
+    }
+
+    #[test]
+    fn skipping_rows_chooses_what_a_full_pass_chooses() {
+        // Same iterations, same active set, the same minimiser to the bit, cold and warm.
+        let (mut solved, mut stepped, mut skipped) = (0, 0, 0);
+        for (seed, h, q, rows, warm) in cases() {
             for w in [&[][..], &warm[..]] {
                 let skipping = solve(Mode::Deadlines, &h, &q, &rows, w);
                 let full = solve(Mode::Full, &h, &q, &rows, w);
@@ -408,16 +416,7 @@ mod tests {
         // strictly convex, so the minimiser (and the slacks) agree to rounding, and
         // infeasible problems stay infeasible.
         let (mut solved, mut changed) = (0, 0);
-        for seed in 0..200 {
-            let (n, hard, soft) = (
-                6 + (seed as usize % 10),
-                20 + seed as usize % 60,
-                (seed as usize * 7) % 40,
-            );
-            let (h, q, rows) = problem(seed, n, hard, soft);
-            let warm: Vec<usize> = (0..hard + soft)
-                .filter(|k| (k + seed as usize).is_multiple_of(11))
-                .collect();
+        for (seed, h, q, rows, warm) in cases() {
             for w in [&[][..], &warm[..]] {
                 let short = solve_with(Mode::Shortlist, &h, &q, &rows, w);
                 let long = solve_with(Mode::Deadlines, &h, &q, &rows, w);
