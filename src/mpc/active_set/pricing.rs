@@ -55,7 +55,7 @@ pub(super) struct Pricing {
     pub(super) full: bool,
     /// Tests only: skip rows by their deadlines, but price every time (no shortlist).
     #[cfg(test)]
-    pub(super) long: bool,
+    pub(super) deadlines_only: bool,
     /// Tests only: rows a full pass would have evaluated that this one skipped.
     #[cfg(test)]
     pub(super) skipped: u64,
@@ -134,7 +134,7 @@ impl Pricing {
     /// Tests only: whether the shortlist is off (a full pass at every pricing).
     #[cfg(test)]
     fn no_shortlist(&self) -> bool {
-        self.full || self.long
+        self.full || self.deadlines_only
     }
     #[cfg(not(test))]
     fn no_shortlist(&self) -> bool {
@@ -358,7 +358,7 @@ mod tests {
             }
         }
         a.pricing.full = mode == Mode::Full;
-        a.pricing.long = mode == Mode::Deadlines;
+        a.pricing.deadlines_only = mode == Mode::Deadlines;
         let stats = a.solve(warm)?;
         let x = a.x().iter().map(|v| v.to_bits()).collect();
         let numbers = a.x().iter().chain(a.slacks()).copied().collect();
