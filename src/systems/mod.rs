@@ -17,8 +17,9 @@ struct Handoff<'a, 's, D: IterQueryData, F: QueryFilter> {
     items: Mutex<Option<Part<'a, 's, D, F>>>,
 }
 
-// SAFETY: a `QueryIter` is not `Send` only because its fetches hold raw pointers into the
-// world's tables. The tables stay put for the whole call (`query` is borrowed mutably, so
+// SAFETY: a `QueryIter` over component references (what the stages pass here: `&T`,
+// `&mut T`, `Option`s of them) is not `Send` only because its fetches hold raw pointers into
+// the world's tables. The tables stay put for the whole call (`query` is borrowed mutably, so
 // no entity or component changes), the pointers are valid on any thread, and the iterator
 // is used by one thread only: the one that takes it out of the mutex.
 unsafe impl<D: IterQueryData, F: QueryFilter> Send for Handoff<'_, '_, D, F> {}
