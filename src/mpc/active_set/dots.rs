@@ -46,9 +46,47 @@ pub(super) fn dots_first(a: &[f64], count: usize, y: &[f64], out: &mut Vec<f64>)
     out.extend(rows.map(|r| r.iter().zip(y).map(|(a, y)| a * y).sum::<f64>()));
 }
 
+/// ‖aᵢ‖² for the first `count` rows of the row-major `a` (stride `n`), into `out`, four rows
+/// at a time; each formed as `a.iter().map(|v| v * v).sum()` forms it.
+pub(super) fn squares_first(a: &[f64], count: usize, n: usize, out: &mut Vec<f64>) {
+    out.clear();
+    let mut rows = a[..count * n].chunks_exact(n);
+    while rows.len() >= 4 {
+        let mut next = || rows.next().expect("four left");
+        let (a0, a1, a2, a3) = (next(), next(), next(), next());
+        let mut s = [-0.0f64; 4];
+        for k in 0..n {
+            s[0] += a0[k] * a0[k];
+            s[1] += a1[k] * a1[k];
+            s[2] += a2[k] * a2[k];
+            s[3] += a3[k] * a3[k];
+        }
+        out.extend(s);
+    }
+    out.extend(rows.map(|r| r.iter().map(|v| v * v).sum::<f64>()));
+}
+
 #[cfg(test)]
 mod tests {
-    use super::{dots, dots_first};
+    use super::{dots, dots_first, squares_first};
+
+    #[test]
+    fn squares_four_rows_at_a_time_give_the_plain_bits() {
+        let mut next = super::super::test_numbers(0x2545_f491_4f6c_dd1d);
+        for n in [1, 3, 15, 16] {
+            for count in [0, 1, 3, 4, 5, 23] {
+                let a: Vec<f64> = (0..count * n).map(|_| next() * 1e3).collect();
+                let mut out = Vec::new();
+                squares_first(&a, count, n, &mut out);
+                let plain: Vec<u64> = a
+                    .chunks_exact(n)
+                    .map(|r| r.iter().map(|v| v * v).sum::<f64>().to_bits())
+                    .collect();
+                let got: Vec<u64> = out.iter().map(|v| v.to_bits()).collect();
+                assert_eq!(got, plain, "n {n}, count {count}");
+            }
+        }
+    }
 
     #[test]
     fn same_bits_as_one_row_at_a_time() {

@@ -359,6 +359,10 @@ impl ActiveSet {
             self.b.push(0.0);
         }
         let m = self.rows();
+        // The new rows' squared norms four rows at a time (each summed in order).
+        let first = self.scaled.min(explicit);
+        let mut dense2_all = std::mem::take(&mut self.tmp);
+        dots::squares_first(&self.a[first * n..], explicit - first, n, &mut dense2_all);
         self.trivial.truncate(self.scaled);
         self.scale.truncate(self.scaled);
         self.reach.truncate(self.scaled.min(self.hard + soft));
@@ -370,7 +374,7 @@ impl ActiveSet {
                 continue;
             }
             let row = &mut self.a[i * n..(i + 1) * n];
-            let dense2 = row.iter().map(|v| v * v).sum::<f64>();
+            let dense2 = dense2_all[i - first];
             let norm = (dense2 + self.coef[i] * self.coef[i]).sqrt();
             if !(norm > 1e-300) || !norm.is_finite() {
                 self.trivial.push(true);
@@ -389,6 +393,7 @@ impl ActiveSet {
             self.scale.push(s);
             self.reach.push(1.0 / (dense2.sqrt() * s + pricing::MARGIN));
         }
+        self.tmp = dense2_all;
         self.scaled = if soft == 0 { m } else { 0 };
         self.cap = n + soft;
         // Only entries written since are read: no need to clear (a swap QP's is 230² wide).

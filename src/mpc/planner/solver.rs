@@ -338,7 +338,10 @@ impl PlannerSolver {
         }
         self.warm_age = 0;
         self.warm.clear();
-        let was_tight = |r: &super::Row| self.warm_keys.binary_search(&r.key).is_ok();
+        // Most rows were not tight: the filter turns them away before a binary search.
+        let filter = KeyFilter::of(&self.warm_keys);
+        let was_tight =
+            |r: &super::Row| filter.may_hold(r.key) && self.warm_keys.binary_search(&r.key).is_ok();
         for (i, r) in hard.iter().enumerate() {
             if was_tight(r) {
                 self.warm.push(i);
@@ -544,6 +547,31 @@ impl PlannerSolver {
     }
 }
 
+/// A 256-bit filter of a key list: a key whose bit is clear is surely not in the list.
+struct KeyFilter([u64; 4]);
+
+impl KeyFilter {
+    fn of(keys: &[u64]) -> Self {
+        let mut bits = [0u64; 4];
+        for &k in keys {
+            let b = Self::bit(k);
+            bits[b >> 6] |= 1 << (b & 63);
+        }
+        Self(bits)
+    }
+
+    fn may_hold(&self, key: u64) -> bool {
+        let b = Self::bit(key);
+        (self.0[b >> 6] >> (b & 63)) & 1 == 1
+    }
+
+    /// The key's bit: the top 8 bits of a multiplicative hash (row keys pack term, subject,
+    /// step and count into fields, so nearby keys differ in few bits).
+    fn bit(key: u64) -> usize {
+        (key.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 56) as usize
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -599,6 +627,22 @@ mod tests {
     }
 
     /// Spec §3.2's unit test: unconstrained a_x sequences for both weight readings.
+    #[test]
+    fn the_key_filter_never_turns_a_listed_key_away() {
+        // Row keys as the builder makes them (fields packed), and many keys not listed.
+        let keys: Vec<u64> = (0..60u64)
+            .map(|k| (k % 7) << 48 | (k / 7) << 16 | k)
+            .collect();
+        let filter = KeyFilter::of(&keys);
+        assert!(keys.iter().all(|&k| filter.may_hold(k)));
+        let turned_away = (0..10_000u64)
+            .map(|k| k.wrapping_mul(0x1234_5678_9abc_def1) | 1 << 63)
+            .filter(|&k| !filter.may_hold(k))
+            .count();
+        // With 60 keys in 256 bits, most unlisted keys are turned away (the filter's point).
+        assert!(turned_away > 6_000, "{turned_away} of 10 000 turned away");
+    }
+
     #[test]
     fn reproduces_unconstrained_acceleration_sequences() {
         let (out, ax) = leader_solve(&PlannerParams::default(), false);
