@@ -626,7 +626,6 @@ mod tests {
         (out, s.solution()[..5].to_vec())
     }
 
-    /// Spec §3.2's unit test: unconstrained a_x sequences for both weight readings.
     #[test]
     fn the_key_filter_never_turns_a_listed_key_away() {
         // Row keys as the builder makes them (fields packed), and many keys not listed.
@@ -643,6 +642,7 @@ mod tests {
         assert!(turned_away > 6_000, "{turned_away} of 10 000 turned away");
     }
 
+    /// Spec §3.2's unit test: unconstrained a_x sequences for both weight readings.
     #[test]
     fn reproduces_unconstrained_acceleration_sequences() {
         let (out, ax) = leader_solve(&PlannerParams::default(), false);
