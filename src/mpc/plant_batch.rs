@@ -46,6 +46,40 @@ pub struct PlantInput {
 }
 
 impl PlantInput {
+    /// An input of zeros (a slot to [`PlantInput::set`]).
+    pub const ZERO: Self = Self {
+        state: [0.0; 12],
+        held: Held {
+            u: [0.0; 5],
+            dist: [0.0; 6],
+            c: [0.0; 9],
+        },
+    };
+
+    /// [`PlantInput::new`] written in place (a batch's slot), without building the 256-byte
+    /// value elsewhere first and copying it.
+    pub fn set(
+        &mut self,
+        state: &QuadState,
+        actuation: &Actuation,
+        dist_lin: DVec3,
+        dist_ang: DVec3,
+        coeffs: &PlantCoeffs,
+    ) {
+        let s = state;
+        for (j, v) in [s.position, s.velocity, s.attitude, s.rates]
+            .iter()
+            .enumerate()
+        {
+            self.state[3 * j..3 * j + 3].copy_from_slice(&v.to_array());
+        }
+        let u = actuation;
+        let (l, a) = (dist_lin, dist_ang);
+        self.held.u = [u.u1_n, u.u2_n, u.u3_n, u.u4_nm, u.omega_r_radps];
+        self.held.dist = [l.x, l.y, l.z, a.x, a.y, a.z];
+        self.held.c = coeffs.0;
+    }
+
     /// The step of a vehicle in `state` under `actuation`, with translational and rotational
     /// disturbances [m/s², rad/s²], for an airframe with constants `coeffs`.
     pub fn new(
@@ -55,24 +89,9 @@ impl PlantInput {
         dist_ang: DVec3,
         coeffs: &PlantCoeffs,
     ) -> Self {
-        let s = state;
-        let mut flat = [0.0; 12];
-        for (j, v) in [s.position, s.velocity, s.attitude, s.rates]
-            .iter()
-            .enumerate()
-        {
-            flat[3 * j..3 * j + 3].copy_from_slice(&v.to_array());
-        }
-        let u = actuation;
-        let (l, a) = (dist_lin, dist_ang);
-        Self {
-            state: flat,
-            held: Held {
-                u: [u.u1_n, u.u2_n, u.u3_n, u.u4_nm, u.omega_r_radps],
-                dist: [l.x, l.y, l.z, a.x, a.y, a.z],
-                c: coeffs.0,
-            },
-        }
+        let mut v = Self::ZERO;
+        v.set(state, actuation, dist_lin, dist_ang, coeffs);
+        v
     }
 }
 
@@ -181,10 +200,10 @@ mod batched {
         }
     }
 
-    /// Four vehicles (a short batch repeats its last vehicle in the spare lanes; those
-    /// results are dropped).
+    /// Four vehicles into `out` (a short batch repeats its last vehicle in the spare lanes;
+    /// those results are not written).
     #[inline(always)]
-    fn four(chunk: &[PlantInput], h: f64, out: &mut Vec<QuadState>) {
+    fn four(chunk: &[PlantInput], h: f64, out: &mut [QuadState]) {
         let zero = F64x4::splat(0.0);
         let (mut u, mut dist, mut c) = ([[0.0; 5]; LANES], [[0.0; 6]; LANES], [[0.0; 9]; LANES]);
         let mut rows = [[0.0; 12]; LANES];
@@ -210,8 +229,8 @@ mod batched {
                 rows[k][c] = lane[k];
             }
         }
-        for row in &rows[..chunk.len()] {
-            out.push(to_state(row));
+        for (o, row) in out.iter_mut().zip(&rows[..chunk.len()]) {
+            *o = to_state(row);
         }
     }
 
@@ -219,8 +238,31 @@ mod batched {
     #[target_feature(enable = "avx2")]
     pub fn steps(inputs: &[PlantInput], h: f64, out: &mut Vec<QuadState>) {
         for chunk in inputs.chunks(LANES) {
-            four(chunk, h, out);
+            let mut next = [QuadState::default(); LANES];
+            four(chunk, h, &mut next);
+            out.extend_from_slice(&next[..chunk.len()]);
         }
+    }
+
+    /// One batch of at most four.
+    #[target_feature(enable = "avx2")]
+    pub fn step_four(chunk: &[PlantInput], h: f64, out: &mut [QuadState; LANES]) {
+        four(chunk, h, out);
+    }
+}
+
+/// One RK4 step of length `h` for the (one to [`LANES`]) vehicles of `chunk`, into the first
+/// `chunk.len()` entries of `out`: as one batch on CPUs with AVX2, else one at a time. Bit
+/// for bit [`rk4_one`] for each, and what [`rk4_step_batch`] gives for them.
+pub fn rk4_step_four(chunk: &[PlantInput], h: f64, out: &mut [QuadState; LANES]) {
+    debug_assert!((1..=LANES).contains(&chunk.len()));
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above).
+        return unsafe { batched::step_four(chunk, h, out) };
+    }
+    for (o, v) in out.iter_mut().zip(chunk) {
+        *o = rk4_one(v, h);
     }
 }
 
@@ -310,6 +352,31 @@ mod tests {
                 let want = rk4_step(f, s, u, *dl, *da, 0.002);
                 assert_eq!(bits(got), bits(&want), "n {n}, vehicle {k}");
                 assert_eq!(bits(&rk4_one(&v[k], 0.002)), bits(&want));
+            }
+        }
+    }
+
+    #[test]
+    fn batches_of_one_to_four_equal_single_steps_bit_for_bit() {
+        let r = raw(7);
+        let v = inputs(&r);
+        for len in 1..=LANES {
+            for first in [0, 3] {
+                let chunk = &v[first..first + len];
+                // Stale entries beyond `len` must stay untouched.
+                let mut out = [QuadState::default(); LANES];
+                rk4_step_four(chunk, 0.002, &mut out);
+                for k in 0..LANES {
+                    let want = match k < len {
+                        true => rk4_one(&chunk[k], 0.002),
+                        false => QuadState::default(),
+                    };
+                    assert_eq!(
+                        bits(&out[k]),
+                        bits(&want),
+                        "len {len}, first {first}, lane {k}"
+                    );
+                }
             }
         }
     }

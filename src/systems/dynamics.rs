@@ -5,7 +5,7 @@ use bevy_ecs::prelude::*;
 use crate::components::{
     Disturbance, QuadParams, RigidBody, RotorCommand, RotorLimits, RotorSpeeds,
 };
-use crate::mpc::plant_batch::{PlantCoeffs, PlantInput, rk4_step_batch};
+use crate::mpc::plant_batch::{LANES, PlantCoeffs, PlantInput, rk4_step_four};
 use crate::mpc::quadrotor::{QuadState, actuation_from_rotor_speeds, rotor_speeds_from_commands};
 use crate::resources::{Parallelism, SimClock};
 
@@ -33,13 +33,6 @@ pub fn map_rotor_commands(
     });
 }
 
-/// Per-thread buffers of the batched plant step.
-#[derive(Default)]
-pub struct PlantScratch {
-    inputs: Vec<PlantInput>,
-    states: Vec<QuadState>,
-}
-
 type PlantQuery<'w, 's> = Query<
     'w,
     's,
@@ -51,52 +44,25 @@ type PlantQuery<'w, 's> = Query<
     ),
 >;
 
-thread_local! {
-    /// Each pool thread's buffers for its part of the vehicles.
-    static PART_SCRATCH: std::cell::RefCell<PlantScratch> = Default::default();
-}
-
 /// One RK4 step of the nonlinear plant per vehicle, inputs held over the step, batched over
-/// [`crate::mpc::plant_batch::LANES`] vehicles at a time: on one thread, or (large swarms)
-/// each thread of the vehicle pool on its own part; both give the same bits.
+/// [`LANES`] vehicles at a time: on one thread, or (large swarms) each thread of the vehicle
+/// pool on its own part; both give the same bits.
 pub fn integrate_rigid_bodies(
     clock: Res<SimClock>,
     par: Res<Parallelism>,
     mut vehicles: PlantQuery,
-    mut scratch: Local<PlantScratch>,
 ) {
     let h = clock.dt_s;
     if vehicles.iter().len() >= par.cheap_min {
-        super::for_each_part(&mut vehicles, |items| {
-            PART_SCRATCH.with_borrow_mut(|s| step_part(items, h, s));
-        });
-        return;
-    }
-    let PlantScratch { inputs, states } = &mut *scratch;
-    inputs.clear();
-    inputs.extend(
-        vehicles
-            .iter()
-            .map(|(p, speeds, dist, body)| plant_input(p, speeds, dist, body)),
-    );
-    rk4_step_batch(inputs, h, states);
-    // Same query, same order: nothing was spawned or removed in between.
-    for ((_, _, _, mut body), next) in vehicles.iter_mut().zip(states.iter()) {
-        body.0 = *next;
+        super::for_each_part(&mut vehicles, |items| step_part(items, h));
+    } else {
+        step_part(vehicles.iter_mut(), h);
     }
 }
 
-fn plant_input(
-    p: &QuadParams,
-    speeds: &RotorSpeeds,
-    dist: &Disturbance,
-    body: &RigidBody,
-) -> PlantInput {
-    let (u, c) = (&speeds.actuation, &PlantCoeffs::of(&p.0));
-    PlantInput::new(&body.0, u, dist.linear_mps2, dist.angular_radps2, c)
-}
-
-/// One thread's part of the plant step: gather, step, write back.
+/// One thread's part of the plant step, four vehicles at a time: each batch's inputs are
+/// written straight into its slots, stepped, and the states written back to the bodies (no
+/// buffer of the part's inputs, which cost a copy of 256 bytes a vehicle per step).
 fn step_part<'a>(
     items: impl Iterator<
         Item = (
@@ -107,18 +73,39 @@ fn step_part<'a>(
         ),
     >,
     h: f64,
-    s: &mut PlantScratch,
 ) {
-    let PlantScratch { inputs, states } = s;
-    inputs.clear();
-    let mut bodies = Vec::with_capacity(items.size_hint().0);
-    inputs.extend(items.map(|(p, speeds, dist, body)| {
-        let input = plant_input(p, speeds, dist, &body);
-        bodies.push(body);
-        input
-    }));
-    rk4_step_batch(inputs, h, states);
-    for (mut body, next) in bodies.into_iter().zip(states.iter()) {
-        body.0 = *next;
+    let mut inputs = [PlantInput::ZERO; LANES];
+    let mut bodies: [Option<Mut<'a, RigidBody>>; LANES] = std::array::from_fn(|_| None);
+    let mut len = 0;
+    for (p, speeds, dist, body) in items {
+        let (c, d) = (PlantCoeffs::of(&p.0), dist);
+        inputs[len].set(
+            &body.0,
+            &speeds.actuation,
+            d.linear_mps2,
+            d.angular_radps2,
+            &c,
+        );
+        bodies[len] = Some(body);
+        len += 1;
+        if len == LANES {
+            step_batch(&inputs, &mut bodies, h);
+            len = 0;
+        }
+    }
+    step_batch(&inputs[..len], &mut bodies[..len], h);
+}
+
+/// Steps the vehicles of one batch (none: nothing) and writes their states back.
+fn step_batch(inputs: &[PlantInput], bodies: &mut [Option<Mut<'_, RigidBody>>], h: f64) {
+    if inputs.is_empty() {
+        return;
+    }
+    let mut next = [QuadState::default(); LANES];
+    rk4_step_four(inputs, h, &mut next);
+    for (body, state) in bodies.iter_mut().zip(&next) {
+        if let Some(mut b) = body.take() {
+            b.0 = *state;
+        }
     }
 }
