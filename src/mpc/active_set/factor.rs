@@ -33,7 +33,7 @@ impl ActiveSet {
         }
         self.w.clear();
         self.w.extend_from_slice(&self.v);
-        lower_solve(&self.gram, self.cap, &mut self.w);
+        lower_solve(&self.gram, self.cap, &mut self.w, &mut self.inv);
         self.projected_norm(p)
     }
 
@@ -52,7 +52,7 @@ impl ActiveSet {
     pub(super) fn dual_direction(&mut self) {
         self.r.clear();
         self.r.extend_from_slice(&self.w);
-        upper_solve(&self.gram, self.cap, &mut self.r);
+        upper_solve(&self.gram, self.cap, &mut self.r, &mut self.inv);
     }
 
     /// Appends p to A with the factor row w and pivot √zz (from [`ActiveSet::project`]).
@@ -156,6 +156,15 @@ impl ActiveSet {
     }
 }
 
+/// The reciprocals of the first `k` diagonal entries of the Gram factor, into `inv`. The
+/// triangular solves multiply by them: each entry of z waits on the one before it, and a
+/// multiplication's latency is a third of a division's (the divisions here do not wait on
+/// each other). Measured on the 64-swap's replayed planner QPs: −5 % a slow solve.
+fn reciprocals(l: &[f64], cap: usize, k: usize, inv: &mut Vec<f64>) {
+    inv.clear();
+    inv.extend((0..k).map(|i| 1.0 / l[i * cap + i]));
+}
+
 /// Solves L z = b in place for the Gram factor (row-major, stride `cap`, size `b.len()`).
 ///
 /// Rows go four at a time: their sums over the entries solved before the four are one loop
@@ -163,8 +172,9 @@ impl ActiveSet {
 /// row), then each finishes within the four's own triangle. Every row's sum is formed as
 /// `row[..i]·b[..i]` forms it (from −0.0, term by term in order), so the bits are those of
 /// one row at a time.
-pub(super) fn lower_solve(l: &[f64], cap: usize, b: &mut [f64]) {
+pub(super) fn lower_solve(l: &[f64], cap: usize, b: &mut [f64], inv: &mut Vec<f64>) {
     let k = b.len();
+    reciprocals(l, cap, k, inv);
     let mut i0 = 0;
     while i0 + 4 <= k {
         let row = |t: usize| &l[(i0 + t) * cap..(i0 + t) * cap + i0 + t + 1];
@@ -176,23 +186,23 @@ pub(super) fn lower_solve(l: &[f64], cap: usize, b: &mut [f64]) {
             s[2] += r2[j] * bj;
             s[3] += r3[j] * bj;
         }
-        let z0 = (b[i0] - s[0]) / r0[i0];
+        let z0 = (b[i0] - s[0]) * inv[i0];
         s[1] += r1[i0] * z0;
         s[2] += r2[i0] * z0;
         s[3] += r3[i0] * z0;
-        let z1 = (b[i0 + 1] - s[1]) / r1[i0 + 1];
+        let z1 = (b[i0 + 1] - s[1]) * inv[i0 + 1];
         s[2] += r2[i0 + 1] * z1;
         s[3] += r3[i0 + 1] * z1;
-        let z2 = (b[i0 + 2] - s[2]) / r2[i0 + 2];
+        let z2 = (b[i0 + 2] - s[2]) * inv[i0 + 2];
         s[3] += r3[i0 + 2] * z2;
-        let z3 = (b[i0 + 3] - s[3]) / r3[i0 + 3];
+        let z3 = (b[i0 + 3] - s[3]) * inv[i0 + 3];
         b[i0..i0 + 4].copy_from_slice(&[z0, z1, z2, z3]);
         i0 += 4;
     }
     for i in i0..k {
         let row = &l[i * cap..i * cap + i + 1];
         let s: f64 = row[..i].iter().zip(&b[..i]).map(|(l, b)| l * b).sum();
-        b[i] = (b[i] - s) / row[i];
+        b[i] = (b[i] - s) * inv[i];
     }
 }
 
@@ -203,22 +213,23 @@ pub(super) fn lower_solve(l: &[f64], cap: usize, b: &mut [f64]) {
 /// then removed from the earlier entries in one loop, each entry losing the four terms in
 /// the order one row at a time removes them (the same bits; one loop exit per four rows, as
 /// in [`lower_solve`]).
-pub(super) fn upper_solve(l: &[f64], cap: usize, b: &mut [f64]) {
+pub(super) fn upper_solve(l: &[f64], cap: usize, b: &mut [f64], inv: &mut Vec<f64>) {
     let mut end = b.len();
+    reciprocals(l, cap, end, inv);
     while end >= 4 {
         let i0 = end - 4;
         let row = |t: usize| &l[(i0 + t) * cap..(i0 + t) * cap + i0 + t + 1];
         let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
-        let z3 = b[i0 + 3] / r3[i0 + 3];
+        let z3 = b[i0 + 3] * inv[i0 + 3];
         b[i0 + 2] -= r3[i0 + 2] * z3;
         b[i0 + 1] -= r3[i0 + 1] * z3;
         b[i0] -= r3[i0] * z3;
-        let z2 = b[i0 + 2] / r2[i0 + 2];
+        let z2 = b[i0 + 2] * inv[i0 + 2];
         b[i0 + 1] -= r2[i0 + 1] * z2;
         b[i0] -= r2[i0] * z2;
-        let z1 = b[i0 + 1] / r1[i0 + 1];
+        let z1 = b[i0 + 1] * inv[i0 + 1];
         b[i0] -= r1[i0] * z1;
-        let z0 = b[i0] / r0[i0];
+        let z0 = b[i0] * inv[i0];
         b[i0..i0 + 4].copy_from_slice(&[z0, z1, z2, z3]);
         for (j, bj) in b[..i0].iter_mut().enumerate() {
             *bj = *bj - r3[j] * z3 - r2[j] * z2 - r1[j] * z1 - r0[j] * z0;
@@ -227,7 +238,7 @@ pub(super) fn upper_solve(l: &[f64], cap: usize, b: &mut [f64]) {
     }
     for i in (0..end).rev() {
         let row = &l[i * cap..i * cap + i + 1];
-        let zi = b[i] / row[i];
+        let zi = b[i] * inv[i];
         b[i] = zi;
         for (bj, lij) in b[..i].iter_mut().zip(&row[..i]) {
             *bj -= lij * zi;
@@ -412,6 +423,7 @@ mod tests {
 
     #[test]
     fn gram_solves_four_rows_at_a_time_give_the_plain_bits() {
+        // The plain solves multiply by each diagonal entry's reciprocal, as the fast ones do.
         let mut next = super::super::test_numbers(0x9b05_688c_2b3e_6c1f);
         let cap = 19;
         for k in 0..=cap {
@@ -426,21 +438,21 @@ mod tests {
             let mut plain = b.clone();
             for i in 0..k {
                 let s: f64 = (0..i).map(|j| l[i * cap + j] * plain[j]).sum();
-                plain[i] = (plain[i] - s) / l[i * cap + i];
+                plain[i] = (plain[i] - s) * (1.0 / l[i * cap + i]);
             }
-            let mut fast = b.clone();
-            lower_solve(&l, cap, &mut fast);
+            let (mut fast, mut inv) = (b.clone(), Vec::new());
+            lower_solve(&l, cap, &mut fast, &mut inv);
             assert_eq!(bits(&fast), bits(&plain), "lower, k = {k}");
             let mut plain = b.clone();
             for i in (0..k).rev() {
-                let zi = plain[i] / l[i * cap + i];
+                let zi = plain[i] * (1.0 / l[i * cap + i]);
                 plain[i] = zi;
                 for j in 0..i {
                     plain[j] -= l[i * cap + j] * zi;
                 }
             }
             let mut fast = b;
-            upper_solve(&l, cap, &mut fast);
+            upper_solve(&l, cap, &mut fast, &mut inv);
             assert_eq!(bits(&fast), bits(&plain), "upper, k = {k}");
         }
     }

@@ -23,7 +23,7 @@ impl ActiveSet {
             if self.w.iter().all(|r| r.abs() <= 1e-15) {
                 break;
             }
-            lower_solve(&self.gram, self.cap, &mut self.w);
+            lower_solve(&self.gram, self.cap, &mut self.w, &mut self.inv);
             self.dual_direction();
             for (u, d) in self.u.iter_mut().zip(&self.r) {
                 *u += d;

@@ -142,6 +142,8 @@ pub struct ActiveSet {
     w: Vec<f64>,
     r: Vec<f64>,
     tmp: Vec<f64>,
+    /// The Gram factor's diagonal reciprocals, for the triangular solves.
+    inv: Vec<f64>,
     grad: Vec<f64>,
     /// The explicit rows' left sides cᵢᵀx at the answer (the KKT check).
     lhs: Vec<f64>,

@@ -136,7 +136,7 @@ impl ActiveSet {
             }
             self.w.clear();
             self.w.extend_from_slice(&self.tmp);
-            lower_solve(&self.gram, self.cap, &mut self.w);
+            lower_solve(&self.gram, self.cap, &mut self.w, &mut self.inv);
             self.dual_direction();
             if !self.r.iter().all(|v| v.is_finite()) {
                 while !self.active.is_empty() {
