@@ -358,8 +358,11 @@ fn separating_rows(
     let mut closing = false;
     let mut last_normal = DVec3::ZERO;
     for (s, lin) in ctx.linearization.iter().enumerate() {
-        closing |= (*lin - plan[s]).length() < 2.0 * v.danger_m;
-        let n = unit_or(*lin - plan[s], DVec3::X);
+        // One length for both uses (what `length()` twice and `unit_or` gave, to the bit).
+        let away = *lin - plan[s];
+        let len = away.length();
+        closing |= len < 2.0 * v.danger_m;
+        let n = if len < 1e-6 { DVec3::X } else { away / len };
         let m = if v.tie_break_rad == 0.0 {
             n
         } else {
