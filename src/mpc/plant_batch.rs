@@ -234,16 +234,6 @@ mod batched {
         }
     }
 
-    /// Every batch of four (the last one possibly short).
-    #[target_feature(enable = "avx2")]
-    pub fn steps(inputs: &[PlantInput], h: f64, out: &mut Vec<QuadState>) {
-        for chunk in inputs.chunks(LANES) {
-            let mut next = [QuadState::default(); LANES];
-            four(chunk, h, &mut next);
-            out.extend_from_slice(&next[..chunk.len()]);
-        }
-    }
-
     /// One batch of at most four.
     #[target_feature(enable = "avx2")]
     pub fn step_four(chunk: &[PlantInput], h: f64, out: &mut [QuadState; LANES]) {
@@ -253,7 +243,7 @@ mod batched {
 
 /// One RK4 step of length `h` for the (one to [`LANES`]) vehicles of `chunk`, into the first
 /// `chunk.len()` entries of `out`: as one batch on CPUs with AVX2, else one at a time. Bit
-/// for bit [`rk4_one`] for each, and what [`rk4_step_batch`] gives for them.
+/// for bit [`rk4_one`] for each.
 pub fn rk4_step_four(chunk: &[PlantInput], h: f64, out: &mut [QuadState; LANES]) {
     debug_assert!((1..=LANES).contains(&chunk.len()));
     #[cfg(target_arch = "x86_64")]
@@ -266,16 +256,15 @@ pub fn rk4_step_four(chunk: &[PlantInput], h: f64, out: &mut [QuadState; LANES])
     }
 }
 
-/// One RK4 step of length `h` for every vehicle of `inputs`, into `out` (same order): four
-/// at a time on CPUs with AVX2, else one at a time. Bit for bit [`rk4_one`] for each.
+/// One RK4 step of length `h` for every vehicle of `inputs`, into `out` (same order), in
+/// batches of [`LANES`] ([`rk4_step_four`]). Bit for bit [`rk4_one`] for each.
 pub fn rk4_step_batch(inputs: &[PlantInput], h: f64, out: &mut Vec<QuadState>) {
     out.clear();
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2 (checked just above).
-        return unsafe { batched::steps(inputs, h, out) };
+    let mut next = [QuadState::default(); LANES];
+    for chunk in inputs.chunks(LANES) {
+        rk4_step_four(chunk, h, &mut next);
+        out.extend_from_slice(&next[..chunk.len()]);
     }
-    out.extend(inputs.iter().map(|v| rk4_one(v, h)));
 }
 
 #[cfg(test)]
