@@ -78,14 +78,9 @@ fn step_part<'a>(
     let mut bodies: [Option<Mut<'a, RigidBody>>; LANES] = std::array::from_fn(|_| None);
     let mut len = 0;
     for (p, speeds, dist, body) in items {
-        let (c, d) = (PlantCoeffs::of(&p.0), dist);
-        inputs[len].set(
-            &body.0,
-            &speeds.actuation,
-            d.linear_mps2,
-            d.angular_radps2,
-            &c,
-        );
+        let c = PlantCoeffs::of(&p.0);
+        let (lin, ang) = (dist.linear_mps2, dist.angular_radps2);
+        inputs[len].set(&body.0, &speeds.actuation, lin, ang, &c);
         bodies[len] = Some(body);
         len += 1;
         if len == LANES {

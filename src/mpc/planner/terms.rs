@@ -179,8 +179,13 @@ impl PlannerTerm for AccelerationEffort {
 }
 
 fn unit_or(v: DVec3, fallback: DVec3) -> DVec3 {
+    length_and_unit_or(v, fallback).1
+}
+
+/// `v`'s length and its direction (`fallback` when `v` is shorter than 1e-6).
+fn length_and_unit_or(v: DVec3, fallback: DVec3) -> (f64, DVec3) {
     let len = v.length();
-    if len < 1e-6 { fallback } else { v / len }
+    (len, if len < 1e-6 { fallback } else { v / len })
 }
 
 /// Rotates a unit normal by `angle` towards a fixed tangent (ẑ × n, or x̂ × n when n is
@@ -358,11 +363,9 @@ fn separating_rows(
     let mut closing = false;
     let mut last_normal = DVec3::ZERO;
     for (s, lin) in ctx.linearization.iter().enumerate() {
-        // One length for both uses (what `length()` twice and `unit_or` gave, to the bit).
-        let away = *lin - plan[s];
-        let len = away.length();
+        // One length for the closing test and the normal.
+        let (len, n) = length_and_unit_or(*lin - plan[s], DVec3::X);
         closing |= len < 2.0 * v.danger_m;
-        let n = if len < 1e-6 { DVec3::X } else { away / len };
         let m = if v.tie_break_rad == 0.0 {
             n
         } else {
