@@ -251,7 +251,8 @@ impl Simulation {
     }
 
     /// Records to an already created rerun stream (a file, a viewer, or `memory()` in tests):
-    /// logs the static scene and the default blueprint now, samples every `rate.every` ticks.
+    /// its logger thread logs the static scene and the default blueprint first; samples every
+    /// `rate.every` ticks.
     #[cfg(feature = "rerun")]
     pub fn add_rerun(
         &mut self,

@@ -14,6 +14,24 @@ fn short_paper(duration_s: f64) -> ValidScenario {
         .unwrap()
 }
 
+/// `file` in a folder of this test process's own (made here).
+fn temp_path(tag: &str, file: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("quadswarm-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(file)
+}
+
+/// Runs the first `duration_s` of the constraint scenario recorded with `options`, and
+/// finishes the recordings without an error.
+fn record_short_paper(duration_s: f64, options: &RecordOptions) {
+    let v = short_paper(duration_s);
+    let mut sim = Simulation::new(&v, &SimOptions::default()).expect("simulation builds");
+    sim.record(options).expect("recordings open");
+    sim.run(None, |_, _| {});
+    let (_, errors) = sim.finish();
+    assert!(errors.is_empty(), "{errors:?}");
+}
+
 /// Every message decoded with its channel's protobuf schema (stored in the file): log times
 /// per topic, schema names, and the decoded `/summary`.
 fn read_mcap(
@@ -157,21 +175,46 @@ fn rerun_swarm_is_batched_and_aggregated() {
 
 #[test]
 fn rrd_file_decodes_with_rerun() {
-    let dir = std::env::temp_dir().join(format!("quadswarm-rrd-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("paper.rrd");
-    let v = short_paper(4.0);
-    let mut sim = Simulation::new(&v, &SimOptions::default()).expect("simulation builds");
-    sim.record(&RecordOptions {
+    let path = temp_path("rrd", "paper.rrd");
+    let options = RecordOptions {
         rrd: Some(path.clone()),
         hz: 50.0,
         ..Default::default()
-    })
-    .expect("rrd opens");
-    sim.run(None, |_, _| {});
-    let (_, errors) = sim.finish();
-    assert!(errors.is_empty(), "{errors:?}");
+    };
+    record_short_paper(4.0, &options);
     expect_rerun_content(&common::decode_rrd(&path), 200);
+}
+
+/// The file is opened before the run and emptied on the writer thread: a recording over a
+/// longer, earlier one holds this run only (no tail of the old file after it).
+#[test]
+fn mcap_over_an_earlier_longer_recording_holds_only_the_new_run() {
+    let path = temp_path("over", "over.mcap");
+    let options = RecordOptions {
+        mcap: Some(path.clone()),
+        hz: 50.0,
+        ..Default::default()
+    };
+    let record = |duration_s: f64| {
+        record_short_paper(duration_s, &options);
+        std::fs::read(&path).unwrap()
+    };
+    let long = record(6.0);
+    let short = record(1.0);
+    assert!(
+        short.len() < long.len() / 2,
+        "{} vs {}",
+        short.len(),
+        long.len()
+    );
+    assert!(
+        mcap::Summary::read(&short)
+            .expect("summary reads")
+            .is_some()
+    );
+    let (times, _, _) = read_mcap(&short);
+    assert_eq!(times["/vehicles/0/state"].len(), 50, "1 s at 50 Hz");
+    assert_eq!(times["/summary"].len(), 1);
 }
 
 #[test]

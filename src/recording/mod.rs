@@ -24,7 +24,7 @@ pub use figures_sink::FigureSink;
 pub use open::rerun_on;
 pub use open::{Opened, open_sinks};
 #[cfg(feature = "rerun")]
-pub use rerun_sink::{RerunSink, log_static_scene, send_blueprint};
+pub use rerun_sink::{RerunSink, StaticScene, log_static_scene, send_blueprint};
 pub use sink::Sink;
 
 use std::path::PathBuf;

@@ -70,16 +70,14 @@ fn rerun(opts: &RecordOptions, scenario: &ValidScenario) -> Result<Option<Opened
     }
 }
 
-/// A rerun sink on an opened stream: logs the default blueprint and the static scene
-/// (obstacles, danger shells if asked, the formations' reference paths) first.
+/// A rerun sink on an opened stream; its logger thread logs the default blueprint and the
+/// static scene (obstacles, danger shells if asked, the formations' reference paths) first.
 #[cfg(feature = "rerun")]
 pub fn rerun_on(
     stream: rerun::RecordingStream,
     scenario: &ValidScenario,
     danger_shells: bool,
 ) -> Result<super::RerunSink, RecordError> {
-    super::send_blueprint(&stream);
-    let obstacles = crate::resources::ObstacleList(scenario.obstacles.clone());
     let paths: Vec<Vec<glam::DVec3>> = scenario
         .formations
         .iter()
@@ -91,9 +89,12 @@ pub fn rerun_on(
                 .collect()
         })
         .collect();
-    let danger = danger_shells.then_some(scenario.planner.obstacle.danger_m);
-    super::log_static_scene(&stream, &obstacles, danger, &paths);
-    super::RerunSink::new(stream, &obstacles)
+    let scene = super::StaticScene {
+        obstacles: crate::resources::ObstacleList(scenario.obstacles.clone()),
+        danger_m: danger_shells.then_some(scenario.planner.obstacle.danger_m),
+        paths,
+    };
+    super::RerunSink::new(stream, scene)
 }
 
 /// The MCAP file and/or the live view, through the Foxglove SDK.

@@ -12,6 +12,7 @@ use rerun::RecordingStream;
 
 use super::batch::{Feed, Job};
 use super::rerun_columns::{Columns, FLUSH_ROWS, FLUSH_SAMPLES, FLUSH_WALL_S};
+use super::rerun_sink::{StaticScene, log_static_scene, send_blueprint};
 use crate::mpc::planner::SphereObstacle;
 use crate::recording::sample::{Sample, VehicleSnapshot};
 
@@ -75,11 +76,12 @@ pub struct RerunThread {
 }
 
 impl RerunThread {
-    /// Starts the logger thread over `rec`; `obstacles` give the clearances.
-    pub fn start(rec: RecordingStream, obstacles: Vec<SphereObstacle>) -> std::io::Result<Self> {
+    /// Starts the logger thread over `rec`, which logs the default blueprint and `scene`
+    /// (whose obstacles the clearances are measured to) before the first sample.
+    pub fn start(rec: RecordingStream, scene: StaticScene) -> std::io::Result<Self> {
         let logger = Logger {
             rec: rec.clone(),
-            obstacles,
+            obstacles: scene.obstacles.0.clone(),
             paths: Vec::new(),
             trails: Vec::new(),
             logged_bodies: Vec::new(),
@@ -94,7 +96,12 @@ impl RerunThread {
         let (feed, rx) = Feed::new();
         let worker = std::thread::Builder::new()
             .name("quadswarm-rerun".into())
-            .spawn(move || logger.serve(rx))?;
+            .spawn(move || {
+                send_blueprint(&logger.rec);
+                let danger = scene.danger_m;
+                log_static_scene(&logger.rec, &scene.obstacles, danger, &scene.paths);
+                logger.serve(rx);
+            })?;
         Ok(Self {
             stream: rec,
             feed,

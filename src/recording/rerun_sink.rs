@@ -1,5 +1,5 @@
-//! The rerun sink: hands each sample to the logger thread (`recording::rerun_logger`); the
-//! static scene and the default blueprint.
+//! The rerun sink: hands each sample to the logger thread (`recording::rerun_logger`), which
+//! first logs the static scene and the default blueprint.
 
 use std::any::Any;
 use std::sync::Arc;
@@ -19,10 +19,23 @@ pub struct RerunSink {
     error: Option<String>,
 }
 
+/// What the rerun sink logs once, before the first sample.
+#[derive(Debug, Clone, Default)]
+pub struct StaticScene {
+    /// The obstacles (also what the clearances are measured to).
+    pub obstacles: ObstacleList,
+    /// Their danger shells' distance l_D beyond the surface [m], if drawn.
+    pub danger_m: Option<f64>,
+    /// Each formation's leader reference path, as points.
+    pub paths: Vec<Vec<DVec3>>,
+}
+
 impl RerunSink {
-    /// A sink over `stream` (file, viewer, or memory); `obstacles` give the clearances.
-    pub fn new(stream: RecordingStream, obstacles: &ObstacleList) -> Result<Self, RecordError> {
-        let thread = RerunThread::start(stream, obstacles.0.clone())
+    /// A sink over `stream` (file, viewer, or memory). The logger thread sends the default
+    /// blueprint and `scene` before the first sample, so the simulation does not wait for
+    /// them (about 2 ms, mostly the blueprint's views).
+    pub fn new(stream: RecordingStream, scene: StaticScene) -> Result<Self, RecordError> {
+        let thread = RerunThread::start(stream, scene)
             .map_err(|e| RecordError::Rerun(format!("cannot start the logger thread: {e}")))?;
         Ok(Self {
             thread,

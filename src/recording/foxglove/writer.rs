@@ -112,31 +112,48 @@ fn mcap_options_at(zstd_level: i32) -> McapWriteOptions {
         .profile("")
 }
 
-fn open_mcap(
+/// The MCAP file, opened for writing without truncating it: a path that cannot be written
+/// fails here, before the run, while emptying an earlier recording (milliseconds for a few
+/// MB on ext4) is left to the writer thread.
+fn open_file(path: &std::path::Path) -> Result<File, RecordError> {
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(path)
+        .map_err(|e| RecordError::Mcap {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })
+}
+
+/// On the writer thread: empties the file and starts the MCAP writer on it (header, zstd
+/// context) as a sink of `ctx`.
+fn start_mcap(
     ctx: &Arc<Context>,
-    path: &std::path::Path,
-) -> Result<McapWriterHandle<BufWriter<File>>, RecordError> {
-    let err = |message: String| RecordError::Mcap {
-        path: path.display().to_string(),
-        message,
-    };
-    let file = File::create(path).map_err(|e| err(e.to_string()))?;
+    path: &str,
+    file: File,
+) -> Result<McapWriterHandle<BufWriter<File>>, String> {
+    file.set_len(0).map_err(|e| format!("{path}: {e}"))?;
     ctx.mcap_writer_with_options(mcap_options())
         .create(BufWriter::new(file))
-        .map_err(|e| err(e.to_string()))
+        .map_err(|e| format!("{path}: {e}"))
 }
 
 impl WriterThread {
-    /// Opens the targets on a new Foxglove context, logs the run context (`/scenario`) and
-    /// the static obstacles (danger shells of `danger_m`, if positive), and starts the thread.
+    /// Opens the targets on a new Foxglove context and starts the thread, which starts the
+    /// MCAP writer, opens the channels and logs the run context (`/scenario`) and the static
+    /// obstacles (danger shells of `danger_m`, if positive) before the first sample: the
+    /// simulation's thread only opens the file and binds the live server, whose errors are
+    /// the caller's to see before the run.
     pub fn create(
         targets: &Targets,
         context: &RunContext,
         danger_m: f64,
     ) -> Result<Self, RecordError> {
         let ctx = Context::new();
-        let mcap = match &targets.mcap {
-            Some(p) => Some((p.display().to_string(), open_mcap(&ctx, p)?)),
+        let file = match &targets.mcap {
+            Some(p) => Some((p.display().to_string(), open_file(p)?)),
             None => None,
         };
         let live = match targets.live {
@@ -145,39 +162,18 @@ impl WriterThread {
         };
         let live_addr = live.as_ref().map(|l| l.addr);
         let live_news = live.as_ref().map(|l| l.subscriptions.clone());
-        let has_file = mcap.is_some();
-        let mut w = Writer {
-            tf: Typed::new(&ctx, "/tf"),
-            scene: Typed::new(&ctx, "/scene"),
-            links: Typed::new(&ctx, "/scene/links"),
-            obstacles: Typed::new(&ctx, "/scene/obstacles"),
-            scenario: Typed::new(&ctx, "/scenario"),
-            summary: Typed::new(&ctx, "/summary"),
-            events: None,
-            vehicles: Vec::new(),
-            frames: Vec::new(),
-            buf: Vec::with_capacity(1 << 16),
-            state: VehicleState::default(),
-            tf_msg: FrameTransforms::default(),
-            statics: Statics {
-                scenario: Scenario::of(context),
-                obstacles: scene::obstacles(context, danger_m),
-                bodies: Vec::new(),
-                has_body: Vec::new(),
-            },
-            ctx,
-            mcap,
-            live,
-            last_flush_wall: Instant::now(),
-            last_flush_ns: 0,
-            last_ns: 0,
-        };
-        w.scenario.log(&w.statics.scenario, 0, &mut w.buf, None);
-        w.obstacles.log(&w.statics.obstacles, 0, &mut w.buf, None);
+        let has_file = file.is_some();
+        let context = context.clone();
         let (feed, rx) = Feed::new();
         let worker = std::thread::Builder::new()
             .name("quadswarm-foxglove".into())
-            .spawn(move || w.serve(rx))
+            .spawn(move || {
+                let mcap = match file {
+                    Some((path, f)) => Some((path.clone(), start_mcap(&ctx, &path, f)?)),
+                    None => None,
+                };
+                Writer::new(ctx, mcap, live, &context, danger_m).serve(rx)
+            })
             .map_err(|_| RecordError::Thread("Foxglove"))?;
         Ok(Self {
             feed,
@@ -246,6 +242,46 @@ fn channels<'a>(
 }
 
 impl Writer {
+    /// The writer over its sinks, with every run-wide channel open and the run context and
+    /// obstacles logged.
+    fn new(
+        ctx: Arc<Context>,
+        mcap: Option<(String, McapWriterHandle<BufWriter<File>>)>,
+        live: Option<LiveServer>,
+        context: &RunContext,
+        danger_m: f64,
+    ) -> Self {
+        let mut w = Writer {
+            tf: Typed::new(&ctx, "/tf"),
+            scene: Typed::new(&ctx, "/scene"),
+            links: Typed::new(&ctx, "/scene/links"),
+            obstacles: Typed::new(&ctx, "/scene/obstacles"),
+            scenario: Typed::new(&ctx, "/scenario"),
+            summary: Typed::new(&ctx, "/summary"),
+            events: None,
+            vehicles: Vec::new(),
+            frames: Vec::new(),
+            buf: Vec::with_capacity(1 << 16),
+            state: VehicleState::default(),
+            tf_msg: FrameTransforms::default(),
+            statics: Statics {
+                scenario: Scenario::of(context),
+                obstacles: scene::obstacles(context, danger_m),
+                bodies: Vec::new(),
+                has_body: Vec::new(),
+            },
+            ctx,
+            mcap,
+            live,
+            last_flush_wall: Instant::now(),
+            last_flush_ns: 0,
+            last_ns: 0,
+        };
+        w.scenario.log(&w.statics.scenario, 0, &mut w.buf, None);
+        w.obstacles.log(&w.statics.obstacles, 0, &mut w.buf, None);
+        w
+    }
+
     fn serve(mut self, rx: Receiver<Job<Box<Summary>>>) -> Result<(), String> {
         let mut summary = None;
         for job in rx {
