@@ -39,11 +39,11 @@ impl<T: Encode> Typed<T> {
     /// Logs `msg` with log time `ns` to every sink (or only `sink`), encoded in `buf`.
     pub fn log(&self, msg: &T, ns: u64, buf: &mut Vec<u8>, sink: Option<SinkId>) {
         buf.clear();
-        if let Some(n) = msg.encoded_len() {
-            buf.reserve(n);
-        }
-        // Encoding into a growing `Vec` has no capacity to run out of; an encoder error is
-        // a message that cannot be written, and is skipped like a full disk's write.
+        // No `reserve(msg.encoded_len())` first: the encoders (the derive's and prost's)
+        // compute the length themselves to check the room left, a `Vec` has all the room
+        // there is, and `buf` keeps its capacity from message to message, so asking would
+        // only walk every message twice. An encoder error is a message that cannot be
+        // written, and is skipped like a full disk's write.
         if msg.encode(buf).is_ok() {
             let meta = PartialMetadata::with_log_time(ns);
             self.raw.log_with_meta_to_sink(buf, meta, sink);
