@@ -276,7 +276,11 @@ impl Simulation {
             .world_mut()
             .remove_resource::<crate::systems::record::Sinks>()
             .unwrap_or_default();
-        for sink in sinks.0 {
+        let mut sinks = sinks.0;
+        for sink in &mut sinks {
+            sink.begin_finish(&summary);
+        }
+        for sink in sinks {
             if let Err(e) = sink.finish(&summary) {
                 errors.push(e);
             }

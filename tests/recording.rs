@@ -330,6 +330,57 @@ fn samples_are_taken_only_while_a_sink_wants_them() {
     assert_eq!(run(&[false, true]), [50, 50], "1 s at 50 Hz, to both");
 }
 
+/// A test sink that notes when it is told to begin finishing and to finish.
+struct Ordered {
+    name: &'static str,
+    log: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
+}
+
+impl quadswarm::recording::Sink for Ordered {
+    fn write(&mut self, _: &std::sync::Arc<quadswarm::recording::sample::Sample>) {}
+    fn begin_finish(&mut self, summary: &quadswarm::summary::Summary) {
+        let t = summary.sim_time_s;
+        self.log
+            .lock()
+            .unwrap()
+            .push(format!("begin {} {t}", self.name));
+    }
+    fn finish(
+        self: Box<Self>,
+        summary: &quadswarm::summary::Summary,
+    ) -> Result<(), quadswarm::recording::RecordError> {
+        let t = summary.sim_time_s;
+        self.log
+            .lock()
+            .unwrap()
+            .push(format!("finish {} {t}", self.name));
+        Ok(())
+    }
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+}
+
+/// Every sink is told the run is over (with the final summary) before any is waited for, so
+/// sinks with threads of their own (rerun, Foxglove, the figures) finish side by side; then
+/// each is finished in the order it was added.
+#[test]
+fn sinks_begin_finishing_together_then_finish_in_order() {
+    let v = short_paper(0.5);
+    let mut sim = Simulation::new(&v, &SimOptions::default()).expect("simulation builds");
+    let log = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    for name in ["a", "b"] {
+        let log = log.clone();
+        sim.add_sink(Ordered { name, log }, RecordRate { every: 10 });
+    }
+    sim.run(None, |_, _| {});
+    let (summary, errors) = sim.finish();
+    assert!(errors.is_empty(), "{errors:?}");
+    let t = summary.sim_time_s;
+    let expected = ["begin a", "begin b", "finish a", "finish b"].map(|s| format!("{s} {t}"));
+    assert_eq!(*log.lock().unwrap(), expected);
+}
+
 /// The run's messages as the samples carried them: (sample time, message time, what).
 type Carried = Vec<(f64, f64, String)>;
 

@@ -100,6 +100,11 @@ impl<F> Feed<F> {
         self.tx.as_ref().is_some_and(|tx| tx.send(job).is_ok())
     }
 
+    /// Whether [`Feed::close`] was called.
+    pub fn is_closed(&self) -> bool {
+        self.tx.is_none()
+    }
+
     /// Hands over the last batch and then `finish` (if any), and closes the queue; false when
     /// it was closed already.
     pub fn close(&mut self, finish: Option<F>) -> bool {

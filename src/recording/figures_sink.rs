@@ -1,9 +1,10 @@
 //! The figures sink: collects the series the figures are drawn from, and draws them when the
-//! run ends.
+//! run ends, on a thread of its own while the other sinks finish.
 
 use std::any::Any;
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::thread::JoinHandle;
 
 use super::sample::Sample;
 use super::{RecordError, Sink};
@@ -19,12 +20,49 @@ pub struct FigureSink {
     pub dir: PathBuf,
     /// Size and formats.
     pub options: FigureOptions,
+    /// The drawing, once the run is over ([`Sink::begin_finish`]).
+    drawing: Option<Drawing>,
+}
+
+/// Figures being drawn on their thread, or drawn already.
+enum Drawing {
+    Thread(JoinHandle<Result<(), String>>),
+    Done(Result<(), String>),
 }
 
 impl FigureSink {
     /// An empty recorder writing into `dir`.
     pub fn new(data: FigureData, dir: PathBuf, options: FigureOptions) -> Self {
-        Self { data, dir, options }
+        Self {
+            data,
+            dir,
+            options,
+            drawing: None,
+        }
+    }
+
+    /// Completes the series with every event of the run (those after the last sample too)
+    /// and starts drawing them on a thread of its own.
+    fn start_drawing(&mut self, summary: &Summary) {
+        let empty = FigureData::new(self.data.context.clone());
+        let mut data = std::mem::replace(&mut self.data, empty);
+        data.events = summary.events.iter().map(marker).collect();
+        data.finish();
+        let job = Arc::new((data, self.dir.clone(), self.options));
+        let draw = |job: &(FigureData, PathBuf, FigureOptions)| {
+            crate::figures::render(&job.0, &job.1, &job.2)
+                .map(|_| ())
+                .map_err(|e| e.to_string())
+        };
+        let theirs = Arc::clone(&job);
+        let spawned = std::thread::Builder::new()
+            .name("quadswarm-figures".into())
+            .spawn(move || draw(&theirs));
+        self.drawing = Some(match spawned {
+            Ok(handle) => Drawing::Thread(handle),
+            // No thread to be had: draw here.
+            Err(_) => Drawing::Done(draw(&job)),
+        });
     }
 }
 
@@ -65,16 +103,28 @@ impl Sink for FigureSink {
         }
     }
 
-    /// Draws the figures (with every event of the run, those after the last sample too).
+    /// Starts drawing the figures (with every event of the run, those after the last sample
+    /// too) on a thread of its own.
+    fn begin_finish(&mut self, summary: &Summary) {
+        self.start_drawing(summary);
+    }
+
+    /// Waits for the figures (drawn from here if [`Sink::begin_finish`] was not called).
     fn finish(mut self: Box<Self>, summary: &Summary) -> Result<(), RecordError> {
-        self.data.events = summary.events.iter().map(marker).collect();
-        self.data.finish();
-        crate::figures::render(&self.data, &self.dir, &self.options)
-            .map(|_| ())
-            .map_err(|e| RecordError::Figures {
-                dir: self.dir.display().to_string(),
-                message: e.to_string(),
-            })
+        if self.drawing.is_none() {
+            self.start_drawing(summary);
+        }
+        let drawn = match self.drawing.take() {
+            Some(Drawing::Thread(handle)) => handle
+                .join()
+                .unwrap_or_else(|_| Err("the figures thread panicked".into())),
+            Some(Drawing::Done(drawn)) => drawn,
+            None => Err("the figures were not drawn".into()),
+        };
+        drawn.map_err(|message| RecordError::Figures {
+            dir: self.dir.display().to_string(),
+            message,
+        })
     }
 
     fn as_any(&self) -> &dyn Any {

@@ -72,7 +72,8 @@ pub struct RerunThread {
     /// The stream (file, viewer, or memory), for flushing.
     pub stream: RecordingStream,
     feed: Feed<()>,
-    worker: Option<JoinHandle<()>>,
+    /// Ends with the stream flushed, or the flush's error.
+    worker: Option<JoinHandle<Result<(), String>>>,
 }
 
 impl RerunThread {
@@ -100,7 +101,7 @@ impl RerunThread {
                 send_blueprint(&logger.rec);
                 let danger = scene.danger_m;
                 log_static_scene(&logger.rec, &scene.obstacles, danger, &scene.paths);
-                logger.serve(rx);
+                logger.serve(rx)
             })?;
         Ok(Self {
             stream: rec,
@@ -115,14 +116,24 @@ impl RerunThread {
         self.feed.send(sample)
     }
 
-    /// Logs what is queued, ends the thread and flushes the stream.
-    pub fn finish(&mut self) -> Result<(), String> {
+    /// Hands over the last samples: the thread logs them, sends the buffered series and
+    /// flushes the stream while the caller goes on.
+    pub fn close(&mut self) {
         self.feed.close(Some(()));
-        let joined = self.worker.take().map(JoinHandle::join);
-        self.stream.flush_blocking().map_err(|e| e.to_string())?;
-        match joined {
-            Some(Err(_)) => Err("the rerun logger thread panicked".into()),
-            _ => Ok(()),
+    }
+
+    /// Waits for the thread (closing its queue first if [`RerunThread::close`] was not
+    /// called): everything logged is flushed to the stream's sinks when this returns.
+    pub fn finish(&mut self) -> Result<(), String> {
+        self.close();
+        match self.worker.take().map(JoinHandle::join) {
+            Some(Ok(flushed)) => flushed,
+            Some(Err(_)) => {
+                // What the thread logged before it panicked still goes out.
+                let _ = self.stream.flush_blocking();
+                Err("the rerun logger thread panicked".into())
+            }
+            None => Err("already finished".into()),
         }
     }
 }
@@ -149,7 +160,9 @@ fn role_color(slot: usize) -> rerun::Color {
 }
 
 impl Logger {
-    fn serve(mut self, rx: Receiver<Job<()>>) {
+    /// Logs the samples as they come; at the end (finished or dropped) sends the buffered
+    /// series and flushes the stream, so the caller need not wait for that itself.
+    fn serve(mut self, rx: Receiver<Job<()>>) -> Result<(), String> {
         let mut flushed = std::time::Instant::now();
         // Samples and vehicle rows buffered since the last flush.
         let (mut buffered, mut buffered_rows) = (0u64, 0usize);
@@ -177,6 +190,7 @@ impl Logger {
         }
         // Finished or dropped: what is buffered is sent either way.
         self.columns.flush(&self.rec);
+        self.rec.flush_blocking().map_err(|e| e.to_string())
     }
 
     fn ensure(&mut self, id: u32) {

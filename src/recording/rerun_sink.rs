@@ -52,7 +52,12 @@ impl Sink for RerunSink {
         }
     }
 
-    /// Logs what is queued and flushes the stream.
+    /// Hands the last samples to the logger thread, which logs them and flushes the stream.
+    fn begin_finish(&mut self, _: &Summary) {
+        self.thread.close();
+    }
+
+    /// Waits for the logger thread: everything is flushed when this returns.
     fn finish(mut self: Box<Self>, _: &Summary) -> Result<(), RecordError> {
         let result = self.thread.finish();
         match (result, self.error.take()) {

@@ -50,10 +50,19 @@ impl Sink for FoxgloveSink {
         }
     }
 
-    /// Waits for the queued samples, logs the summary message, writes the summary section and
-    /// indexes, closes the file and stops the server.
+    /// Hands the last samples and the summary to the writer thread, which logs them, writes
+    /// the summary section and indexes, closes the file and stops the server.
+    fn begin_finish(&mut self, summary: &Summary) {
+        self.writer.close(summary.clone());
+    }
+
+    /// Waits for the writer thread to finish (started here if [`Sink::begin_finish`] was not
+    /// called).
     fn finish(mut self: Box<Self>, summary: &Summary) -> Result<(), RecordError> {
-        let result = self.writer.finish(summary.clone());
+        if !self.writer.is_closed() {
+            self.writer.close(summary.clone());
+        }
+        let result = self.writer.finish();
         let err = |message: String| RecordError::Mcap {
             path: self.path.clone(),
             message,

@@ -200,11 +200,21 @@ impl WriterThread {
         self.feed.send(sample)
     }
 
-    /// Logs the summary message, closes the file, stops the server and ends the thread.
-    pub fn finish(&mut self, summary: Summary) -> Result<(), String> {
-        if !self.feed.close(Some(Box::new(summary))) {
-            return Err("already finished".into());
-        }
+    /// Hands over the last samples and the summary; the thread logs them, closes the file
+    /// and stops the server while the caller goes on. False when that was done already.
+    pub fn close(&mut self, summary: Summary) -> bool {
+        self.feed.close(Some(Box::new(summary)))
+    }
+
+    /// Whether [`WriterThread::close`] was called.
+    pub fn is_closed(&self) -> bool {
+        self.feed.is_closed()
+    }
+
+    /// Waits for the thread to end (after [`WriterThread::close`]; without it, the file is
+    /// closed without the summary message) and returns its error.
+    pub fn finish(&mut self) -> Result<(), String> {
+        self.feed.close(None);
         match self.worker.take().map(JoinHandle::join) {
             Some(Ok(r)) => r,
             Some(Err(_)) => Err("the Foxglove writer thread panicked".into()),
