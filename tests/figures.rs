@@ -242,7 +242,8 @@ fn bad_plot_and_figure_options_exit_2_naming_the_value() {
 }
 
 /// Twelve vehicles in two formations (the many-vehicle drawings), a leader hand-over, no
-/// obstacles and no solves (the empty panels), drawn through the library.
+/// obstacles and no solves (the empty panels), drawn through the library, on one thread or
+/// on several.
 #[test]
 fn many_vehicles_leader_change_and_empty_panels_draw() {
     let ctx = RunContext {
@@ -330,16 +331,23 @@ fn many_vehicles_leader_change_and_empty_panels_draw() {
             outcome: o,
         });
     }
-    figures::render(
-        &d,
-        &dir,
-        &FigureOptions {
-            size: (800, 500),
-            svg: false,
-        },
-    )
-    .unwrap();
+    let opts = FigureOptions {
+        size: (800, 500),
+        svg: true,
+    };
+    figures::render(&d, &dir, &opts).unwrap();
+    // Drawn on one thread or on several, the files are the same, byte for byte.
+    let dir1 = temp("many-one-thread");
+    let one = figures::render_on(&d, &dir1, &opts, 1).unwrap();
+    let three = figures::render_on(&d, &dir, &opts, 3).unwrap();
+    assert_eq!(one.len(), 2 * Figure::ALL.len());
+    for (a, b) in one.iter().zip(&three) {
+        assert_eq!(a.file_name(), b.file_name());
+        let (a_bytes, b_bytes) = (std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+        assert!(a_bytes == b_bytes, "{} differs", b.display());
+    }
     let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&dir1);
 }
 
 /// After a leader is lost the slots' offsets move; the figures' formation error follows them

@@ -148,36 +148,89 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
 }
 
 /// Draws every figure into `dir` (created if missing): `STEM.png` and, if asked, `STEM.svg`.
-/// Returns the files written, in [`Figure::ALL`] order.
+/// Returns the files written, in [`Figure::ALL`] order. The figures are drawn side by side
+/// on the machine's cores ([`render_on`]).
 pub fn render(
     d: &FigureData,
     dir: &Path,
     opts: &FigureOptions,
 ) -> Result<Vec<PathBuf>, FigureError> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    render_on(d, dir, opts, cores)
+}
+
+/// [`render`] on at most `threads` threads (the calling one included): each takes the next
+/// figure not yet taken and draws it whole, so the files are the same for any count.
+pub fn render_on(
+    d: &FigureData,
+    dir: &Path,
+    opts: &FigureOptions,
+    threads: usize,
+) -> Result<Vec<PathBuf>, FigureError> {
     if !d.is_complete() {
         let mut complete = d.clone();
         complete.finish();
-        return render(&complete, dir, opts);
+        return render_on(&complete, dir, opts, threads);
     }
     canvas::register_fonts();
     std::fs::create_dir_all(dir).map_err(|e| FigureError {
         file: dir.display().to_string(),
         message: e.to_string(),
     })?;
-    let mut written = Vec::new();
-    for fig in Figure::ALL {
-        let png = dir.join(format!("{}.png", fig.stem()));
-        let err = |p: &Path, message: String| FigureError {
-            file: p.display().to_string(),
-            message,
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut drawn: Vec<(usize, Result<Vec<PathBuf>, FigureError>)> = std::thread::scope(|s| {
+        let draw_some = || {
+            let mut mine = Vec::new();
+            loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(fig) = Figure::ALL.get(k) else {
+                    return mine;
+                };
+                mine.push((k, draw_one(*fig, d, dir, opts)));
+            }
         };
-        canvas::write_png(&png, opts.size, |a| fig.draw(a, d)).map_err(|m| err(&png, m))?;
-        written.push(png);
-        if opts.svg {
-            let svg = dir.join(format!("{}.svg", fig.stem()));
-            canvas::write_svg(&svg, opts.size, |a| fig.draw(a, d)).map_err(|m| err(&svg, m))?;
-            written.push(svg);
+        let helpers: Vec<_> = (1..threads.min(Figure::ALL.len()))
+            .filter_map(|_| std::thread::Builder::new().spawn_scoped(s, draw_some).ok())
+            .collect();
+        let mut all = draw_some();
+        for h in helpers {
+            // A thread that panicked leaves its figures out; the count below reports it.
+            all.extend(h.join().unwrap_or_default());
         }
+        all
+    });
+    if drawn.len() != Figure::ALL.len() {
+        return Err(FigureError {
+            file: dir.display().to_string(),
+            message: "a figure could not be drawn (its drawing thread panicked)".into(),
+        });
+    }
+    drawn.sort_by_key(|(k, _)| *k);
+    let mut written = Vec::new();
+    for (_, files) in drawn {
+        written.extend(files?);
+    }
+    Ok(written)
+}
+
+/// Draws one figure into `dir`: `STEM.png` and, if asked, `STEM.svg`.
+fn draw_one(
+    fig: Figure,
+    d: &FigureData,
+    dir: &Path,
+    opts: &FigureOptions,
+) -> Result<Vec<PathBuf>, FigureError> {
+    let err = |p: &Path, message: String| FigureError {
+        file: p.display().to_string(),
+        message,
+    };
+    let png = dir.join(format!("{}.png", fig.stem()));
+    canvas::write_png(&png, opts.size, |a| fig.draw(a, d)).map_err(|m| err(&png, m))?;
+    let mut written = vec![png];
+    if opts.svg {
+        let svg = dir.join(format!("{}.svg", fig.stem()));
+        canvas::write_svg(&svg, opts.size, |a| fig.draw(a, d)).map_err(|m| err(&svg, m))?;
+        written.push(svg);
     }
     Ok(written)
 }
