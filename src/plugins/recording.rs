@@ -10,7 +10,7 @@ use bevy_ecs::prelude::*;
 use super::schedule::{SimStep, SimSystems};
 use crate::recording::{RecordRate, Sink};
 use crate::resources::{CollisionStarted, SlackUsed, SwarmEvent};
-use crate::systems::record::{SinceLastSample, Sinks, on_record_tick, record_sample};
+use crate::systems::record::{SinceLastSample, Sinks, on_record_ticks, record_sample};
 
 /// Records to a sink (MCAP and live view, rerun, figures, or one of one's own) at the record
 /// rate. Several can be added; they share the rate of the first and one sample per record
@@ -58,7 +58,7 @@ impl Plugin for SinkPlugin {
                 // Only on record ticks: the sample's queries are costly, and the messages in
                 // between are kept by their buffers' rotation (`SinceLastSample`).
                 record_sample
-                    .run_if(on_record_tick)
+                    .run_if(on_record_ticks(self.rate))
                     .in_set(SimSystems::Record),
             );
         }

@@ -4,7 +4,7 @@ use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{LogLevel, ScheduleBuildSettings, ScheduleLabel, SingleThreadedExecutor};
 
-use crate::resources::{SimClock, SimRates, every};
+use crate::resources::{SimClock, SimRates, every_n};
 use crate::systems::clock::advance_clock;
 use crate::systems::events::rotate_run_messages;
 
@@ -40,7 +40,9 @@ pub enum SimSystems {
 
 /// The ticks of each layer. A system or set in one of these runs only on that layer's ticks:
 /// one condition per layer, evaluated once per tick however many stages its systems sit in
-/// (bevy evaluates a set's conditions once per schedule run). The rate-gated stages are in
+/// (bevy evaluates a set's conditions once per schedule run). The conditions hold the
+/// plugin's divisors (`SimRates`, also a resource for systems to read) and read only the
+/// clock: each resource a condition reads is a lookup bevy makes every tick. The rate-gated stages are in
 /// them ([`SimSystems::Prepare`] and [`SimSystems::Plan`] in `Planner`, and so on), and so
 /// are the monitor's attitude-rate systems.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -104,9 +106,9 @@ impl Plugin for SimSchedulePlugin {
             .configure_sets(
                 SimStep,
                 (
-                    LayerTicks::Planner.run_if(every(|r| r.planner_every)),
-                    LayerTicks::Position.run_if(every(|r| r.position_every)),
-                    LayerTicks::Attitude.run_if(every(|r| r.attitude_every)),
+                    LayerTicks::Planner.run_if(every_n(self.rates.planner_every)),
+                    LayerTicks::Position.run_if(every_n(self.rates.position_every)),
+                    LayerTicks::Attitude.run_if(every_n(self.rates.attitude_every)),
                 ),
             )
             .configure_sets(

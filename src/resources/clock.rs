@@ -36,7 +36,15 @@ pub struct SimRates {
     pub planner_every: u64,
 }
 
-/// A run condition: true on ticks that are multiples of the divisor `rate` picks.
+/// A run condition: true on ticks that are multiples of `n` (at least 1). It reads only the
+/// clock, so bevy fetches one resource to evaluate it, every tick.
+pub fn every_n(n: u64) -> impl FnMut(Res<SimClock>) -> bool + Clone {
+    let n = n.max(1);
+    move |clock: Res<SimClock>| clock.tick.is_multiple_of(n)
+}
+
+/// A run condition: true on ticks that are multiples of the divisor `rate` picks from the
+/// [`SimRates`] resource as it is at each tick.
 pub fn every(
     rate: fn(&SimRates) -> u64,
 ) -> impl FnMut(Res<SimClock>, Res<SimRates>) -> bool + Clone {

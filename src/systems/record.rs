@@ -114,9 +114,16 @@ pub struct SampleSeen {
     term_names: Option<Arc<[String]>>,
 }
 
-/// Run condition of [`record_sample`]: this tick ends a record interval.
+/// A run condition: this tick ends a record interval (the [`RecordRate`] resource's).
 pub fn on_record_tick(clock: Res<SimClock>, rate: Res<RecordRate>) -> bool {
     rate.is_sample_tick(&clock)
+}
+
+/// Run condition of [`record_sample`]: this tick ends an interval of `rate` (the sinks'
+/// rate, fixed by the first sink). It reads only the clock, so bevy fetches one resource
+/// to evaluate it, every tick.
+pub fn on_record_ticks(rate: RecordRate) -> impl FnMut(Res<SimClock>) -> bool + Clone {
+    move |clock: Res<SimClock>| rate.is_sample_tick(&clock)
 }
 
 /// The planner's totals over the swarm: solves, their wall time [s], fallbacks.
