@@ -42,9 +42,9 @@ pub enum SimSystems {
 /// one condition per layer, evaluated once per tick however many stages its systems sit in
 /// (bevy evaluates a set's conditions once per schedule run). The conditions hold the
 /// plugin's divisors (`SimRates`, also a resource for systems to read) and read only the
-/// clock: each resource a condition reads is a lookup bevy makes every tick. The rate-gated stages are in
-/// them ([`SimSystems::Prepare`] and [`SimSystems::Plan`] in `Planner`, and so on), and so
-/// are the monitor's attitude-rate systems.
+/// clock: each resource a condition reads is a lookup bevy makes every tick. The
+/// rate-gated stages are in them ([`SimSystems::Prepare`] and [`SimSystems::Plan`] in
+/// `Planner`, and so on), and so are the monitor's attitude-rate systems.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum LayerTicks {
     /// Every `planner_every` ticks.

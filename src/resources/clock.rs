@@ -42,11 +42,3 @@ pub fn every_n(n: u64) -> impl FnMut(Res<SimClock>) -> bool + Clone {
     let n = n.max(1);
     move |clock: Res<SimClock>| clock.tick.is_multiple_of(n)
 }
-
-/// A run condition: true on ticks that are multiples of the divisor `rate` picks from the
-/// [`SimRates`] resource as it is at each tick.
-pub fn every(
-    rate: fn(&SimRates) -> u64,
-) -> impl FnMut(Res<SimClock>, Res<SimRates>) -> bool + Clone {
-    move |clock: Res<SimClock>, rates: Res<SimRates>| clock.tick.is_multiple_of(rate(&rates).max(1))
-}

@@ -114,11 +114,6 @@ pub struct SampleSeen {
     term_names: Option<Arc<[String]>>,
 }
 
-/// A run condition: this tick ends a record interval (the [`RecordRate`] resource's).
-pub fn on_record_tick(clock: Res<SimClock>, rate: Res<RecordRate>) -> bool {
-    rate.is_sample_tick(&clock)
-}
-
 /// Run condition of [`record_sample`]: this tick ends an interval of `rate` (the sinks'
 /// rate, fixed by the first sink). It reads only the clock, so bevy fetches one resource
 /// to evaluate it, every tick.
@@ -205,7 +200,7 @@ fn vehicle_snapshot(
     }
 }
 
-/// At each record tick ([`on_record_tick`]): takes one sample of every vehicle, the run-wide
+/// At each record tick ([`on_record_ticks`]): takes one sample of every vehicle, the run-wide
 /// counters and the messages since the last sample, and gives it to every sink. When no sink
 /// takes samples now (a live view without clients), none is taken, and the messages since
 /// the last one go unrecorded, as for a client that connects later.

@@ -55,7 +55,7 @@ struct Statics {
 
 struct Writer {
     ctx: Arc<Context>,
-    mcap: Option<(String, McapWriterHandle<BufWriter<File>>)>,
+    mcap: Option<McapWriterHandle<BufWriter<File>>>,
     live: Option<LiveServer>,
     tf: Typed<FrameTransforms>,
     scene: Typed<SceneUpdate>,
@@ -128,16 +128,12 @@ fn open_file(path: &std::path::Path) -> Result<File, RecordError> {
 }
 
 /// On the writer thread: empties the file and starts the MCAP writer on it (header, zstd
-/// context) as a sink of `ctx`.
-fn start_mcap(
-    ctx: &Arc<Context>,
-    path: &str,
-    file: File,
-) -> Result<McapWriterHandle<BufWriter<File>>, String> {
-    file.set_len(0).map_err(|e| format!("{path}: {e}"))?;
+/// context) as a sink of `ctx`. The error names no file: the sink adds its path.
+fn start_mcap(ctx: &Arc<Context>, file: File) -> Result<McapWriterHandle<BufWriter<File>>, String> {
+    file.set_len(0).map_err(|e| e.to_string())?;
     ctx.mcap_writer_with_options(mcap_options())
         .create(BufWriter::new(file))
-        .map_err(|e| format!("{path}: {e}"))
+        .map_err(|e| e.to_string())
 }
 
 impl WriterThread {
@@ -153,7 +149,7 @@ impl WriterThread {
     ) -> Result<Self, RecordError> {
         let ctx = Context::new();
         let file = match &targets.mcap {
-            Some(p) => Some((p.display().to_string(), open_file(p)?)),
+            Some(p) => Some(open_file(p)?),
             None => None,
         };
         let live = match targets.live {
@@ -169,7 +165,7 @@ impl WriterThread {
             .name("quadswarm-foxglove".into())
             .spawn(move || {
                 let mcap = match file {
-                    Some((path, f)) => Some((path.clone(), start_mcap(&ctx, &path, f)?)),
+                    Some(f) => Some(start_mcap(&ctx, f)?),
                     None => None,
                 };
                 Writer::new(ctx, mcap, live, &context, danger_m).serve(rx)
@@ -256,7 +252,7 @@ impl Writer {
     /// obstacles logged.
     fn new(
         ctx: Arc<Context>,
-        mcap: Option<(String, McapWriterHandle<BufWriter<File>>)>,
+        mcap: Option<McapWriterHandle<BufWriter<File>>>,
         live: Option<LiveServer>,
         context: &RunContext,
         danger_m: f64,
@@ -309,11 +305,9 @@ impl Writer {
         if let Some(mut live) = self.live.take() {
             live.stop();
         }
+        // The sink adds the file's path to the error.
         match self.mcap.take() {
-            Some((path, handle)) => handle
-                .close()
-                .map(|_| ())
-                .map_err(|e| format!("{path}: {e}")),
+            Some(handle) => handle.close().map(|_| ()).map_err(|e| e.to_string()),
             None => Ok(()),
         }
     }
@@ -455,7 +449,7 @@ impl Writer {
     }
 
     fn flush_now_and_then(&mut self, ns: u64) {
-        let Some((_, handle)) = &self.mcap else {
+        let Some(handle) = &self.mcap else {
             return;
         };
         let sim_since = (ns - self.last_flush_ns.min(ns)) as f64 * 1e-9;
