@@ -11,8 +11,7 @@ waypoints_m = [[10.0, 0.0, 1.5]]
 "#;
 
 fn run_file(text: &str, args: &[&str]) -> (i32, String) {
-    let dir = std::env::temp_dir().join(format!("quadswarm-bad-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TempDir::new("bad");
     let path = dir.join(format!("case-{:x}.toml", fxhash(text)));
     std::fs::write(&path, text).unwrap();
     let out = common::bin()

@@ -150,8 +150,7 @@ fn removing_the_vehicle_term_by_name_lets_a_head_on_pair_collide() {
 
 #[test]
 fn unknown_term_names_and_bad_parameters_exit_2() {
-    let dir = std::env::temp_dir().join(format!("quadswarm-terms-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TempDir::new("terms");
     let base = "[[formations]]\noffsets_m = [[0.0, 0.0, 0.0]]\nstart_m = [0.0, 0.0, 1.5]\n";
     for (i, (terms, key)) in [
         (

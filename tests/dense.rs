@@ -108,8 +108,7 @@ fn the_penalty_formulation_collides_on_the_swap_as_documented() {
 
 #[test]
 fn generate_writes_valid_files_and_refuses_bad_values() {
-    let dir = std::env::temp_dir().join(format!("quadswarm-generate-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TempDir::new("generate");
     for (args, file) in [
         (
             vec!["swap", "--vehicles", "12", "--jitter-deg", "2"],

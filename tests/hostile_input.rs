@@ -84,8 +84,7 @@ fn cases() -> Vec<(String, &'static str)> {
 
 #[test]
 fn every_malformed_file_exits_2_and_names_its_key() {
-    let dir = std::env::temp_dir().join(format!("quadswarm-hostile-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TempDir::new("hostile");
     let cases = cases();
     assert!(cases.len() >= 30, "{} cases", cases.len());
     for (i, (text, key)) in cases.iter().enumerate() {
@@ -120,8 +119,7 @@ fn every_malformed_file_exits_2_and_names_its_key() {
 
 #[test]
 fn a_huge_file_is_refused_before_it_is_read() {
-    let dir = std::env::temp_dir().join(format!("quadswarm-huge-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TempDir::new("huge");
     let path = dir.join("huge.toml");
     let f = std::fs::File::create(&path).unwrap();
     f.set_len(quadswarm::scenario::MAX_FILE_BYTES + 1).unwrap();

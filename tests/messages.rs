@@ -153,9 +153,8 @@ fn mcap_events(path: &std::path::Path) -> Vec<(i32, String, f64)> {
 }
 
 #[cfg(feature = "mcap")]
-fn record_to(v: &ValidScenario, name: &str) -> (Summary, std::path::PathBuf) {
-    let dir = std::env::temp_dir().join(format!("quadswarm-messages-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+fn record_to(v: &ValidScenario, name: &str) -> (Summary, common::TempDir, std::path::PathBuf) {
+    let dir = common::TempDir::new("messages");
     let path = dir.join(name);
     let mut sim = Simulation::new(v, &SimOptions::default()).unwrap();
     sim.record(&quadswarm::recording::RecordOptions {
@@ -167,13 +166,13 @@ fn record_to(v: &ValidScenario, name: &str) -> (Summary, std::path::PathBuf) {
     sim.run(None, |_, _| {});
     let (s, errors) = sim.finish();
     assert!(errors.is_empty(), "{errors:?}");
-    (s, path)
+    (s, dir, path)
 }
 
 #[cfg(feature = "mcap")]
 #[test]
 fn contacts_and_events_reach_the_mcap_as_foxglove_logs() {
-    let (s, path) = record_to(&head_on_without_planner(), "head_on.mcap");
+    let (s, _dir, path) = record_to(&head_on_without_planner(), "head_on.mcap");
     let logs = mcap_events(&path);
     println!("{logs:?}");
     assert_eq!(logs.len() as u64, s.collisions.vehicle_vehicle);
@@ -183,7 +182,7 @@ fn contacts_and_events_reach_the_mcap_as_foxglove_logs() {
         assert!((4.0..9.0).contains(t), "{t}");
     }
 
-    let (s, path) = record_to(
+    let (s, _dir, path) = record_to(
         &common::scenario_file("leader_loss.toml"),
         "leader_loss.mcap",
     );
@@ -201,7 +200,6 @@ fn contacts_and_events_reach_the_mcap_as_foxglove_logs() {
             .iter()
             .all(|w| w.0 == 3 && w.1.starts_with("slack: vehicle "))
     );
-    let _ = std::fs::remove_dir_all(path.parent().unwrap());
 }
 
 #[cfg(feature = "rerun")]

@@ -14,11 +14,11 @@ fn short_paper(duration_s: f64) -> ValidScenario {
         .unwrap()
 }
 
-/// `file` in a folder of this test process's own (made here).
-fn temp_path(tag: &str, file: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("quadswarm-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(file)
+/// `file` in a folder of its own, removed when the guard goes.
+fn temp_path(tag: &str, file: &str) -> (common::TempDir, std::path::PathBuf) {
+    let dir = common::TempDir::new(tag);
+    let path = dir.join(file);
+    (dir, path)
 }
 
 /// Runs the first `duration_s` of the constraint scenario recorded with `options`, and
@@ -175,7 +175,7 @@ fn rerun_swarm_is_batched_and_aggregated() {
 
 #[test]
 fn rrd_file_decodes_with_rerun() {
-    let path = temp_path("rrd", "paper.rrd");
+    let (_dir, path) = temp_path("rrd", "paper.rrd");
     let options = RecordOptions {
         rrd: Some(path.clone()),
         hz: 50.0,
@@ -189,7 +189,7 @@ fn rrd_file_decodes_with_rerun() {
 /// longer, earlier one holds this run only (no tail of the old file after it).
 #[test]
 fn mcap_over_an_earlier_longer_recording_holds_only_the_new_run() {
-    let path = temp_path("over", "over.mcap");
+    let (_dir, path) = temp_path("over", "over.mcap");
     let options = RecordOptions {
         mcap: Some(path.clone()),
         hz: 50.0,
@@ -219,8 +219,7 @@ fn mcap_over_an_earlier_longer_recording_holds_only_the_new_run() {
 
 #[test]
 fn sigint_stops_the_run_and_leaves_every_recording_readable() {
-    let dir = std::env::temp_dir().join(format!("quadswarm-int-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TempDir::new("int");
     let (rrd, mcap_path, figures) = (dir.join("int.rrd"), dir.join("int.mcap"), dir.join("figs"));
     let scenario = format!(
         "{}/scenarios/paper_constraint.toml",

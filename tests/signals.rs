@@ -9,10 +9,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Output, Stdio};
 use std::time::{Duration, Instant};
 
-fn dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("quadswarm-signal-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn dir(tag: &str) -> common::TempDir {
+    common::TempDir::new(&format!("signal-{tag}"))
 }
 
 fn send(child: &Child, signal: libc::c_int) {

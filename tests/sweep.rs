@@ -20,10 +20,8 @@ fn scenario_file(dir: &std::path::Path) -> std::path::PathBuf {
     path
 }
 
-fn dir(tag: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("quadswarm-sweep-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn dir(tag: &str) -> common::TempDir {
+    common::TempDir::new(&format!("sweep-{tag}"))
 }
 
 fn sweep(args: &[&str]) -> String {

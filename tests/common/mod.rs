@@ -134,3 +134,42 @@ pub fn decode_rrd(path: &std::path::Path) -> std::collections::BTreeMap<String, 
             .expect("rrd decodes");
     chunks_of(decoder.map(|m| m.expect("message decodes")))
 }
+
+/// A folder of its own under the system's temp dir (`quadswarm-{tag}-{pid}-{k}`, k counting
+/// the guards of this process, so tests running side by side never share one), removed
+/// when the guard goes out of scope:
+/// a run of the suite leaves nothing behind (the recordings of the signal tests alone were
+/// ~170 MB a run). When the test fails, the folder stays for a look, and its path is
+/// printed.
+pub struct TempDir(std::path::PathBuf);
+
+impl TempDir {
+    /// Makes the folder (emptied first, if an earlier process of the same id left it).
+    pub fn new(tag: &str) -> Self {
+        static MADE: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+        let k = MADE.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let name = format!("quadswarm-{tag}-{}-{k}", std::process::id());
+        let dir = std::env::temp_dir().join(name);
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        Self(dir)
+    }
+}
+
+impl std::ops::Deref for TempDir {
+    type Target = std::path::Path;
+
+    fn deref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("kept for a look: {}", self.0.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
