@@ -5,7 +5,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use glam::DVec3;
 use quadswarm::figures::{self, Figure, FigureData, FigureOptions, SolveSample, VehicleSample};
@@ -14,11 +14,8 @@ use quadswarm::recording::{FormationInfo, RunContext};
 
 const SIZE: (u32, u32) = (1000, 640);
 
-fn temp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("quadswarm-fig-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn temp(name: &str) -> common::TempDir {
+    common::TempDir::new(&format!("fig-{name}"))
 }
 
 fn paper() -> String {
@@ -159,7 +156,6 @@ fn paper_figures_are_valid_and_plot_from_mcap_draws_the_same() {
     let (w, h, _) = decode(&root.join("cut").join("fig3_trajectories_top.png"));
     assert_eq!((w, h), (1280, 800), "default size");
     assert!(!root.join("cut").join("fig3_trajectories_top.svg").exists());
-    let _ = std::fs::remove_dir_all(&root);
 }
 
 #[test]
@@ -238,7 +234,6 @@ fn bad_plot_and_figure_options_exit_2_naming_the_value() {
         assert!(stderr.contains(needle), "{args:?}: {stderr}");
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
     }
-    let _ = std::fs::remove_dir_all(&root);
 }
 
 /// Twelve vehicles in two formations (the many-vehicle drawings), a leader hand-over, no
@@ -346,8 +341,6 @@ fn many_vehicles_leader_change_and_empty_panels_draw() {
         let (a_bytes, b_bytes) = (std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
         assert!(a_bytes == b_bytes, "{} differs", b.display());
     }
-    let _ = std::fs::remove_dir_all(&dir);
-    let _ = std::fs::remove_dir_all(&dir1);
 }
 
 /// After a leader is lost the slots' offsets move; the figures' formation error follows them
@@ -359,7 +352,7 @@ fn formation_error_follows_a_leader_hand_over() {
     let mut sim = quadswarm::prelude::Simulation::new(&v, &Default::default()).unwrap();
     let mcap = dir.join("run.mcap");
     sim.record(&quadswarm::recording::RecordOptions {
-        figures: Some(dir.clone()),
+        figures: Some(dir.to_path_buf()),
         mcap: Some(mcap.clone()),
         ..Default::default()
     })
@@ -422,5 +415,4 @@ fn formation_error_follows_a_leader_hand_over() {
         );
         assert!(same_v(&a.reference, &b.reference), "vehicle {}", a.id);
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -137,10 +137,9 @@ pub fn decode_rrd(path: &std::path::Path) -> std::collections::BTreeMap<String, 
 
 /// A folder of its own under the system's temp dir (`quadswarm-{tag}-{pid}-{k}`, k counting
 /// the guards of this process, so tests running side by side never share one), removed
-/// when the guard goes out of scope:
-/// a run of the suite leaves nothing behind (the recordings of the signal tests alone were
-/// ~170 MB a run). When the test fails, the folder stays for a look, and its path is
-/// printed.
+/// when the guard goes out of scope, so a run of the suite leaves nothing behind (the
+/// recordings of the signal tests alone were ~170 MB a run). When the test fails, the
+/// folder stays for a look, and its path is printed.
 pub struct TempDir(std::path::PathBuf);
 
 impl TempDir {
