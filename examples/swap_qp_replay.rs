@@ -6,8 +6,10 @@
 //! ```
 //!
 //! Flies the swap once with QP capture on, then solves every captured planner QP three times
-//! and keeps the fastest; prints the sum, p98 and p99 of those times and of the steps, and
-//! the time per QP of the 40 slowest solved 200 times each (the tail, with less timer noise).
+//! and keeps the fastest; prints the sum, p98 and p99 of those times and of the steps, the
+//! same of the first of the three solves (closer to what the run sees: its caches have just
+//! served another QP), and the time per QP of the 40 slowest solved 200 times each (the
+//! tail, with less timer noise).
 //! With TABLE = k > 0 it also lists the k slowest: their size, the run's warm start, what
 //! the warm start kept, the final active set and the steps, and the same solved cold.
 
@@ -74,11 +76,13 @@ fn main() {
     let (n, seconds) = (arg(1, 64.0) as usize, arg(2, 110.0));
     let qps = capture(n, seconds);
     let mut s = ActiveSet::default();
-    let (mut times, mut steps) = (Vec::new(), Vec::new());
+    let (mut times, mut firsts, mut steps) = (Vec::new(), Vec::new(), Vec::new());
     for qp in &qps {
-        let best = (0..3)
-            .map(|_| solve(&mut s, qp))
-            .fold((f64::MAX, 0), |a, b| if b.0 < a.0 { b } else { a });
+        let runs: Vec<(f64, u32)> = (0..3).map(|_| solve(&mut s, qp)).collect();
+        let best = runs
+            .iter()
+            .fold((f64::MAX, 0), |a, b| if b.0 < a.0 { *b } else { a });
+        firsts.push(runs[0].0);
         times.push(best.0);
         steps.push(best.1 as f64);
     }
@@ -90,6 +94,14 @@ fn main() {
         quantile(&times, 0.99),
         steps.iter().sum::<f64>(),
         quantile(&steps, 0.99)
+    );
+    // The run solves each QP once, after another vehicle's, with its data not yet in the
+    // caches (BENCHMARKS.md: the first solve costs ~1.2x the best, ~1.4x with its load).
+    println!(
+        "the first of the 3 solves: sum {:.0} us, p98 {:.0} us, p99 {:.0} us",
+        firsts.iter().sum::<f64>(),
+        quantile(&firsts, 0.98),
+        quantile(&firsts, 0.99),
     );
     let mut order: Vec<usize> = (0..qps.len()).collect();
     order.sort_by(|a, b| times[*b].total_cmp(&times[*a]));
