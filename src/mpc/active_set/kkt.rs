@@ -6,9 +6,11 @@ use super::factor::{backward, lower_solve};
 use super::{ActiveSet, ActiveSetFailure, KKT_TOL, NO_SLACK};
 
 impl ActiveSet {
-    /// Iterative refinement on the final active set: the Gram factor is rebuilt and the
-    /// multipliers corrected until the active rows are tight to rounding (G δ = Ñ_Aᵀy − b_A,
-    /// u += δ), which removes the drift that rank-one appends and large slack prices leave.
+    /// Iterative refinement on the final active set: the multipliers are corrected, with
+    /// the Gram factor the steps kept up to date, until the active rows are tight to
+    /// rounding (G δ = Ñ_Aᵀy − b_A, u += δ), which removes the drift that rank-one appends
+    /// and large slack prices leave. A drop that loses the factor's definiteness has
+    /// rebuilt it already ([`ActiveSet::drop_active`]); the KKT check judges the result.
     pub(super) fn refine(&mut self) {
         if self.active.is_empty() {
             return;
