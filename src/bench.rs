@@ -39,7 +39,7 @@ pub fn swarm_scenario_toml(n: usize, duration_s: f64) -> String {
     s
 }
 
-/// Peak resident set size of this process [MB] (Linux `VmHWM`), if known.
+/// Peak resident set size of this process \[MB\] (Linux `VmHWM`), if known.
 pub fn peak_rss_mb() -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
@@ -52,23 +52,23 @@ pub fn peak_rss_mb() -> Option<f64> {
 pub struct ScalingRow {
     /// Vehicles.
     pub vehicles: usize,
-    /// Simulated time [s].
+    /// Simulated time \[s\].
     pub sim_time_s: f64,
-    /// Wall time [s].
+    /// Wall time \[s\].
     pub wall_time_s: f64,
     /// Real-time factor.
     pub real_time_factor: f64,
-    /// Wall time per vehicle-second [µs].
+    /// Wall time per vehicle-second \[µs\].
     pub wall_us_per_vehicle_s: f64,
-    /// Planner solve time median [µs].
+    /// Planner solve time median \[µs\].
     pub planner_median_us: f64,
-    /// Planner solve time p99 [µs].
+    /// Planner solve time p99 \[µs\].
     pub planner_p99_us: f64,
     /// Share of planner ticks that needed a constrained QP (any solver) [%].
     pub planner_clarabel_pct: f64,
     /// Contacts.
     pub contacts: u64,
-    /// Peak RSS [MB].
+    /// Peak RSS \[MB\].
     pub peak_rss_mb: Option<f64>,
 }
 

@@ -15,9 +15,9 @@ pub struct DenseRow {
     pub vehicles: usize,
     /// Vehicle-vehicle contacts.
     pub contacts: u64,
-    /// Smallest flown centre distance [m].
+    /// Smallest flown centre distance \[m\].
     pub min_distance_m: Option<f64>,
-    /// Smallest planned separation [m].
+    /// Smallest planned separation \[m\].
     pub min_planned_m: Option<f64>,
     /// First time every vehicle was within 0.5 m of its goal, over the straight-line time at
     /// cruise speed (null: not all arrived).
@@ -26,13 +26,13 @@ pub struct DenseRow {
     pub at_goal: usize,
     /// Planner fallbacks.
     pub fallbacks: u64,
-    /// Vehicle planner ticks with slack on a vehicle row, and the largest [m].
+    /// Vehicle planner ticks with slack on a vehicle row, and the largest \[m\].
     pub vehicle_slack: (u64, f64),
     /// Planner ticks with any slack.
     pub slack_ticks: u64,
     /// Real-time factor.
     pub real_time_factor: f64,
-    /// Planner solve p99 [µs].
+    /// Planner solve p99 \[µs\].
     pub planner_p99_us: f64,
 }
 

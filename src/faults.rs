@@ -70,7 +70,7 @@ pub struct LinkModel {
     pub delay_ticks: u32,
     /// Drop probability per link and planner tick.
     pub drop_probability: f64,
-    /// Range limit [m].
+    /// Range limit \[m\].
     pub range_m: f64,
 }
 
@@ -94,11 +94,11 @@ pub struct Wind {
     pub velocity_mps: DVec3,
     /// Gust amplitude along the mean wind [m/s].
     pub gust_mps: f64,
-    /// Gust period [s].
+    /// Gust period \[s\].
     pub gust_period_s: f64,
     /// Turbulence σ per axis [m/s].
     pub turbulence_mps: f64,
-    /// Turbulence correlation time [s].
+    /// Turbulence correlation time \[s\].
     pub turbulence_time_s: f64,
     /// Active region (min, max), or everywhere.
     pub region: Option<(DVec3, DVec3)>,
@@ -111,7 +111,7 @@ impl Wind {
             .is_none_or(|(lo, hi)| p.cmpge(lo).all() && p.cmple(hi).all())
     }
 
-    /// Mean plus gust at time `t` since the wind began [s]: a "1 − cos" gust every period.
+    /// Mean plus gust at time `t` since the wind began \[s\]: a "1 − cos" gust every period.
     pub fn mean_and_gust(&self, t: f64) -> DVec3 {
         let dir = self.velocity_mps.normalize_or(DVec3::X);
         let phase = std::f64::consts::TAU * t / self.gust_period_s.max(1e-6);

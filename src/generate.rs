@@ -11,7 +11,7 @@
 
 use crate::mpc::planner::Avoidance;
 
-/// Altitude of every generated start and goal [m].
+/// Altitude of every generated start and goal \[m\].
 pub const ALTITUDE_M: f64 = 3.0;
 
 /// Common settings of a generated benchmark.
@@ -46,7 +46,7 @@ pub struct Generated {
     pub toml: String,
     /// Vehicles.
     pub vehicles: usize,
-    /// Longest start-to-goal distance over cruise speed [s] (the makespan's yardstick).
+    /// Longest start-to-goal distance over cruise speed \[s\] (the makespan's yardstick).
     pub straight_line_s: f64,
 }
 

@@ -13,12 +13,12 @@
 
 use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64, Ordering};
 
-/// How long after the first signal a second one forces the exit [ns].
+/// How long after the first signal a second one forces the exit \[ns\].
 pub const ACKNOWLEDGE_NS: u64 = 1_000_000_000;
 
 static STOP: AtomicBool = AtomicBool::new(false);
 static SIGNAL: AtomicI32 = AtomicI32::new(0);
-/// Monotonic time of the first signal [ns], 0 before it (stored as at least 1).
+/// Monotonic time of the first signal \[ns\], 0 before it (stored as at least 1).
 static FIRST_NS: AtomicU64 = AtomicU64::new(0);
 
 /// What a signal that arrives at `now_ns` does, given the first one's time (0: none yet).

@@ -155,9 +155,10 @@ impl Simulation {
         self.run_ticks(n, None);
     }
 
-    /// Runs up to `n` ticks of [`SimStep`] with the schedule taken out of the world once (what
-    /// `App::update` does per tick: run the schedule, clear change trackers — the app has no
-    /// sub-apps), stopping early once `stop` is set (checked every tick). Returns the ticks run.
+    /// Runs up to `n` ticks of [`SimStep`](crate::plugins::SimStep) with the schedule taken
+    /// out of the world once (what `App::update` does per tick: run the schedule, clear change
+    /// trackers — the app has no sub-apps), stopping early once `stop` is set (checked every
+    /// tick). Returns the ticks run.
     fn run_ticks(&mut self, n: u64, stop: Option<&AtomicBool>) -> u64 {
         self.ensure_ready();
         let started = Instant::now();

@@ -10,7 +10,7 @@ use glam::DVec3;
 use crate::mpc::planner::SphereObstacle;
 use crate::spatial::SpatialGrid;
 
-/// Extra reach of the cached lists [m]: they stay valid while every point is within half of
+/// Extra reach of the cached lists \[m\]: they stay valid while every point is within half of
 /// it from where they were built.
 pub const SKIN_M: f64 = 2.0;
 
@@ -104,7 +104,7 @@ impl ObstacleSkin {
     }
 }
 
-/// Extra reach of the cached pair lists [m]. Pairs are many more than obstacles near a
+/// Extra reach of the cached pair lists \[m\]. Pairs are many more than obstacles near a
 /// vehicle, so the skin is thinner: the lists hold the pairs within range + 1 m and are
 /// rebuilt once some point has moved 0.5 m.
 pub const PAIR_SKIN_M: f64 = 1.0;

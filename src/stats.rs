@@ -25,7 +25,7 @@ impl Default for TimingHistogram {
 }
 
 impl TimingHistogram {
-    /// Records one duration [µs].
+    /// Records one duration \[µs\].
     pub fn record(&mut self, us: f64) {
         let k = if us <= BASE_US {
             0
@@ -51,12 +51,12 @@ impl TimingHistogram {
         self.total
     }
 
-    /// Largest sample [µs].
+    /// Largest sample \[µs\].
     pub fn max_us(&self) -> f64 {
         self.max_us
     }
 
-    /// The q-quantile (0..=1) [µs]: the upper edge of the bucket holding it; 0 when empty.
+    /// The q-quantile (0..=1) \[µs\]: the upper edge of the bucket holding it; 0 when empty.
     pub fn quantile_us(&self, q: f64) -> f64 {
         if self.total == 0 {
             return 0.0;

@@ -13,7 +13,7 @@ use crate::components::{
 use crate::resources::{ContactMetrics, ContactTotals, FlightMetrics, Separation, SimClock};
 use crate::scenario::ValidScenario;
 
-/// Tolerance of `goal_reached` [m].
+/// Tolerance of `goal_reached` \[m\].
 pub const GOAL_TOLERANCE_M: f64 = 0.5;
 
 /// Contacts counted on entry.
@@ -26,7 +26,7 @@ pub struct Collisions {
     pub vehicle_obstacle: u64,
 }
 
-/// Solve-time quantiles [µs].
+/// Solve-time quantiles \[µs\].
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[cfg_attr(feature = "mcap", derive(foxglove::Encode))]
 pub struct SolveTimes {
@@ -44,7 +44,7 @@ pub struct SolveTimes {
 pub struct SlackUse {
     /// Vehicle planner ticks with this kind of row violated (> 1 µm).
     pub ticks: u64,
-    /// Largest violation [m].
+    /// Largest violation \[m\].
     pub max_m: f64,
 }
 
@@ -54,7 +54,7 @@ pub struct SlackUse {
 pub struct SlackSummary {
     /// Vehicle planner ticks with any soft row violated.
     pub ticks: u64,
-    /// Largest violation of any soft row [m].
+    /// Largest violation of any soft row \[m\].
     pub max_m: f64,
     /// Inter-vehicle separation rows.
     pub vehicle: SlackUse,
@@ -95,7 +95,7 @@ pub struct LayerSummary {
     pub fallbacks: u64,
     /// Wall time per evaluation.
     pub solve_time_us: SolveTimes,
-    /// Wall time of all evaluations [s].
+    /// Wall time of all evaluations \[s\].
     pub total_time_s: f64,
     /// Wall time of the evaluations that needed a constrained QP.
     pub constrained_solve_time_us: SolveTimes,
@@ -157,36 +157,36 @@ pub struct Summary {
     pub scenario: String,
     /// Vehicles flown.
     pub vehicles: usize,
-    /// Simulated time [s].
+    /// Simulated time \[s\].
     pub sim_time_s: f64,
-    /// Wall time spent stepping [s].
+    /// Wall time spent stepping \[s\].
     pub wall_time_s: f64,
     /// sim_time / wall_time.
     pub real_time_factor: f64,
     /// Contacts.
     pub collisions: Collisions,
-    /// Smallest vehicle-vehicle centre distance [m] (null: no pair ever came within 6 m).
+    /// Smallest vehicle-vehicle centre distance \[m\] (null: no pair ever came within 6 m).
     pub min_vehicle_distance_m: Option<f64>,
-    /// Smallest distance from a vehicle centre to an obstacle surface [m] (null: no obstacles).
+    /// Smallest distance from a vehicle centre to an obstacle surface \[m\] (null: no obstacles).
     pub min_obstacle_clearance_m: Option<f64>,
-    /// RMS of |p_i − (p_leader + offset_i)| over follower samples [m].
+    /// RMS of |p_i − (p_leader + offset_i)| over follower samples \[m\].
     pub formation_error_rms_m: f64,
-    /// The same over samples in free flight [m].
+    /// The same over samples in free flight \[m\].
     pub formation_error_free_rms_m: f64,
-    /// Largest formation error in free flight [m].
+    /// Largest formation error in free flight \[m\].
     pub formation_error_free_max_m: f64,
-    /// Largest formation error [m].
+    /// Largest formation error \[m\].
     pub formation_error_max_m: f64,
-    /// Largest formation error at the end [m].
+    /// Largest formation error at the end \[m\].
     pub formation_error_final_m: f64,
-    /// Largest |p_i − (last waypoint + offset_i)| at the end [m].
+    /// Largest |p_i − (last waypoint + offset_i)| at the end \[m\].
     pub goal_error_max_m: f64,
-    /// Largest leader distance to its last waypoint at the end [m].
+    /// Largest leader distance to its last waypoint at the end \[m\].
     pub leader_goal_error_m: f64,
     /// goal_error_max_m ≤ 0.5 m, and every formation still has a vehicle (lost vehicles
     /// are never at their goal; a run where all are lost has not reached it).
     pub goal_reached: bool,
-    /// First time every surviving vehicle was within 0.5 m of its goal [s] (the makespan of
+    /// First time every surviving vehicle was within 0.5 m of its goal \[s\] (the makespan of
     /// the dense benchmarks; null: never).
     #[serde(default)]
     pub all_at_goal_s: Option<f64>,
@@ -194,9 +194,9 @@ pub struct Summary {
     #[serde(default)]
     pub vehicles_at_goal: usize,
     /// First time every formation's leader was within 0.1 m of its last waypoint, stamped
-    /// with the time of the measured state [s].
+    /// with the time of the measured state \[s\].
     pub time_to_goal_s: Option<f64>,
-    /// Largest tilt [deg].
+    /// Largest tilt \[deg\].
     pub max_tilt_deg: f64,
     /// Vehicle samples with a non-finite state.
     pub nonfinite_states: u64,
@@ -216,7 +216,7 @@ pub struct Summary {
     #[serde(default)]
     pub slack: SlackSummary,
     /// Smallest distance between a vehicle's planned position and a neighbour's plan at the
-    /// same step [m], next to the flown `min_vehicle_distance_m` (null: no neighbour planned
+    /// same step \[m\], next to the flown `min_vehicle_distance_m` (null: no neighbour planned
     /// around).
     #[serde(default)]
     pub min_planned_separation_m: Option<f64>,

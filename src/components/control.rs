@@ -27,11 +27,11 @@ pub struct AttitudeController(pub RotationalState);
 /// Commanded actuator vector U1..U4 (before the rotor limits).
 #[derive(Component, Debug, Clone, Copy, Default, PartialEq)]
 pub struct RotorCommand {
-    /// U1 [N].
+    /// U1 \[N\].
     pub u1_n: f64,
-    /// U2 [N].
+    /// U2 \[N\].
     pub u2_n: f64,
-    /// U3 [N].
+    /// U3 \[N\].
     pub u3_n: f64,
     /// U4 [N·m].
     pub u4_nm: f64,
@@ -84,13 +84,13 @@ pub struct LayerStats {
     pub failures: u64,
     /// Fallbacks taken.
     pub fallbacks: u64,
-    /// Wall time per evaluation [µs].
+    /// Wall time per evaluation \[µs\].
     pub time_us: TimingHistogram,
-    /// Total wall time of all evaluations [s].
+    /// Total wall time of all evaluations \[s\].
     pub total_s: f64,
-    /// Wall time of the last evaluation [µs].
+    /// Wall time of the last evaluation \[µs\].
     pub last_us: f64,
-    /// Wall time of the evaluations that needed a constrained QP [µs].
+    /// Wall time of the evaluations that needed a constrained QP \[µs\].
     pub constrained_time_us: TimingHistogram,
     /// Constrained QPs answered by the active-set method (each loop counts).
     pub qp_active_set: u64,
@@ -103,7 +103,7 @@ pub struct LayerStats {
 }
 
 impl LayerStats {
-    /// Records one evaluation's wall time [µs].
+    /// Records one evaluation's wall time \[µs\].
     pub fn record_time(&mut self, us: f64) {
         self.solves += 1;
         self.last_us = us;
@@ -111,7 +111,7 @@ impl LayerStats {
         self.total_s += us * 1e-6;
     }
 
-    /// Records one planner evaluation: its wall time [µs], how its plan was obtained, and the
+    /// Records one planner evaluation: its wall time \[µs\], how its plan was obtained, and the
     /// solver's running QP counts.
     pub fn record_plan(
         &mut self,

@@ -9,7 +9,7 @@ use crate::mpc::path::ReferencePath;
 /// A formation: slot offsets relative to the leader and the leader's reference path.
 #[derive(Component, Debug, Clone)]
 pub struct Formation {
-    /// Slot offsets [m]; slot 0 is the leader (zero).
+    /// Slot offsets \[m\]; slot 0 is the leader (zero).
     pub offsets: Vec<DVec3>,
     /// Leader reference.
     pub path: ReferencePath,
@@ -19,7 +19,7 @@ pub struct Formation {
     pub leader_id: u32,
     /// Index of the formation in the scenario.
     pub index: usize,
-    /// Set when the formation lost its leader and re-forms: the time of the loss [s].
+    /// Set when the formation lost its leader and re-forms: the time of the loss \[s\].
     pub reforming_since: Option<f64>,
 }
 

@@ -10,20 +10,20 @@ use crate::mpc::planner::{PlanOutcome, PlannerSolver};
 pub struct Plan {
     /// Tick the plan was made on; `None` before the first plan.
     pub tick: Option<u64>,
-    /// Measured position it started from [m].
+    /// Measured position it started from \[m\].
     pub start_position: DVec3,
     /// Measured velocity it started from [m/s].
     pub start_velocity: DVec3,
     /// a(k+m|k), m = 0..N−1 [m/s²].
     pub accelerations: Vec<DVec3>,
-    /// Predicted positions p(k+s|k), s = 1..N (eq. 17) [m].
+    /// Predicted positions p(k+s|k), s = 1..N (eq. 17) \[m\].
     pub positions: Vec<DVec3>,
     /// Predicted velocities v(k+s|k), s = 1..N [m/s].
     pub velocities: Vec<DVec3>,
     /// How it was obtained.
     pub outcome: Option<PlanOutcome>,
     /// The largest violation of this tick's soft rows by the applied plan, per kind of row
-    /// ([`RowKind`] order) [m]: 0 where every row held.
+    /// ([`RowKind`] order) \[m\]: 0 where every row held.
     pub slack_m: [f64; 4],
 }
 
@@ -62,14 +62,14 @@ pub struct PlannerSlack {
     pub ticks: [u64; 4],
     /// Planner ticks with any slack.
     pub any_ticks: u64,
-    /// Largest violation per kind [m].
+    /// Largest violation per kind \[m\].
     pub max_m: [f64; 4],
     /// Smallest distance between a planned position and a neighbour's plan at the same step
-    /// [m] (`INFINITY` until a neighbour was planned around).
+    /// \[m\] (`INFINITY` until a neighbour was planned around).
     pub min_planned_separation_m: f64,
 }
 
-/// Violations below this are solver rounding, not slack [m].
+/// Violations below this are solver rounding, not slack \[m\].
 pub const SLACK_EPS_M: f64 = 1e-6;
 
 impl Default for PlannerSlack {

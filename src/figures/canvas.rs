@@ -146,7 +146,7 @@ pub struct Line {
     pub values: Vec<f64>,
     /// Colour.
     pub color: RGBColor,
-    /// Stroke width [px].
+    /// Stroke width \[px\].
     pub width: u32,
     /// Dashed (set-points, references).
     pub dashed: bool,

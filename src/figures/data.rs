@@ -20,15 +20,15 @@ pub struct VehicleTrack {
     pub formation: Vec<u32>,
     /// Slot per sample (0 = leader; [`NO_SLOT`] where unseen).
     pub slot: Vec<u32>,
-    /// The slot's offset from the leader per sample [m] (offsets move when a leader is lost).
+    /// The slot's offset from the leader per sample \[m\] (offsets move when a leader is lost).
     pub slot_offset: Vec<DVec3>,
-    /// Position [m].
+    /// Position \[m\].
     pub position: Vec<DVec3>,
-    /// Roll, pitch, yaw [rad].
+    /// Roll, pitch, yaw \[rad\].
     pub attitude: Vec<DVec3>,
-    /// Attitude set-point [rad].
+    /// Attitude set-point \[rad\].
     pub attitude_setpoint: Vec<DVec3>,
-    /// Tracking reference position [m].
+    /// Tracking reference position \[m\].
     pub reference: Vec<DVec3>,
 }
 
@@ -66,22 +66,22 @@ pub struct VehicleSample {
     pub formation: u32,
     /// Slot (0 = leader).
     pub slot: u32,
-    /// The slot's current offset from the leader [m].
+    /// The slot's current offset from the leader \[m\].
     pub slot_offset: DVec3,
-    /// Position [m].
+    /// Position \[m\].
     pub position: DVec3,
-    /// Roll, pitch, yaw [rad].
+    /// Roll, pitch, yaw \[rad\].
     pub attitude: DVec3,
 }
 
 /// One planner solve.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolveSample {
-    /// When the plan was made [s].
+    /// When the plan was made \[s\].
     pub t_s: f64,
     /// Vehicle id.
     pub vehicle: u32,
-    /// Wall time of the solve [µs].
+    /// Wall time of the solve \[µs\].
     pub time_us: f64,
     /// How the plan was obtained.
     pub outcome: PlanOutcome,
@@ -90,7 +90,7 @@ pub struct SolveSample {
 /// Something that happened, drawn as a vertical line on the time plots.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Marker {
-    /// When [s].
+    /// When \[s\].
     pub t_s: f64,
     /// What (e.g. `leader_failover`).
     pub label: String,
@@ -101,7 +101,7 @@ pub struct Marker {
 pub struct FigureData {
     /// The run context (obstacles, distances, formations).
     pub context: RunContext,
-    /// Sample times [s].
+    /// Sample times \[s\].
     pub times: Vec<f64>,
     /// One track per vehicle, sorted by id once [`FigureData::finish`] ran.
     pub vehicles: Vec<VehicleTrack>,

@@ -24,7 +24,7 @@ pub use data::{FigureData, Marker, SolveSample, VehicleSample, VehicleTrack};
 pub use from_mcap::{McapRead, McapReadError, read_mcap};
 pub use sweep::{SweepTable, looks_like_sweep, parse_sweep, render_sweep};
 
-/// Smallest and largest accepted figure side [px].
+/// Smallest and largest accepted figure side \[px\].
 pub const SIZE_LIMITS: (u32, u32) = (200, 8000);
 
 /// One figure.
@@ -103,7 +103,7 @@ impl Figure {
 /// How figures are written.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FigureOptions {
-    /// Width and height [px].
+    /// Width and height \[px\].
     pub size: (u32, u32),
     /// Also write an SVG next to each PNG.
     pub svg: bool,

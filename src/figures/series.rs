@@ -122,7 +122,7 @@ pub fn leader_position<DB: DrawingBackend>(
     )
 }
 
-/// Leader roll and pitch against their set-points [deg].
+/// Leader roll and pitch against their set-points \[deg\].
 pub fn leader_attitude<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     d: &FigureData,

@@ -10,7 +10,7 @@ use super::dense::Mat;
 /// Weights and horizon of one axis loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AxisWeights {
-    /// Sample time Δt [s].
+    /// Sample time Δt \[s\].
     pub dt_s: f64,
     /// Prediction and control horizon N (N2 = N3).
     pub horizon: usize,
@@ -27,7 +27,7 @@ pub struct AxisWeights {
 pub struct AxisMpc {
     /// Input gain β the matrices were built for.
     pub beta: f64,
-    /// Sample time Δt [s].
+    /// Sample time Δt \[s\].
     pub dt_s: f64,
     /// Horizon N.
     pub horizon: usize,

@@ -53,7 +53,7 @@ pub enum LimitHandling {
 /// A reference point for the translational loops: position, velocity, acceleration.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TranslationalReference {
-    /// Position [m].
+    /// Position \[m\].
     pub position: DVec3,
     /// Velocity [m/s].
     pub velocity: DVec3,
@@ -64,9 +64,9 @@ pub struct TranslationalReference {
 /// Output of the translational MPC: thrust and attitude references.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct AttitudeTarget {
-    /// Total thrust U1 [N].
+    /// Total thrust U1 \[N\].
     pub thrust_n: f64,
-    /// Roll, pitch, yaw references [rad].
+    /// Roll, pitch, yaw references \[rad\].
     pub attitude_rad: DVec3,
 }
 
@@ -118,7 +118,7 @@ pub struct LowerLayerModel {
     pub xy_weights: AxisWeights,
     /// Roll, pitch and yaw loops.
     pub attitude: [AxisMpc; 3],
-    /// Tilt limit θ_max [rad].
+    /// Tilt limit θ_max \[rad\].
     pub tilt_max_rad: f64,
     /// Grid on which the xy gain is cached [m/s²].
     pub beta_resolution: f64,
@@ -407,12 +407,12 @@ fn xy_moves(
     }
 }
 
-/// Rotational command: U2, U3 [N], U4 [N·m] and the paths of the three loops.
+/// Rotational command: U2, U3 \[N\], U4 [N·m] and the paths of the three loops.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TorqueCommand {
-    /// Roll force difference U2 [N].
+    /// Roll force difference U2 \[N\].
     pub u2_n: f64,
-    /// Pitch force difference U3 [N].
+    /// Pitch force difference U3 \[N\].
     pub u3_n: f64,
     /// Yaw torque U4 [N·m].
     pub u4_nm: f64,

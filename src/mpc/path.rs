@@ -7,18 +7,18 @@ use glam::DVec3;
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReferencePath {
     points: Vec<DVec3>,
-    /// Arc length at each point [m].
+    /// Arc length at each point \[m\].
     cumulative: Vec<f64>,
     /// Cruise speed V [m/s].
     pub cruise_speed_mps: f64,
-    /// Ramp time T_r [s].
+    /// Ramp time T_r \[s\].
     pub ramp_s: f64,
 }
 
 /// One sample of the reference: position, velocity, acceleration.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PathSample {
-    /// Position [m].
+    /// Position \[m\].
     pub position: DVec3,
     /// Velocity [m/s].
     pub velocity: DVec3,
@@ -53,12 +53,12 @@ impl ReferencePath {
         p
     }
 
-    /// Total length [m].
+    /// Total length \[m\].
     pub fn length_m(&self) -> f64 {
         *self.cumulative.last().expect("non-empty")
     }
 
-    /// The start and the waypoints, in order [m].
+    /// The start and the waypoints, in order \[m\].
     pub fn points(&self) -> &[DVec3] {
         &self.points
     }
@@ -68,7 +68,7 @@ impl ReferencePath {
         *self.points.last().expect("non-empty")
     }
 
-    /// Time at which the reference reaches the goal [s].
+    /// Time at which the reference reaches the goal \[s\].
     pub fn arrival_time_s(&self) -> f64 {
         let (v, tr) = (self.cruise_speed_mps, self.ramp_s);
         let ramp_len = 0.5 * v * tr;
@@ -95,7 +95,7 @@ impl ReferencePath {
         }
     }
 
-    /// The reference at time t [s].
+    /// The reference at time t \[s\].
     pub fn sample(&self, t: f64) -> PathSample {
         let (s, ds, dds) = self.progress(t);
         let seg = self

@@ -11,9 +11,9 @@ pub const GRAVITY: f64 = 9.81;
 /// Physical parameters of one airframe (spec §1.3). Defaults are the OS4 set of the spec.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Airframe {
-    /// Mass m [kg]. Default 0.74.
+    /// Mass m \[kg\]. Default 0.74.
     pub mass_kg: f64,
-    /// Arm length l [m]. Default 0.21.
+    /// Arm length l \[m\]. Default 0.21.
     pub arm_m: f64,
     /// Principal inertias (Ixx, Iyy, Izz) [kg·m²]. Default (0.004, 0.004, 0.0084).
     pub inertia_kgm2: DVec3,
@@ -45,7 +45,7 @@ impl Default for Airframe {
 }
 
 impl Airframe {
-    /// Largest total thrust 4 b Ω_max² [N].
+    /// Largest total thrust 4 b Ω_max² \[N\].
     pub fn max_thrust_n(&self) -> f64 {
         4.0 * self.thrust_coeff * self.rotor_speed_max_radps.powi(2)
     }
@@ -60,11 +60,11 @@ impl Airframe {
 /// grouped by meaning. Euler-angle rates double as body rates (the model's simplification).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct QuadState {
-    /// Position (x, y, z) [m], ENU.
+    /// Position (x, y, z) \[m\], ENU.
     pub position: DVec3,
     /// Velocity [m/s].
     pub velocity: DVec3,
-    /// Euler angles (φ roll, θ pitch, ψ yaw) [rad], ZYX.
+    /// Euler angles (φ roll, θ pitch, ψ yaw) \[rad\], ZYX.
     pub attitude: DVec3,
     /// Euler-angle rates (φ̇, θ̇, ψ̇) [rad/s].
     pub rates: DVec3,
@@ -97,7 +97,7 @@ impl QuadState {
         )
     }
 
-    /// Tilt angle of the thrust axis from vertical [rad].
+    /// Tilt angle of the thrust axis from vertical \[rad\].
     pub fn tilt_rad(&self) -> f64 {
         let c = self.attitude.x.cos() * self.attitude.y.cos();
         c.clamp(-1.0, 1.0).acos()
@@ -107,11 +107,11 @@ impl QuadState {
 /// The actuator vector that reaches the plant (spec §1.2): forces, torque and residual speed.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Actuation {
-    /// Total thrust U1 [N].
+    /// Total thrust U1 \[N\].
     pub u1_n: f64,
-    /// Roll force difference U2 [N] (torque l·U2).
+    /// Roll force difference U2 \[N\] (torque l·U2).
     pub u2_n: f64,
-    /// Pitch force difference U3 [N] (torque l·U3).
+    /// Pitch force difference U3 \[N\] (torque l·U3).
     pub u3_n: f64,
     /// Yaw torque U4 [N·m].
     pub u4_nm: f64,

@@ -66,7 +66,7 @@ pub enum PositionControlSystems {
 
 /// Builds [`SimStep`] with ambiguity detection as an error and chains its sets.
 pub struct SimSchedulePlugin {
-    /// Base tick [s].
+    /// Base tick \[s\].
     pub dt_s: f64,
     /// Layer divisors.
     pub rates: SimRates,

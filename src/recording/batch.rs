@@ -16,7 +16,7 @@ pub const BATCH_SAMPLES: usize = 50;
 /// A batch goes once its samples hold this many vehicle rows (20 samples of 50 vehicles, one
 /// of a thousand).
 pub const BATCH_ROWS: usize = 1000;
-/// Longest wall time a sample waits in a batch [s].
+/// Longest wall time a sample waits in a batch \[s\].
 pub const BATCH_WALL_S: f64 = 0.05;
 /// Batches that may wait for a writer before the simulation waits for it.
 pub const QUEUE_BATCHES: usize = 4;

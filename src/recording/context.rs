@@ -11,18 +11,18 @@ use crate::scenario::ValidScenario;
 /// One obstacle as recorded.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ObstacleInfo {
-    /// Centre [m].
+    /// Centre \[m\].
     pub center_m: DVec3,
-    /// Radius [m].
+    /// Radius \[m\].
     pub radius_m: f64,
 }
 
 /// One formation as recorded.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FormationInfo {
-    /// Slot offsets from the leader, slot 0 = leader = zero [m].
+    /// Slot offsets from the leader, slot 0 = leader = zero \[m\].
     pub offsets_m: Vec<DVec3>,
-    /// The leader reference's start and waypoints [m].
+    /// The leader reference's start and waypoints \[m\].
     pub path_m: Vec<DVec3>,
 }
 
@@ -33,13 +33,13 @@ pub struct RunContext {
     pub name: String,
     /// Static obstacles.
     pub obstacles: Vec<ObstacleInfo>,
-    /// l_M: minimum distance from an obstacle's surface [m].
+    /// l_M: minimum distance from an obstacle's surface \[m\].
     pub obstacle_min_m: f64,
-    /// l_D: danger distance from an obstacle's surface [m].
+    /// l_D: danger distance from an obstacle's surface \[m\].
     pub obstacle_danger_m: f64,
-    /// d_M: pairs keep 2 d_M [m].
+    /// d_M: pairs keep 2 d_M \[m\].
     pub vehicle_min_m: f64,
-    /// d_D: the pair penalty acts below 2 d_D [m].
+    /// d_D: the pair penalty acts below 2 d_D \[m\].
     pub vehicle_danger_m: f64,
     /// Formations, in scenario order (a vehicle's `formation` field indexes this).
     pub formations: Vec<FormationInfo>,

@@ -183,7 +183,7 @@ impl RecordRate {
     }
 }
 
-/// Simulation time at the end of this tick [ns] (the state the Record set sees).
+/// Simulation time at the end of this tick \[ns\] (the state the Record set sees).
 pub fn sample_time_ns(clock: &SimClock) -> u64 {
     ((clock.tick + 1) as f64 * clock.dt_s * 1e9).round() as u64
 }

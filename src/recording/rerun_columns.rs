@@ -18,7 +18,7 @@ pub const FLUSH_SAMPLES: u64 = 1000;
 /// a thousand): a swarm's rows outweigh the per-chunk cost, and a large final flush would
 /// only lengthen the wait at the end of the run.
 pub const FLUSH_ROWS: usize = 25_000;
-/// Longest wall time the series are buffered [s] (what a paced live view lags at most).
+/// Longest wall time the series are buffered \[s\] (what a paced live view lags at most).
 pub const FLUSH_WALL_S: f64 = 0.25;
 
 /// One entity's rows of `width` scalars.

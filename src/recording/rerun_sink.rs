@@ -24,7 +24,7 @@ pub struct RerunSink {
 pub struct StaticScene {
     /// The obstacles (also what the clearances are measured to).
     pub obstacles: ObstacleList,
-    /// Their danger shells' distance l_D beyond the surface [m], if drawn.
+    /// Their danger shells' distance l_D beyond the surface \[m\], if drawn.
     pub danger_m: Option<f64>,
     /// Each formation's leader reference path, as points.
     pub paths: Vec<Vec<DVec3>>,

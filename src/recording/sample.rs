@@ -17,21 +17,21 @@ pub struct PlanSnapshot {
     /// Made since the last sample (otherwise it is this vehicle's earlier plan, included
     /// because another vehicle's plan is new).
     pub new: bool,
-    /// When it was made [s].
+    /// When it was made \[s\].
     pub made_s: f64,
     /// How it was obtained.
     pub outcome: Option<PlanOutcome>,
-    /// Start position [m].
+    /// Start position \[m\].
     pub start_position: DVec3,
-    /// Predicted positions [m].
+    /// Predicted positions \[m\].
     pub positions: Vec<DVec3>,
     /// Planned accelerations [m/s²].
     pub accelerations: Vec<DVec3>,
     /// Each term's cost, in `Sample::term_names` order.
     pub term_costs: Vec<f64>,
-    /// Wall time of the solve [µs] (NaN: unknown).
+    /// Wall time of the solve \[µs\] (NaN: unknown).
     pub solve_time_us: f64,
-    /// Largest violation of its soft rows per kind (vehicle, obstacle, ground, other) [m].
+    /// Largest violation of its soft rows per kind (vehicle, obstacle, ground, other) \[m\].
     pub slack_m: [f64; 4],
 }
 
@@ -46,19 +46,19 @@ pub struct VehicleSnapshot {
     pub rotors: [f64; 4],
     /// Position reference.
     pub reference: TranslationalReference,
-    /// Thrust U1 [N].
+    /// Thrust U1 \[N\].
     pub thrust_n: f64,
-    /// Attitude set-point [rad].
+    /// Attitude set-point \[rad\].
     pub attitude_setpoint: DVec3,
-    /// Commanded U2, U3 [N], U4 [N m].
+    /// Commanded U2, U3 \[N\], U4 [N m].
     pub torques: DVec3,
     /// Formation index (`usize::MAX`: none).
     pub formation: usize,
     /// Slot (0 = leader).
     pub slot: usize,
-    /// The slot's current offset from the leader [m].
+    /// The slot's current offset from the leader \[m\].
     pub slot_offset: DVec3,
-    /// Distance to the nearest vehicle within the monitor range [m] (infinite: none).
+    /// Distance to the nearest vehicle within the monitor range \[m\] (infinite: none).
     pub nearest_m: f64,
     /// The vehicle's plan, when some vehicle made a new plan since the last sample.
     pub plan: Option<PlanSnapshot>,
@@ -67,9 +67,9 @@ pub struct VehicleSnapshot {
 /// Everything one sample holds.
 #[derive(Debug, Clone)]
 pub struct Sample {
-    /// Sample time [ns].
+    /// Sample time \[ns\].
     pub ns: u64,
-    /// Sample time [s].
+    /// Sample time \[s\].
     pub t_s: f64,
     /// Planner term names (for the plans' `term_costs`).
     pub term_names: Arc<[String]>,
@@ -79,12 +79,12 @@ pub struct Sample {
     pub formations: usize,
     /// Whether some vehicle made a new plan since the last sample.
     pub plans_changed: bool,
-    /// Planner solves, their total wall time [s] and fallbacks so far, summed over the swarm.
+    /// Planner solves, their total wall time \[s\] and fallbacks so far, summed over the swarm.
     pub planner: (u64, f64, u64),
     /// Each planner term's cost at the current plans, summed over vehicles (when plans
     /// changed), in `term_names` order.
     pub term_cost_sums: Option<Vec<f64>>,
-    /// The largest slack of the current plans per kind of row [m] (when plans changed).
+    /// The largest slack of the current plans per kind of row \[m\] (when plans changed).
     pub slack_m: Option<[f64; 4]>,
     /// Vehicle-vehicle and vehicle-obstacle contacts so far.
     pub contacts: (u64, u64),

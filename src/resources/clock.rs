@@ -7,17 +7,17 @@ use bevy_ecs::prelude::*;
 pub struct SimClock {
     /// Ticks completed.
     pub tick: u64,
-    /// Base step [s].
+    /// Base step \[s\].
     pub dt_s: f64,
 }
 
 impl SimClock {
-    /// Time at the current tick [s].
+    /// Time at the current tick \[s\].
     pub fn time_s(&self) -> f64 {
         self.tick as f64 * self.dt_s
     }
 
-    /// Time of the state this tick's integration produced [s]: systems after `Integrate`
+    /// Time of the state this tick's integration produced \[s\]: systems after `Integrate`
     /// (the monitor, the recorders) see the state at (tick + 1)·dt, since the clock
     /// advances last.
     pub fn integrated_time_s(&self) -> f64 {

@@ -35,11 +35,11 @@ pub struct ExtraPlannerTerms(pub Vec<Box<dyn PlannerTerm>>);
 /// Collision geometry for the monitor.
 #[derive(Resource, Debug, Clone, Copy)]
 pub struct CollisionConfig {
-    /// Vehicle collision radius [m].
+    /// Vehicle collision radius \[m\].
     pub body_radius_m: f64,
-    /// Obstacle danger distance l_D, for the "free flight" formation-error samples [m].
+    /// Obstacle danger distance l_D, for the "free flight" formation-error samples \[m\].
     pub obstacle_danger_m: f64,
-    /// Vehicle danger distance 2 d_D [m].
+    /// Vehicle danger distance 2 d_D \[m\].
     pub vehicle_danger_m: f64,
     /// Check every pair on a contact grid every tick instead of the candidate pairs found at
     /// the attitude rate. Slower; the reference the candidate check is tested against.

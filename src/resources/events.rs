@@ -60,7 +60,7 @@ pub enum SwarmEventKind {
     Reformed {
         /// Formation index.
         formation: usize,
-        /// Time since the leader was lost [s].
+        /// Time since the leader was lost \[s\].
         after_s: f64,
     },
 }
@@ -68,7 +68,7 @@ pub enum SwarmEventKind {
 /// One event of the run.
 #[derive(Message, Debug, Clone, PartialEq)]
 pub struct SwarmEvent {
-    /// When [s].
+    /// When \[s\].
     pub time_s: f64,
     /// What.
     pub kind: SwarmEventKind,
@@ -168,7 +168,7 @@ pub enum ContactWith {
 /// [`ContactTotals`](super::ContactTotals) by `count_contacts`.
 #[derive(Message, Debug, Clone, Copy, PartialEq)]
 pub struct CollisionStarted {
-    /// When [s].
+    /// When \[s\].
     pub time_s: f64,
     /// The vehicle (for a vehicle pair, the lower id).
     pub vehicle: u32,
@@ -186,7 +186,7 @@ impl CollisionStarted {
     }
 }
 
-/// Slack above which a plan's relaxed rows are reported as [`SlackUsed`] [m] (the recordings'
+/// Slack above which a plan's relaxed rows are reported as [`SlackUsed`] \[m\] (the recordings'
 /// slack warning).
 pub const SLACK_REPORTED_M: f64 = 0.01;
 
@@ -195,11 +195,11 @@ pub const SLACK_REPORTED_M: f64 = 0.01;
 /// warnings).
 #[derive(Message, Debug, Clone, Copy, PartialEq)]
 pub struct SlackUsed {
-    /// When the plan was made [s].
+    /// When the plan was made \[s\].
     pub time_s: f64,
     /// Vehicle id.
     pub vehicle: u32,
-    /// The plan's largest violation per kind of row (vehicle, obstacle, ground, other) [m].
+    /// The plan's largest violation per kind of row (vehicle, obstacle, ground, other) \[m\].
     pub slack_m: [f64; 4],
 }
 

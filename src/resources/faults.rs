@@ -33,7 +33,7 @@ pub struct ActiveFaults {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[cfg_attr(feature = "mcap", derive(foxglove::Encode))]
 pub struct Event {
-    /// When [s].
+    /// When \[s\].
     pub time_s: f64,
     /// What, e.g. `vehicle_loss`, `leader_failover`, `reformed`.
     pub what: String,

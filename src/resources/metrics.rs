@@ -14,7 +14,7 @@ use glam::DVec3;
 
 use crate::spatial::SpatialGrid;
 
-/// Range within which the monitor measures pair distances exactly [m].
+/// Range within which the monitor measures pair distances exactly \[m\].
 pub const MONITOR_RANGE_M: f64 = 6.0;
 
 /// Every live vehicle's id and position this tick, in one order (the grid points' order).
@@ -50,9 +50,9 @@ pub struct ContactTotals {
 /// The contact checks' state: who touches whom now, and the closest approaches they saw.
 #[derive(Resource, Debug, Clone)]
 pub struct ContactMetrics {
-    /// Smallest vehicle-vehicle centre distance among pairs within the contact distance [m].
+    /// Smallest vehicle-vehicle centre distance among pairs within the contact distance \[m\].
     pub min_contact_distance_m: f64,
-    /// Smallest distance from a vehicle centre to an obstacle surface [m].
+    /// Smallest distance from a vehicle centre to an obstacle surface \[m\].
     pub min_obstacle_clearance_m: f64,
     /// Pairs in contact on the last check (to count contacts on entry).
     pub touching_pairs: Vec<(u32, u32)>,
@@ -77,9 +77,9 @@ impl Default for ContactMetrics {
 /// Pair distances within the monitor range, at the attitude rate.
 #[derive(Resource, Debug, Clone)]
 pub struct Separation {
-    /// Smallest vehicle-vehicle centre distance within the monitor range so far [m].
+    /// Smallest vehicle-vehicle centre distance within the monitor range so far \[m\].
     pub min_vehicle_distance_m: f64,
-    /// Distance from each point to its nearest vehicle within the monitor range [m]
+    /// Distance from each point to its nearest vehicle within the monitor range \[m\]
     /// (infinite if none), as of the last attitude tick.
     pub nearest_m: Vec<f64>,
     /// The pairs within the monitor range, from lists with a skin.
@@ -127,24 +127,24 @@ pub struct FlightMetrics {
     pub formation_free_sq_sum: f64,
     /// Number of free-flight samples.
     pub formation_free_samples: u64,
-    /// Largest formation error [m].
+    /// Largest formation error \[m\].
     pub formation_max_m: f64,
-    /// Largest formation error in free flight [m].
+    /// Largest formation error in free flight \[m\].
     pub formation_free_max_m: f64,
-    /// Largest tilt [rad].
+    /// Largest tilt \[rad\].
     pub max_tilt_rad: f64,
     /// Vehicle-ticks with a non-finite state.
     pub nonfinite_states: u64,
-    /// First time every formation's leader was within 0.1 m of its last waypoint [s]
+    /// First time every formation's leader was within 0.1 m of its last waypoint \[s\]
     /// (a formation lost entirely never arrives).
     pub time_to_goal_s: Option<f64>,
-    /// First time every surviving vehicle was within 0.5 m of its goal [s] (the dense
+    /// First time every surviving vehicle was within 0.5 m of its goal \[s\] (the dense
     /// benchmarks' makespan).
     pub all_at_goal_s: Option<f64>,
 }
 
 impl FlightMetrics {
-    /// Adds one follower's formation error `e` [m], to the free-flight series too when its
+    /// Adds one follower's formation error `e` \[m\], to the free-flight series too when its
     /// formation is `free` (nobody near a danger distance).
     pub fn add_formation_error(&mut self, e: f64, free: bool) {
         self.formation_sq_sum += e * e;

@@ -87,7 +87,7 @@ fn fault_type_error(text: &str) -> Option<ScenarioError> {
     None
 }
 
-/// Largest scenario file accepted [bytes].
+/// Largest scenario file accepted \[bytes\].
 pub const MAX_FILE_BYTES: u64 = 16 * 1024 * 1024;
 
 impl Scenario {

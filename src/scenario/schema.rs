@@ -43,10 +43,10 @@ pub struct Scenario {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct RegionSection {
-    /// Lower corner [m].
+    /// Lower corner \[m\].
     #[serde(deserialize_with = "super::triple::exact")]
     pub min_m: [f64; 3],
-    /// Upper corner [m].
+    /// Upper corner \[m\].
     #[serde(deserialize_with = "super::triple::exact")]
     pub max_m: [f64; 3],
 }
@@ -57,14 +57,14 @@ pub struct RegionSection {
 pub enum FaultSection {
     /// The vehicle stops: motors off, it falls and leaves the swarm; its last plan expires.
     VehicleLoss {
-        /// When [s].
+        /// When \[s\].
         time_s: f64,
         /// Vehicle id (0-based, formations in file order, slots in order).
         vehicle: u32,
     },
     /// One rotor's highest speed drops to a fraction of Ω_max.
     MotorFailure {
-        /// When [s].
+        /// When \[s\].
         time_s: f64,
         /// Vehicle id.
         vehicle: u32,
@@ -75,7 +75,7 @@ pub enum FaultSection {
     },
     /// From `time_s` on, the plan exchange is delayed, lossy and range-limited.
     Comm {
-        /// When [s].
+        /// When \[s\].
         time_s: f64,
         /// Extra planner ticks a plan takes to arrive. Default 0.
         #[serde(default)]
@@ -83,14 +83,14 @@ pub enum FaultSection {
         /// Probability that a plan is lost on one link, per planner tick. Default 0.
         #[serde(default)]
         drop_probability: f64,
-        /// Plans travel at most this far [m]. Default unlimited.
+        /// Plans travel at most this far \[m\]. Default unlimited.
         #[serde(default)]
         range_m: Option<f64>,
     },
     /// Wind from `time_s` on: constant plus periodic gusts plus seeded turbulence, felt as drag
     /// towards the air velocity (the plant's additive disturbance).
     Wind {
-        /// When [s]. Default 0.
+        /// When \[s\]. Default 0.
         #[serde(default)]
         time_s: f64,
         /// Mean wind [m/s].
@@ -99,13 +99,13 @@ pub enum FaultSection {
         /// Gust amplitude along the mean wind [m/s] (1 − cos gusts). Default 0.
         #[serde(default)]
         gust_mps: f64,
-        /// Gust period [s]. Default 8.
+        /// Gust period \[s\]. Default 8.
         #[serde(default = "default_gust_period")]
         gust_period_s: f64,
         /// Turbulence intensity σ per axis [m/s] (first-order Gauss-Markov). Default 0.
         #[serde(default)]
         turbulence_mps: f64,
-        /// Turbulence correlation time [s]. Default 2.
+        /// Turbulence correlation time \[s\]. Default 2.
         #[serde(default = "default_turbulence_time")]
         turbulence_time_s: f64,
         /// Only inside this box. Default everywhere.
@@ -114,9 +114,9 @@ pub enum FaultSection {
     },
     /// The planner's QPs fail (test hook for the fallbacks).
     SolverFailure {
-        /// When [s].
+        /// When \[s\].
         time_s: f64,
-        /// For how long [s].
+        /// For how long \[s\].
         duration_s: f64,
         /// Only this vehicle. Default all.
         #[serde(default)]
@@ -136,13 +136,13 @@ fn default_turbulence_time() -> f64 {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimSection {
-    /// Base tick and RK4 step [s]. Default 0.002.
+    /// Base tick and RK4 step \[s\]. Default 0.002.
     pub dt_s: f64,
-    /// Simulated time [s]. Default 80.
+    /// Simulated time \[s\]. Default 80.
     pub duration_s: f64,
     /// Seed for every random choice. Default 0.
     pub seed: u64,
-    /// Each vehicle starts displaced by a seeded uniform offset in ±this on every axis [m].
+    /// Each vehicle starts displaced by a seeded uniform offset in ±this on every axis \[m\].
     /// Default 0.
     pub perturbation_m: f64,
     /// Solver of the constrained QPs (planner and lower layer): `active_set` (clarabel as its
@@ -166,9 +166,9 @@ impl Default for SimSection {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct QuadrotorSection {
-    /// Mass [kg]. Default 0.74.
+    /// Mass \[kg\]. Default 0.74.
     pub mass_kg: f64,
-    /// Arm length [m]. Default 0.21.
+    /// Arm length \[m\]. Default 0.21.
     pub arm_m: f64,
     /// Principal inertias [kg·m²]. Default [0.004, 0.004, 0.0084].
     #[serde(deserialize_with = "super::triple::exact")]
@@ -183,7 +183,7 @@ pub struct QuadrotorSection {
     pub rotor_speed_min_radps: f64,
     /// Highest rotor speed [rad/s]. Default 340.
     pub rotor_speed_max_radps: f64,
-    /// Collision radius (arm + propeller) [m]. Default 0.36.
+    /// Collision radius (arm + propeller) \[m\]. Default 0.36.
     pub body_radius_m: f64,
 }
 
@@ -207,7 +207,7 @@ impl Default for QuadrotorSection {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct PositionMpcSection {
-    /// Period Δt_l [s]. Default 0.09.
+    /// Period Δt_l \[s\]. Default 0.09.
     pub period_s: f64,
     /// z horizon. Default 3.
     pub horizon_z: usize,
@@ -227,7 +227,7 @@ pub struct PositionMpcSection {
     /// xy weight spread. Default [1, 0.1, 0.1].
     #[serde(deserialize_with = "super::triple::exact")]
     pub xy_state_weights: [f64; 3],
-    /// Tilt limit θ_max [deg]. Default 30.
+    /// Tilt limit θ_max \[deg\]. Default 30.
     pub tilt_max_deg: f64,
     /// When a limit would bind: "qp" (exact constrained MPC by clarabel) or "clip". Default "qp".
     pub limits: LimitHandling,
@@ -255,7 +255,7 @@ impl Default for PositionMpcSection {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct AttitudeMpcSection {
-    /// Period Δt_a [s]. Default 0.01.
+    /// Period Δt_a \[s\]. Default 0.01.
     pub period_s: f64,
     /// Horizon N_η. Default 10.
     pub horizon: usize,
@@ -289,7 +289,7 @@ impl Default for AttitudeMpcSection {
 pub struct PlannerSection {
     /// Whether the top layer runs; off, vehicles track leader reference + offset directly.
     pub enabled: bool,
-    /// Period Δt_h [s]. Default 0.35.
+    /// Period Δt_h \[s\]. Default 0.35.
     pub period_s: f64,
     /// Horizon N_P = N_C. Default 5.
     pub horizon: usize,
@@ -301,7 +301,7 @@ pub struct PlannerSection {
     pub max_accel_mps2: f64,
     /// Per-axis speed bound [m/s]. Default 2.
     pub max_speed_mps: f64,
-    /// Soft floor [m]. Default 0.3.
+    /// Soft floor \[m\]. Default 0.3.
     pub ground_min_m: f64,
     /// Linear slack price ρ_σ. Default 1e4.
     pub slack_weight: f64,
@@ -349,13 +349,13 @@ impl Default for PlannerSection {
 pub struct ObstacleTermSection {
     /// Penalty weight a. Default 1e3.
     pub weight: f64,
-    /// Danger distance l_D from the surface [m]. Default 4.
+    /// Danger distance l_D from the surface \[m\]. Default 4.
     pub danger_m: f64,
-    /// Minimum distance l_M from the surface [m]. Default 2.
+    /// Minimum distance l_M from the surface \[m\]. Default 2.
     pub margin_m: f64,
-    /// Constraint buffer μ_o [m]. Default 0.25.
+    /// Constraint buffer μ_o \[m\]. Default 0.25.
     pub buffer_m: f64,
-    /// Tie-break rotation of the constraint normal [rad]. Default 0.2.
+    /// Tie-break rotation of the constraint normal \[rad\]. Default 0.2.
     pub tie_break_rad: f64,
 }
 
@@ -378,13 +378,13 @@ impl Default for ObstacleTermSection {
 pub struct VehicleTermSection {
     /// Penalty weight b. Default 500.
     pub weight: f64,
-    /// Danger distance d_D [m]. Default 1.25.
+    /// Danger distance d_D \[m\]. Default 1.25.
     pub danger_m: f64,
-    /// Minimum distance d_M [m]. Default 0.5.
+    /// Minimum distance d_M \[m\]. Default 0.5.
     pub margin_m: f64,
-    /// Constraint buffer μ_p [m]. Default 0.5.
+    /// Constraint buffer μ_p \[m\]. Default 0.5.
     pub buffer_m: f64,
-    /// Tie-break rotation of the separating plane [rad]. Default 0.4 (the spec: 0.2; see docs/dense.md).
+    /// Tie-break rotation of the separating plane \[rad\]. Default 0.4 (the spec: 0.2; see docs/dense.md).
     pub tie_break_rad: f64,
     /// Constraint formulation: what a plan's end must satisfy towards a neighbour whose plan
     /// comes within the danger distance 2 d_D: `"no_closing"` (its end velocity may not point
@@ -441,7 +441,7 @@ pub struct ShapeSection {
     pub kind: ShapeKind,
     /// Vehicles, leader included.
     pub count: usize,
-    /// Neighbour spacing [m].
+    /// Neighbour spacing \[m\].
     pub spacing_m: f64,
 }
 
@@ -456,17 +456,17 @@ pub struct FormationSection {
     /// Or a generated shape.
     #[serde(default)]
     pub shape: Option<ShapeSection>,
-    /// Leader start [m]; vehicle i spawns at start + offset_i.
+    /// Leader start \[m\]; vehicle i spawns at start + offset_i.
     #[serde(deserialize_with = "super::triple::exact")]
     pub start_m: [f64; 3],
-    /// Leader reference path after the start [m].
+    /// Leader reference path after the start \[m\].
     #[serde(default)]
     #[serde(deserialize_with = "super::triple::exact_vec")]
     pub waypoints_m: Vec<[f64; 3]>,
     /// Cruise speed V [m/s]. Default 1.
     #[serde(default = "default_cruise")]
     pub cruise_speed_mps: f64,
-    /// Ramp time T_r [s]. Default 3.
+    /// Ramp time T_r \[s\]. Default 3.
     #[serde(default = "default_ramp")]
     pub ramp_s: f64,
 }
@@ -483,9 +483,9 @@ fn default_ramp() -> f64 {
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ObstacleSection {
-    /// Centre [m].
+    /// Centre \[m\].
     #[serde(deserialize_with = "super::triple::exact")]
     pub center_m: [f64; 3],
-    /// Radius [m].
+    /// Radius \[m\].
     pub radius_m: f64,
 }

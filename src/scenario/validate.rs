@@ -16,7 +16,7 @@ pub const MAX_VEHICLES: usize = 100_000;
 /// Largest magnitude of any coordinate or vector component in a scenario [m, m/s, ...]:
 /// a 2000 km box, far beyond any swarm, keeps every derived distance finite.
 pub const MAX_COORDINATE: f64 = 1.0e6;
-/// Longest simulated time [s].
+/// Longest simulated time \[s\].
 pub const MAX_DURATION_S: f64 = 1.0e6;
 
 /// Integer tick divisors of every layer (each period is `every × dt`).
@@ -50,13 +50,13 @@ pub struct ValidScenario {
     source: Scenario,
     /// Scenario name ("unnamed" when the file has none).
     pub name: String,
-    /// Base tick [s].
+    /// Base tick \[s\].
     pub dt_s: f64,
-    /// Simulated time of a run [s].
+    /// Simulated time of a run \[s\].
     pub duration_s: f64,
     /// Seed of every random draw (start jitter, wind, link losses).
     pub seed: u64,
-    /// Start position jitter [m].
+    /// Start position jitter \[m\].
     pub perturbation_m: f64,
     /// Whether the planner flies the vehicles (otherwise they track the path directly).
     pub planner_enabled: bool,
@@ -66,14 +66,14 @@ pub struct ValidScenario {
     pub rates: Rates,
     /// Airframe.
     pub airframe: Airframe,
-    /// Collision radius [m].
+    /// Collision radius \[m\].
     pub body_radius_m: f64,
     /// z, xy and attitude loop weights.
     pub lower: [AxisWeights; 3],
     /// The lower layer's gains built from them (checked positive definite here, so that
     /// building a simulation cannot fail on them).
     pub lower_model: LowerLayerModel,
-    /// Tilt limit [rad].
+    /// Tilt limit \[rad\].
     pub tilt_max_rad: f64,
     /// Planner parameters.
     pub planner: PlannerParams,
@@ -253,17 +253,17 @@ fn resolve_formation(i: usize, f: &FormationSection) -> Result<ResolvedFormation
     })
 }
 
-/// Airframe mass range [kg]: a micro drone to a heavy lifter.
+/// Airframe mass range \[kg\]: a micro drone to a heavy lifter.
 pub const MASS_RANGE_KG: (f64, f64) = (1e-3, 1e3);
 /// Principal inertia range [kg m²].
 pub const INERTIA_RANGE_KGM2: (f64, f64) = (1e-9, 1e3);
-/// Arm length range [m].
+/// Arm length range \[m\].
 pub const ARM_RANGE_M: (f64, f64) = (1e-3, 10.0);
-/// Largest drag-to-thrust coefficient ratio d/b [m].
+/// Largest drag-to-thrust coefficient ratio d/b \[m\].
 pub const DRAG_TO_THRUST_MAX_M: f64 = 1.0;
 /// Largest rotor inertia as a share of the smaller roll/pitch inertia.
 pub const ROTOR_TO_BODY_INERTIA_MAX: f64 = 0.05;
-/// Largest collision radius [m].
+/// Largest collision radius \[m\].
 pub const MAX_BODY_RADIUS_M: f64 = 10.0;
 /// Thrust-to-weight ratios the model is checked for (above 1.05 to climb at all).
 pub const THRUST_TO_WEIGHT_RANGE: (f64, f64) = (1.05, 50.0);
@@ -465,7 +465,7 @@ impl Scenario {
     }
 }
 
-/// `[sim]`: the base tick and the run's length [s].
+/// `[sim]`: the base tick and the run's length \[s\].
 fn check_sim(s: &super::schema::SimSection) -> Result<(f64, f64), ScenarioError> {
     let dt = at("sim.dt_s").positive(s.dt_s)?;
     at("sim.dt_s").at_most(dt, 0.1)?;
@@ -510,7 +510,7 @@ fn check_quadrotor(q: &super::schema::QuadrotorSection) -> Result<(Airframe, f64
     Ok((airframe, body_radius_m))
 }
 
-/// `[position_mpc]`: its tick divisor, the z and xy axis weights and the tilt limit [deg].
+/// `[position_mpc]`: its tick divisor, the z and xy axis weights and the tilt limit \[deg\].
 fn check_position_mpc(
     p: &super::schema::PositionMpcSection,
     dt: f64,

@@ -7,7 +7,7 @@ use bevy_ecs::prelude::*;
 use crate::components::{Formation, FormationMembers, Lost, RigidBody, Slot, VehicleId};
 use crate::resources::{SimClock, SwarmEvent, SwarmEventKind};
 
-/// Followers within this distance of their slot [m]: the formation is back in shape.
+/// Followers within this distance of their slot \[m\]: the formation is back in shape.
 const REFORMED_WITHIN_M: f64 = 0.25;
 
 /// Leader failover, when a vehicle is marked [`Lost`] (the fault's commands are applied inside

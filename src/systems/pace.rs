@@ -7,7 +7,7 @@ use bevy_ecs::prelude::*;
 
 use crate::resources::SimClock;
 
-/// Shortest lead over the wall clock worth a sleep [s]: below it the next tick waits instead.
+/// Shortest lead over the wall clock worth a sleep \[s\]: below it the next tick waits instead.
 const MIN_SLEEP_S: f64 = 1e-3;
 
 /// Pacing to the wall clock from the first paced tick on.

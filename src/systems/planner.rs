@@ -383,7 +383,7 @@ impl<'a> Comms<'a> {
 }
 
 /// The smallest distance between `mine` and any neighbour's plan (chunks of `n`) at the
-/// same step [m] (`INFINITY` with no neighbour).
+/// same step \[m\] (`INFINITY` with no neighbour).
 fn closest_planned(mine: &[DVec3], neighbour_plans: &[DVec3], n: usize) -> f64 {
     neighbour_plans
         .chunks(n.max(1))
@@ -391,7 +391,7 @@ fn closest_planned(mine: &[DVec3], neighbour_plans: &[DVec3], n: usize) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-/// The largest violation of the soft rows by `x`, per [`RowKind`] [m]; `kinds[tag]` names
+/// The largest violation of the soft rows by `x`, per [`RowKind`] \[m\]; `kinds[tag]` names
 /// the kind of a term's rows, the common ones are the ground's.
 fn slack_by_kind(rows: &[crate::mpc::planner::Row], x: &[f64], kinds: &[RowKind]) -> [f64; 4] {
     let mut out = [0.0f64; 4];

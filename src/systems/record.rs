@@ -121,7 +121,7 @@ pub fn on_record_ticks(rate: RecordRate) -> impl FnMut(Res<SimClock>) -> bool + 
     move |clock: Res<SimClock>| rate.is_sample_tick(&clock)
 }
 
-/// The planner's totals over the swarm: solves, their wall time [s], fallbacks.
+/// The planner's totals over the swarm: solves, their wall time \[s\], fallbacks.
 fn planner_totals(rows: &[VehicleRow]) -> (u64, f64, u64) {
     let mut t = (0u64, 0.0f64, 0u64);
     for st in rows.iter().filter_map(|r| r.10) {

@@ -50,13 +50,13 @@ pub enum Terminal {
 pub struct ObstacleParams {
     /// Penalty weight a_o. Default 1e3.
     pub weight: f64,
-    /// Danger distance l_D from the surface [m]. Default 4.
+    /// Danger distance l_D from the surface \[m\]. Default 4.
     pub danger_m: f64,
-    /// Minimum distance l_M from the surface [m]. Default 2.
+    /// Minimum distance l_M from the surface \[m\]. Default 2.
     pub margin_m: f64,
-    /// Extra buffer μ_o of the constraint formulation [m]. Default 0.25.
+    /// Extra buffer μ_o of the constraint formulation \[m\]. Default 0.25.
     pub buffer_m: f64,
-    /// Tie-break rotation of the constraint normal [rad]. Default 0.2.
+    /// Tie-break rotation of the constraint normal \[rad\]. Default 0.2.
     pub tie_break_rad: f64,
 }
 
@@ -65,13 +65,13 @@ pub struct ObstacleParams {
 pub struct VehicleParams {
     /// Penalty weight b. Default 500.
     pub weight: f64,
-    /// Danger distance d_D [m] (the penalty acts below 2 d_D). Default 1.25.
+    /// Danger distance d_D \[m\] (the penalty acts below 2 d_D). Default 1.25.
     pub danger_m: f64,
-    /// Minimum distance d_M [m] (pairs keep 2 d_M). Default 0.5.
+    /// Minimum distance d_M \[m\] (pairs keep 2 d_M). Default 0.5.
     pub margin_m: f64,
-    /// Extra buffer μ_p of the constraint formulation [m]. Default 0.5.
+    /// Extra buffer μ_p of the constraint formulation \[m\]. Default 0.5.
     pub buffer_m: f64,
-    /// Tie-break rotation of the separating plane's normal [rad]. Default 0.4 (the spec: 0.2; see docs/dense.md).
+    /// Tie-break rotation of the separating plane's normal \[rad\]. Default 0.4 (the spec: 0.2; see docs/dense.md).
     pub tie_break_rad: f64,
     /// The terminal condition towards closing neighbours (constraint formulation).
     pub terminal: Terminal,
@@ -85,7 +85,7 @@ pub struct VehicleParams {
 /// Planner parameters (spec §3). Defaults are the spec's default reading.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlannerParams {
-    /// Planner period Δt_h [s]. Default 0.35.
+    /// Planner period Δt_h \[s\]. Default 0.35.
     pub dt_s: f64,
     /// Horizon N (N_P = N_C). Default 5.
     pub horizon: usize,
@@ -97,7 +97,7 @@ pub struct PlannerParams {
     pub max_accel_mps2: f64,
     /// Per-axis speed bound v_max [m/s]. Default 2.
     pub max_speed_mps: f64,
-    /// Soft floor z_min [m]. Default 0.3.
+    /// Soft floor z_min \[m\]. Default 0.3.
     pub ground_min_m: f64,
     /// Linear slack price ρ_σ. Default 1e4.
     pub slack_weight: f64,
@@ -150,7 +150,7 @@ impl Default for PlannerParams {
 }
 
 impl PlannerParams {
-    /// Largest distance at which a neighbour can enter a vehicle's QP [m].
+    /// Largest distance at which a neighbour can enter a vehicle's QP \[m\].
     pub fn neighbour_range_m(&self) -> f64 {
         match self.avoidance {
             Avoidance::Penalty => 2.0 * self.vehicle.danger_m,
@@ -165,18 +165,18 @@ impl PlannerParams {
 /// A spherical obstacle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SphereObstacle {
-    /// Centre [m].
+    /// Centre \[m\].
     pub center: DVec3,
-    /// Radius [m].
+    /// Radius \[m\].
     pub radius: f64,
 }
 
 /// One vehicle's entry on the plan board: what it published on the previous planner tick.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct BoardEntry {
-    /// Measured position when the board was built [m].
+    /// Measured position when the board was built \[m\].
     pub position: DVec3,
-    /// Its previous plan shifted one step: p̂(k+s), s = 1..N [m].
+    /// Its previous plan shifted one step: p̂(k+s), s = 1..N \[m\].
     pub plan: Vec<DVec3>,
 }
 

@@ -10,7 +10,7 @@ use crate::mpc::dense::Mat;
 /// The per-axis prediction matrices Γ (positions) and Λ (velocities), rows s = 1..N.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Prediction {
-    /// Planner step Δt_h [s].
+    /// Planner step Δt_h \[s\].
     pub dt_s: f64,
     /// Horizon N (N_P = N_C).
     pub horizon: usize,

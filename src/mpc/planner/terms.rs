@@ -13,7 +13,7 @@ pub enum PlannerRole {
     Leader,
     /// Tracks the leader's predicted trajectory plus its slot offset.
     Follower {
-        /// Slot target relative to the leader [m] (the paper's −D_j).
+        /// Slot target relative to the leader \[m\] (the paper's −D_j).
         offset: DVec3,
     },
 }
@@ -25,7 +25,7 @@ pub struct TermContext<'a> {
     pub me: usize,
     /// Role in the formation.
     pub role: PlannerRole,
-    /// Measured position [m].
+    /// Measured position \[m\].
     pub position: DVec3,
     /// Measured velocity [m/s].
     pub velocity: DVec3,
@@ -389,7 +389,7 @@ fn separating_rows(
 /// Speed below which a vehicle with closing neighbours and a distant target counts as stuck
 /// [m/s].
 const STUCK_SPEED_MPS: f64 = 0.5;
-/// Target distance beyond which a slow vehicle is stuck rather than arriving [m].
+/// Target distance beyond which a slow vehicle is stuck rather than arriving \[m\].
 const STUCK_DISTANCE_M: f64 = 1.0;
 
 /// The right-hand rule of the buffered-Voronoi literature (Zhou et al. 2017): a vehicle that
@@ -424,9 +424,9 @@ fn right_hand_push(ctx: &TermContext<'_>, qp: &mut QpBuilder) {
 /// costs `weight·σ + ½σ²` (an exact penalty: no violation when the band can be held).
 #[derive(Debug, Clone, Copy)]
 pub struct AltitudeBand {
-    /// Lowest altitude [m] (−∞: none).
+    /// Lowest altitude \[m\] (−∞: none).
     pub min_m: f64,
-    /// Highest altitude [m] (+∞: none).
+    /// Highest altitude \[m\] (+∞: none).
     pub max_m: f64,
     /// Linear price of a violation.
     pub weight: f64,

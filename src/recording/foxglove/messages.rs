@@ -25,15 +25,15 @@ pub fn v3(v: DVec3) -> Vector3 {
 /// `/vehicles/N/state`: the rigid body at a sample.
 #[derive(Debug, Clone, Default, foxglove::Encode)]
 pub struct VehicleState {
-    /// Sample time [s].
+    /// Sample time \[s\].
     pub t_s: f64,
     /// Vehicle id.
     pub vehicle: u32,
-    /// Position [m].
+    /// Position \[m\].
     pub position_m: Vector3,
     /// Velocity [m/s].
     pub velocity_mps: Vector3,
-    /// Roll, pitch, yaw (ZYX) [rad].
+    /// Roll, pitch, yaw (ZYX) \[rad\].
     pub attitude_rad: Vector3,
     /// Body rates [rad/s].
     pub rates_radps: Vector3,
@@ -43,28 +43,28 @@ pub struct VehicleState {
     pub formation: u32,
     /// Slot in the formation, 0 = leader (4294967295: none).
     pub slot: u32,
-    /// The slot's current offset from the leader [m] (NaN: no formation).
+    /// The slot's current offset from the leader \[m\] (NaN: no formation).
     pub slot_offset_m: Vector3,
 }
 
 /// `/vehicles/N/setpoint`: what the lower layers were asked for at a sample.
 #[derive(Debug, Clone, foxglove::Encode)]
 pub struct Setpoint {
-    /// Sample time [s].
+    /// Sample time \[s\].
     pub t_s: f64,
     /// Vehicle id.
     pub vehicle: u32,
-    /// Position reference [m].
+    /// Position reference \[m\].
     pub reference_position_m: Vector3,
     /// Velocity reference [m/s].
     pub reference_velocity_mps: Vector3,
     /// Acceleration reference [m/s²].
     pub reference_acceleration_mps2: Vector3,
-    /// Thrust U1 [N].
+    /// Thrust U1 \[N\].
     pub thrust_n: f64,
-    /// Attitude set-point [rad].
+    /// Attitude set-point \[rad\].
     pub attitude_setpoint_rad: Vector3,
-    /// Commanded U2 [N], U3 [N], U4 [N m].
+    /// Commanded U2 \[N\], U3 \[N\], U4 [N m].
     pub torques: Vector3,
 }
 
@@ -111,7 +111,7 @@ impl Outcome {
     }
 }
 
-/// Largest violation of a plan's soft rows by kind of row [m] (0 where every row held).
+/// Largest violation of a plan's soft rows by kind of row \[m\] (0 where every row held).
 #[derive(Debug, Clone, Copy, Default, foxglove::Encode)]
 pub struct SlackByKind {
     /// Inter-vehicle separation rows.
@@ -136,21 +136,21 @@ pub struct TermCost {
 /// `/vehicles/N/plan`: a plan, when one was made.
 #[derive(Debug, Clone, foxglove::Encode)]
 pub struct Plan {
-    /// When it was made [s].
+    /// When it was made \[s\].
     pub t_s: f64,
     /// Vehicle id.
     pub vehicle: u32,
     /// How it was obtained.
     pub outcome: Outcome,
-    /// Wall time of the solve [µs] (absent: unknown).
+    /// Wall time of the solve \[µs\] (absent: unknown).
     pub solve_time_us: Option<f64>,
-    /// Start position [m].
+    /// Start position \[m\].
     pub start_position_m: Vector3,
-    /// Predicted positions, one per step [m].
+    /// Predicted positions, one per step \[m\].
     pub positions_m: Vec<Vector3>,
     /// Planned accelerations, one per step [m/s²].
     pub accelerations_mps2: Vec<Vector3>,
-    /// Slack by kind of row [m].
+    /// Slack by kind of row \[m\].
     pub slack_m: SlackByKind,
     /// Each planner term's cost at this plan, in registration order.
     pub term_costs: Vec<TermCost>,
@@ -159,18 +159,18 @@ pub struct Plan {
 /// A static obstacle.
 #[derive(Debug, Clone, foxglove::Encode)]
 pub struct Obstacle {
-    /// Centre [m].
+    /// Centre \[m\].
     pub center_m: Vector3,
-    /// Radius [m].
+    /// Radius \[m\].
     pub radius_m: f64,
 }
 
 /// A formation's slots and path.
 #[derive(Debug, Clone, foxglove::Encode)]
 pub struct FormationSlots {
-    /// Slot offsets from the leader, slot 0 = leader = zero [m].
+    /// Slot offsets from the leader, slot 0 = leader = zero \[m\].
     pub offsets_m: Vec<Vector3>,
-    /// The leader reference's start and waypoints [m].
+    /// The leader reference's start and waypoints \[m\].
     pub path_m: Vec<Vector3>,
 }
 
@@ -181,13 +181,13 @@ pub struct Scenario {
     pub name: String,
     /// Static obstacles.
     pub obstacles: Vec<Obstacle>,
-    /// l_M: minimum distance from an obstacle's surface [m].
+    /// l_M: minimum distance from an obstacle's surface \[m\].
     pub obstacle_min_m: f64,
-    /// l_D: danger distance from an obstacle's surface [m].
+    /// l_D: danger distance from an obstacle's surface \[m\].
     pub obstacle_danger_m: f64,
-    /// d_M: pairs keep 2 d_M [m].
+    /// d_M: pairs keep 2 d_M \[m\].
     pub vehicle_min_m: f64,
-    /// d_D: the pair penalty acts below 2 d_D [m].
+    /// d_D: the pair penalty acts below 2 d_D \[m\].
     pub vehicle_danger_m: f64,
     /// Formations, in scenario order.
     pub formations: Vec<FormationSlots>,

@@ -19,7 +19,7 @@ pub fn vehicle_frame(id: u32) -> String {
     format!("vehicle/{id}")
 }
 
-/// A sample time [ns] as a Foxglove timestamp.
+/// A sample time \[ns\] as a Foxglove timestamp.
 pub fn stamp(ns: u64) -> Timestamp {
     Timestamp::new((ns / 1_000_000_000) as u32, (ns % 1_000_000_000) as u32)
 }

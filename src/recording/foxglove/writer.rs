@@ -23,9 +23,9 @@ use crate::recording::sample::Sample;
 use crate::recording::{RecordError, RunContext};
 use crate::summary::Summary;
 
-/// Longest stretch of wall time between chunk flushes [s]: a killed process loses less.
+/// Longest stretch of wall time between chunk flushes \[s\]: a killed process loses less.
 const FLUSH_WALL_S: f64 = 0.5;
-/// Longest stretch of simulated time between chunk flushes [s].
+/// Longest stretch of simulated time between chunk flushes \[s\].
 const FLUSH_SIM_S: f64 = 1.0;
 
 /// Where the samples go.
@@ -47,7 +47,7 @@ struct VehicleChannels {
 struct Statics {
     scenario: Scenario,
     obstacles: SceneUpdate,
-    /// Vehicles whose bodies are on `/scene`, and when they were first sent [ns].
+    /// Vehicles whose bodies are on `/scene`, and when they were first sent \[ns\].
     bodies: Vec<(u32, u64)>,
     /// Whether vehicle id k is in `bodies`.
     has_body: Vec<bool>,
