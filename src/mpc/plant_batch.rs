@@ -1,8 +1,9 @@
 //! The plant's RK4 step written once over [`Lane`]: one vehicle at a time on `f64` (what
 //! [`super::quadrotor::rk4_step`] runs), or four at a time on [`super::lanes::F64x4`] on
-//! x86-64 CPUs with AVX2, structure of arrays. The operations are the same in the same order and there is no
-//! fused multiply-add, so a vehicle's next state is bit for bit the same either way (tested):
-//! batching never changes a run, whatever the number of vehicles or threads.
+//! x86-64 CPUs with AVX2, structure of arrays. The operations are the same in the same order
+//! and there is no fused multiply-add, so a vehicle's next state is bit for bit the same
+//! either way (tested): batching never changes a run, whatever the number of vehicles or
+//! threads.
 
 use glam::DVec3;
 
