@@ -188,7 +188,7 @@ impl Simulation {
             let chunk = (500 - t % 500).min(self.total_ticks - t);
             self.run_ticks(chunk, stop);
             let t = self.tick();
-            if t % 500 == 0 {
+            if t.is_multiple_of(500) {
                 progress(t, self.total_ticks);
             }
         }

@@ -337,7 +337,7 @@ mod tests {
         g.rebuild(pts.iter().copied(), 5.0);
         let mut got = Vec::new();
         g.for_each_pair(5.0, |i, j, d| got.push((i, j, d)));
-        got.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+        got.sort_by_key(|a| (a.0, a.1));
         let mut want = Vec::new();
         for i in 0..pts.len() {
             for j in i + 1..pts.len() {

@@ -81,20 +81,20 @@ fn open_out(
             !a.no_header,
         ));
     }
-    if a.resume {
-        if let Ok(text) = std::fs::read_to_string(&a.out) {
-            let (done, complete) = completed_rows(&text, header_line)?;
-            let file = std::fs::OpenOptions::new()
-                .write(true)
-                .open(&a.out)
-                .map_err(cannot)?;
-            file.set_len(complete as u64).map_err(cannot)?;
-            let file = std::fs::OpenOptions::new()
-                .append(true)
-                .open(&a.out)
-                .map_err(cannot)?;
-            return Ok((Box::new(file), done, complete == 0 && !a.no_header));
-        }
+    if a.resume
+        && let Ok(text) = std::fs::read_to_string(&a.out)
+    {
+        let (done, complete) = completed_rows(&text, header_line)?;
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .open(&a.out)
+            .map_err(cannot)?;
+        file.set_len(complete as u64).map_err(cannot)?;
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&a.out)
+            .map_err(cannot)?;
+        return Ok((Box::new(file), done, complete == 0 && !a.no_header));
     }
     let file = std::fs::File::create(&a.out).map_err(cannot)?;
     Ok((Box::new(file), Default::default(), !a.no_header))

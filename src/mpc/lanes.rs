@@ -46,7 +46,10 @@ pub use avx::F64x4;
 mod avx {
     //! Four lanes in an AVX register. Only used inside functions compiled with AVX2 (the
     //! caller checks the CPU), where these intrinsics inline to single instructions.
-    #![allow(unsafe_code)]
+    #![allow(
+        unsafe_code,
+        reason = "AVX2 intrinsics; every caller has checked the CPU"
+    )]
 
     use std::arch::x86_64::*;
     use std::ops::{Add, Div, Mul, Sub};

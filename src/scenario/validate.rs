@@ -551,7 +551,7 @@ fn check_attitude_mpc(
         tracking_weight: at("attitude_mpc.tracking_weight").non_negative(a.tracking_weight)?,
         state_weights: at("attitude_mpc.state_weights").weights(a.state_weights)?,
     };
-    if position_every % attitude_every != 0 {
+    if !position_every.is_multiple_of(attitude_every) {
         return Err(ScenarioError::invalid(
             "position_mpc.period_s",
             format!(

@@ -51,7 +51,6 @@ pub fn index_positions(
 /// last attitude tick (every pair that can close to contact before the next one), or, when
 /// there are none valid (first ticks, the swarm changed, extreme speeds, or
 /// `exhaustive_contacts`), on a grid of contact-distance cells over every vehicle.
-#[allow(clippy::too_many_arguments, reason = "one resource per input")]
 pub fn detect_collisions(
     config: Res<CollisionConfig>,
     obstacles: Res<ObstacleList>,
@@ -328,10 +327,10 @@ pub fn sample_flight_metrics(
         let Some(k) = index.point_of(id.0) else {
             continue;
         };
-        if in_danger_zone(s.position, k, &last, &separation, &obstacles.0, &config) {
-            if let Ok(k) = in_danger.binary_search_by_key(&member.formation, |x| x.0) {
-                in_danger[k].1 = true;
-            }
+        if in_danger_zone(s.position, k, &last, &separation, &obstacles.0, &config)
+            && let Ok(k) = in_danger.binary_search_by_key(&member.formation, |x| x.0)
+        {
+            in_danger[k].1 = true;
         }
     }
     // Every formation needs a surviving leader at its goal: a formation lost entirely never

@@ -64,7 +64,6 @@ type PlannerRow = (
 
 /// Builds and solves every vehicle's planner QP from the registered terms, and publishes the
 /// resulting plan (accelerations and the eq. 17 prediction).
-#[allow(clippy::too_many_arguments, reason = "one query or resource per input")]
 pub fn plan_trajectories(
     clock: Res<SimClock>,
     config: Res<PlannerConfig>,

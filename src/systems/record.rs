@@ -204,7 +204,6 @@ fn vehicle_snapshot(
 /// counters and the messages since the last sample, and gives it to every sink. When no sink
 /// takes samples now (a live view without clients), none is taken, and the messages since
 /// the last one go unrecorded, as for a client that connects later.
-#[allow(clippy::too_many_arguments, reason = "one query or resource per input")]
 pub fn record_sample(
     clock: Res<SimClock>,
     mut sinks: ResMut<Sinks>,

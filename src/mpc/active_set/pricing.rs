@@ -164,7 +164,7 @@ impl ActiveSet {
     /// are listed first, their dense parts evaluated four at a time ([`dots`]), then judged
     /// in order.
     pub(super) fn most_violated(&mut self, by_class: bool) -> Option<usize> {
-        if let Some(p) = self.from_shortlist(by_class) {
+        if let Some(p) = self.choose_from_shortlist(by_class) {
             return Some(p);
         }
         let mut pricing = std::mem::take(&mut self.pricing);
@@ -234,7 +234,7 @@ impl ActiveSet {
     /// The row to add among the last full pass's violated rows and the free slacks' own
     /// rows, chosen as a full pass would choose among them; `None` (and the list is
     /// forgotten) when none of them is violated any more.
-    fn from_shortlist(&mut self, by_class: bool) -> Option<usize> {
+    fn choose_from_shortlist(&mut self, by_class: bool) -> Option<usize> {
         if self.pricing.short.is_empty() || self.pricing.no_shortlist() {
             return None;
         }
