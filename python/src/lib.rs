@@ -91,17 +91,17 @@ fn load(path: PathBuf) -> PyResult<PyScenario> {
 }
 
 fn check_options(duration_s: Option<f64>, threads: Option<usize>) -> PyResult<()> {
-    if let Some(d) = duration_s {
-        if !(d.is_finite() && d > 0.0 && d <= MAX_DURATION_S) {
-            return Err(bad(format!(
-                "duration_s must be a number in (0, {MAX_DURATION_S}], got {d}"
-            )));
-        }
+    if let Some(d) = duration_s
+        && !(d.is_finite() && d > 0.0 && d <= MAX_DURATION_S)
+    {
+        return Err(bad(format!(
+            "duration_s must be a number in (0, {MAX_DURATION_S}], got {d}"
+        )));
     }
-    if let Some(t) = threads {
-        if t == 0 || t > 1024 {
-            return Err(bad(format!("threads must be between 1 and 1024, got {t}")));
-        }
+    if let Some(t) = threads
+        && (t == 0 || t > 1024)
+    {
+        return Err(bad(format!("threads must be between 1 and 1024, got {t}")));
     }
     Ok(())
 }
