@@ -119,6 +119,10 @@ struct PySimulation {
 /// Lets the engine step with the GIL released. The closure runs on the calling thread;
 /// only the `Send` bound of `detach` is asserted, nothing crosses threads.
 struct OnThisThread<'a>(&'a mut Simulation);
+#[allow(
+    unsafe_code,
+    reason = "pyo3's detach asks for Send; nothing crosses threads"
+)]
 // SAFETY: `Python::detach` runs its closure synchronously on the current thread, so the
 // simulation is never touched by another thread; the object is `unsendable` besides.
 unsafe impl Send for OnThisThread<'_> {}

@@ -111,6 +111,10 @@ pub struct PyQp {
 }
 
 impl PyQp {
+    #[allow(
+        unsafe_code,
+        reason = "the builder behind the address, during the call that lent it"
+    )]
     fn with<R>(&self, s: usize, f: impl FnOnce(&mut QpBuilder) -> R) -> PyResult<R> {
         if !self.valid.load(Ordering::SeqCst) {
             return Err(PyRuntimeError::new_err(
