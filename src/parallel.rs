@@ -13,7 +13,7 @@
 //! vehicle stages guarantee), so runs stay identical for every thread count. A call made
 //! while the pool is busy (another simulation on another thread, or a nested call) runs on
 //! the calling thread instead of waiting, and so does every call in a forked child process.
-#![allow(
+#![expect(
     unsafe_code,
     reason = "the pool shares a job (a closure behind a raw pointer) with its parked threads"
 )]

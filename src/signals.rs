@@ -10,7 +10,7 @@
 //! to its process group, so the child sees two within microseconds) does not skip the graceful
 //! stop. A forced exit leaves the recordings as the writer threads last flushed them (the MCAP
 //! writer closes a chunk at least every 0.5 s of wall time) and says so on stderr.
-#![allow(
+#![expect(
     unsafe_code,
     reason = "signal handlers and the monotonic clock through libc"
 )]

@@ -217,7 +217,7 @@ fn mcap_over_an_earlier_longer_recording_holds_only_the_new_run() {
     assert_eq!(times["/summary"].len(), 1);
 }
 
-#[allow(unsafe_code, reason = "libc::kill on our own child")]
+#[expect(unsafe_code, reason = "libc::kill on our own child")]
 #[test]
 fn sigint_stops_the_run_and_leaves_every_recording_readable() {
     let dir = common::TempDir::new("int");

@@ -13,7 +13,7 @@ fn dir(tag: &str) -> common::TempDir {
     common::TempDir::new(&format!("signal-{tag}"))
 }
 
-#[allow(unsafe_code, reason = "libc::kill on our own child")]
+#[expect(unsafe_code, reason = "libc::kill on our own child")]
 fn send(child: &Child, signal: libc::c_int) {
     // SAFETY: sends a signal to our own child process; no memory is touched.
     let rc = unsafe { libc::kill(child.id() as libc::pid_t, signal) };

@@ -119,7 +119,7 @@ struct PySimulation {
 /// Lets the engine step with the GIL released. The closure runs on the calling thread;
 /// only the `Send` bound of `detach` is asserted, nothing crosses threads.
 struct OnThisThread<'a>(&'a mut Simulation);
-#[allow(
+#[expect(
     unsafe_code,
     reason = "pyo3's detach asks for Send; nothing crosses threads"
 )]

@@ -111,7 +111,7 @@ pub struct PyQp {
 }
 
 impl PyQp {
-    #[allow(
+    #[expect(
         unsafe_code,
         reason = "the builder behind the address, during the call that lent it"
     )]

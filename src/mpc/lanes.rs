@@ -46,7 +46,7 @@ pub use avx::F64x4;
 mod avx {
     //! Four lanes in an AVX register. Only used inside functions compiled with AVX2 (the
     //! caller checks the CPU), where these intrinsics inline to single instructions.
-    #![allow(
+    #![expect(
         unsafe_code,
         reason = "AVX2 intrinsics; every caller has checked the CPU"
     )]

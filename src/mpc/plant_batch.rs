@@ -245,7 +245,7 @@ mod batched {
 /// One RK4 step of length `h` for the (one to [`LANES`]) vehicles of `chunk`, into the first
 /// `chunk.len()` entries of `out`: as one batch on CPUs with AVX2, else one at a time. Bit
 /// for bit [`rk4_one`] for each.
-#[allow(unsafe_code, reason = "enters the AVX2 batch once the CPU is checked")]
+#[expect(unsafe_code, reason = "enters the AVX2 batch once the CPU is checked")]
 pub fn rk4_step_four(chunk: &[PlantInput], h: f64, out: &mut [QuadState; LANES]) {
     debug_assert!((1..=LANES).contains(&chunk.len()));
     #[cfg(target_arch = "x86_64")]

@@ -1,7 +1,7 @@
 //! The vehicle pool's parts of a query: contiguous runs of its items, one per thread, each
 //! made on the calling thread and handed to the thread that claims it. One of the few
 //! modules where `unsafe` is allowed (Cargo.toml denies it everywhere else).
-#![allow(
+#![expect(
     unsafe_code,
     reason = "a query's iterator handed to another thread, and the unchecked iterators of disjoint parts"
 )]
