@@ -3,7 +3,7 @@
 //! modules where `unsafe` is allowed (Cargo.toml denies it everywhere else).
 #![expect(
     unsafe_code,
-    reason = "a query's iterator handed to another thread, and the unchecked iterators of disjoint parts"
+    reason = "query iterators handed to other threads, unchecked over disjoint parts"
 )]
 
 use std::iter::Take;
