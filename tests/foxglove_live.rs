@@ -105,7 +105,10 @@ fn field(m: &DynamicMessage, name: &str) -> Value {
 
 #[test]
 fn live_view_advertises_streams_and_stops_with_the_run() {
-    let (mut child, addr, _stderr) = start_live_run("6");
+    // 12 s simulated, paced: the client needs ~1 s of it, and the rest is room for a loaded
+    // machine (a 6 s run once ended, in a CI run beside two other builds, before the client
+    // had what it waits for).
+    let (mut child, addr, _stderr) = start_live_run("12");
     let mut ws = connect(&addr);
     let topics = [
         "/vehicles/0/state",
@@ -143,7 +146,14 @@ fn live_view_advertises_streams_and_stops_with_the_run() {
             started.elapsed() < DEADLINE,
             "messages did not come: {count:?}"
         );
-        let Message::Binary(b) = ws.read().expect("server message") else {
+        // What came so far says, on a failure, whether the statics or the states were missing.
+        let read = ws.read().unwrap_or_else(|e| {
+            panic!(
+                "server message: {e}, after {:?} of receiving; counts {count:?}",
+                started.elapsed()
+            )
+        });
+        let Message::Binary(b) = read else {
             continue;
         };
         assert_eq!(b[0], 1, "message data opcode");
@@ -189,7 +199,7 @@ fn live_view_advertises_streams_and_stops_with_the_run() {
         "--realtime paces the run"
     );
 
-    // The run ends by itself (6 s simulated) and the server with it.
+    // The run ends by itself (12 s simulated) and the server with it.
     let deadline = Instant::now() + DEADLINE;
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
