@@ -11,8 +11,10 @@
 //! served another QP), and the time per QP of the 40 slowest solved 200 times each (the
 //! tail, with less timer noise).
 //! With TABLE = k > 0 it also lists the k slowest: their size, the run's warm start, what
-//! the warm start kept, the final active set and the steps, and the same solved cold.
+//! the warm start kept, the final active set and the steps, the same solved cold, and how
+//! many rows and freed slacks the run's guess shares with the answer.
 
+use std::collections::BTreeSet;
 use std::time::Instant;
 
 use quadswarm::generate::{self, BenchCommon};
@@ -123,28 +125,57 @@ fn main() {
     }
 }
 
-/// The slowest QPs (`order`, slowest first) warm as in the run and cold (no guess).
+/// The slowest QPs (`order`, slowest first) warm as in the run and cold (no guess), and how
+/// far the run's guess was from the answer: rows (and freed slacks) in both, in the guess
+/// only, in the answer only.
 fn print_tail(s: &mut ActiveSet, qps: &[QpSnapshot], order: &[usize], times: &[f64]) {
     println!(
-        "us | n hard soft | warm rows, freed slacks | kept, active, steps | cold: active, steps"
+        "us | n hard soft | warm rows, freed slacks | kept, active, steps | cold: active, steps | guess vs answer: rows both, guess only, answer only; freed slacks the same"
     );
     for &k in order {
         let qp = &qps[k];
-        let mut stats = |warm: &[usize], free: &[usize]| {
-            qp.load(s)
-                .and_then(|()| s.solve_warm(warm, free))
-                .map_or((0, 0, 0), |st| (st.warm_kept, st.active, st.iterations))
-        };
-        let (kept, active, steps) = stats(&qp.warm, &qp.warm_free);
-        let (_, cold_active, cold_steps) = stats(&[], &[]);
+        let (_, cold_active, cold_steps) = tail_stats(s, qp, &[], &[]);
+        let (kept, active, steps) = tail_stats(s, qp, &qp.warm, &qp.warm_free);
+        // `s` now holds the warm solve's answer.
+        let rows = overlap(&qp.warm, s.active().iter().copied());
+        let freed = overlap(&qp.warm_free, s.free_slacks());
         println!(
-            "{:.0} | {} {} {} | {} {} | {kept} {active} {steps} | {cold_active} {cold_steps}",
+            "{:.0} | {} {} {} | {} {} | {kept} {active} {steps} | {cold_active} {cold_steps} | {} {} {}; {} {} {}",
             times[k],
             qp.linear.len(),
             qp.hard.len(),
             qp.soft.len(),
             qp.warm.len(),
             qp.warm_free.len(),
+            rows.0,
+            rows.1,
+            rows.2,
+            freed.0,
+            freed.1,
+            freed.2,
         );
     }
+}
+
+/// One solve of `qp` from a guess: (rows kept by the warm start, final active set, steps).
+fn tail_stats(
+    s: &mut ActiveSet,
+    qp: &QpSnapshot,
+    warm: &[usize],
+    free: &[usize],
+) -> (u32, u32, u32) {
+    qp.load(s)
+        .and_then(|()| s.solve_warm(warm, free))
+        .map_or((0, 0, 0), |st| (st.warm_kept, st.active, st.iterations))
+}
+
+/// (in both, in `guess` only, in `answer` only) of two sets of indices.
+fn overlap(guess: &[usize], answer: impl Iterator<Item = usize>) -> (usize, usize, usize) {
+    let guess: BTreeSet<usize> = guess.iter().copied().collect();
+    let answer: BTreeSet<usize> = answer.collect();
+    (
+        guess.intersection(&answer).count(),
+        guess.difference(&answer).count(),
+        answer.difference(&guess).count(),
+    )
 }
