@@ -134,39 +134,51 @@ fn print_tail(s: &mut ActiveSet, qps: &[QpSnapshot], order: &[usize], times: &[f
     );
     for &k in order {
         let qp = &qps[k];
-        let (_, cold_active, cold_steps) = tail_stats(s, qp, &[], &[]);
-        let (kept, active, steps) = tail_stats(s, qp, &qp.warm, &qp.warm_free);
-        // `s` now holds the warm solve's answer.
-        let rows = overlap(&qp.warm, s.active().iter().copied());
-        let freed = overlap(&qp.warm_free, s.free_slacks());
+        let cold = tail_stats(s, qp, &[], &[]);
+        let warm = tail_stats(s, qp, &qp.warm, &qp.warm_free);
+        // After a warm solve that succeeded, `s` holds its answer.
+        let guess = match warm {
+            Some(_) => {
+                let rows = overlap(&qp.warm, s.active().iter().copied());
+                let freed = overlap(&qp.warm_free, s.free_slacks());
+                format!(
+                    "{} {} {}; {} {} {}",
+                    rows.0, rows.1, rows.2, freed.0, freed.1, freed.2
+                )
+            }
+            None => "-".into(),
+        };
+        let show = |st: Option<(u32, u32, u32)>, full: bool| match st {
+            Some((kept, active, steps)) if full => format!("{kept} {active} {steps}"),
+            Some((_, active, steps)) => format!("{active} {steps}"),
+            None => "failed".into(),
+        };
         println!(
-            "{:.0} | {} {} {} | {} {} | {kept} {active} {steps} | {cold_active} {cold_steps} | {} {} {}; {} {} {}",
+            "{:.0} | {} {} {} | {} {} | {} | {} | {guess}",
             times[k],
             qp.linear.len(),
             qp.hard.len(),
             qp.soft.len(),
             qp.warm.len(),
             qp.warm_free.len(),
-            rows.0,
-            rows.1,
-            rows.2,
-            freed.0,
-            freed.1,
-            freed.2,
+            show(warm, true),
+            show(cold, false),
         );
     }
 }
 
-/// One solve of `qp` from a guess: (rows kept by the warm start, final active set, steps).
+/// One solve of `qp` from a guess: (rows kept by the warm start, final active set, steps),
+/// or `None` when the method gave no answer.
 fn tail_stats(
     s: &mut ActiveSet,
     qp: &QpSnapshot,
     warm: &[usize],
     free: &[usize],
-) -> (u32, u32, u32) {
+) -> Option<(u32, u32, u32)> {
     qp.load(s)
         .and_then(|()| s.solve_warm(warm, free))
-        .map_or((0, 0, 0), |st| (st.warm_kept, st.active, st.iterations))
+        .ok()
+        .map(|st| (st.warm_kept, st.active, st.iterations))
 }
 
 /// (in both, in `guess` only, in `answer` only) of two sets of indices.
