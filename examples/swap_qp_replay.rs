@@ -2,7 +2,7 @@
 //! the run, to time the solver alone (BENCHMARKS.md: "QP replay").
 //!
 //! ```sh
-//! cargo run --release --example swap_qp_replay -- [VEHICLES=64] [SECONDS=110] [TABLE=0]
+//! cargo run --release --example swap_qp_replay -- [VEHICLES=64] [SECONDS=110] [TABLE=0] [PERFECT=0]
 //! ```
 //!
 //! Flies the swap once with QP capture on, then solves every captured planner QP three times
@@ -13,6 +13,8 @@
 //! With TABLE = k > 0 it also lists the k slowest: their size, the run's warm start, what
 //! the warm start kept, the final active set and the steps, the same solved cold, and how
 //! many rows and freed slacks the run's guess shares with the answer.
+//! With PERFECT = 1 it also times each QP warm-started from its own answer's active set and
+//! free slacks, beside the run's guess: what a perfect guess would be worth.
 
 use std::collections::BTreeSet;
 use std::time::Instant;
@@ -119,6 +121,9 @@ fn main() {
         "the {} slowest, 200 times each: {per:.1} us a QP",
         tail.len()
     );
+    if arg(4, 0.0) > 0.0 {
+        perfect_guess(&mut s, &qps, &order);
+    }
     let table = arg(3, 0.0) as usize;
     if table > 0 {
         print_tail(&mut s, &qps, &order[..table.min(order.len())], &times);
@@ -190,4 +195,49 @@ fn overlap(guess: &[usize], answer: impl Iterator<Item = usize>) -> (usize, usiz
         guess.difference(&answer).count(),
         answer.difference(&guess).count(),
     )
+}
+
+/// Best-of-3 times and steps of every QP warm-started from the run's guess and from its own
+/// answer (active rows and free slacks), over all QPs and the 1 % slowest (`order`, slowest
+/// first by the run's guess).
+fn perfect_guess(s: &mut ActiveSet, qps: &[QpSnapshot], order: &[usize]) {
+    let tail = (qps.len() / 100).max(1);
+    // [guess][all, tail]: (µs, steps)
+    let mut sums = [[(0.0f64, 0u64); 2]; 2];
+    for (rank, &k) in order.iter().enumerate() {
+        let qp = &qps[k];
+        if tail_stats(s, qp, &qp.warm, &qp.warm_free).is_none() {
+            continue;
+        }
+        let answer: Vec<usize> = s.active().to_vec();
+        let answer_free: Vec<usize> = s.free_slacks().collect();
+        let guesses = [
+            (&qp.warm[..], &qp.warm_free[..]),
+            (&answer[..], &answer_free[..]),
+        ];
+        for (g, (warm, free)) in guesses.into_iter().enumerate() {
+            let best = (0..3)
+                .map(|_| {
+                    let t = Instant::now();
+                    let steps = tail_stats(s, qp, warm, free).map_or(0, |st| st.2);
+                    (t.elapsed().as_secs_f64() * 1e6, steps)
+                })
+                .fold((f64::MAX, 0), |a, b| if b.0 < a.0 { b } else { a });
+            for (slot, counts) in [(0, true), (1, rank < tail)] {
+                if counts {
+                    sums[g][slot].0 += best.0;
+                    sums[g][slot].1 += u64::from(best.1);
+                }
+            }
+        }
+    }
+    for (name, v) in [
+        ("the run's guess", sums[0]),
+        ("the answer as guess", sums[1]),
+    ] {
+        println!(
+            "{name}: all {:.0} us ({} steps), the {tail} slowest {:.0} us ({} steps)",
+            v[0].0, v[0].1, v[1].0, v[1].1
+        );
+    }
 }
