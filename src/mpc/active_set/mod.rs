@@ -147,6 +147,8 @@ pub struct ActiveSet {
     grad: Vec<f64>,
     /// The explicit rows' left sides cᵢᵀx at the answer (the KKT check).
     lhs: Vec<f64>,
+    /// The warm start's ñᵢᵀĝ for the rows of A, in A's order (`steps.rs`).
+    g_dots: Vec<f64>,
     /// Rows already scaled (see [`ActiveSet::finish_rows`]).
     scaled: usize,
     /// Residuals remembered between pricings (`pricing.rs`).

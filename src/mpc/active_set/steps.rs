@@ -116,6 +116,24 @@ impl ActiveSet {
                 self.append(p, zz, 0.0);
             }
         }
+        // The dense parts' ñᵢᵀĝ, once per row of A (drops below remove their entries).
+        let n = self.n;
+        let mut g_dots = std::mem::take(&mut self.g_dots);
+        g_dots.clear();
+        for &i in &self.active {
+            let a = &self.a[i * n..(i + 1) * n];
+            let s: f64 = a.iter().zip(&self.g_hat[..n]).map(|(a, g)| a * g).sum();
+            g_dots.push(s);
+        }
+        let kept = self.restore_dual_feasibility(&mut g_dots);
+        self.g_dots = g_dots;
+        kept
+    }
+
+    /// The warm start's second half: drops rows with a negative multiplier and frees pinned
+    /// slacks with a negative μ, one at a time, until A is dual feasible. `g_dots` holds
+    /// ñᵢᵀĝ for A's rows, in A's order.
+    fn restore_dual_feasibility(&mut self, g_dots: &mut Vec<f64>) -> u32 {
         loop {
             if self.active.is_empty() {
                 return 0;
@@ -126,8 +144,7 @@ impl ActiveSet {
             self.tmp.clear();
             for idx in 0..k {
                 let i = self.active[idx];
-                let a = &self.a[i * n..(i + 1) * n];
-                let mut s: f64 = a.iter().zip(&self.g_hat[..n]).map(|(a, g)| a * g).sum();
+                let mut s = g_dots[idx];
                 let j = self.slack_of[i];
                 if j != NO_SLACK && !self.pinned[j as usize] {
                     s += self.coef[i] * self.g_hat[n + j as usize];
@@ -160,7 +177,10 @@ impl ActiveSet {
                 }
             }
             match worst {
-                (_, Some(idx), _) => self.drop_active(idx),
+                (_, Some(idx), _) => {
+                    self.drop_active(idx);
+                    g_dots.remove(idx);
+                }
                 (_, _, Some(j)) => self.set_pinned(j, false),
                 _ => {
                     self.u.clear();
@@ -246,27 +266,45 @@ impl ActiveSet {
     }
 
     /// The longest step before something blocks: a multiplier of A reaching zero, or a pinned
-    /// slack's μ reaching zero (its soft row in A, or p itself).
+    /// slack's μ reaching zero (its soft row in A, or p itself). Of equal steps the first in
+    /// A's order wins, a row before its own slack.
     pub(super) fn partial_step(&self, p: usize, up: f64) -> (f64, Blocking) {
-        let mut partial = (f64::INFINITY, Blocking::None);
         // A dual direction entry at rounding level is zero (else a dependent, infeasible
         // row would take a step of ~1e15 instead of being reported).
         let r_floor = 1e-11 * self.r.iter().fold(1.0f64, |a, v| a.max(v.abs()));
-        for idx in 0..self.active.len() {
-            let (ri, ui) = (self.r[idx], self.u[idx]);
-            if ri > r_floor && ui / ri < partial.0 {
-                partial = (ui / ri, Blocking::Row(idx));
+        let (hard, explicit) = (self.hard, self.hard + self.soft);
+        // The shortest step so far and where: 2·idx for A's row idx, 2·idx + 1 for its slack.
+        let mut best = f64::INFINITY;
+        let mut at = usize::MAX;
+        let k = self.active.len();
+        let (r, u, act) = (&self.r[..k], &self.u[..k], &self.active[..k]);
+        for idx in 0..k {
+            let (ri, ui) = (r[idx], u[idx]);
+            let t = if ri > r_floor { ui / ri } else { f64::INFINITY };
+            if t < best {
+                best = t;
+                at = 2 * idx;
             }
-            if let Some(j) = self.pinned_slack_of(self.active[idx]) {
-                let rate = ri * self.coef[self.active[idx]];
-                if rate > r_floor {
-                    let t = self.slack_multiplier(j, ui).max(0.0) / rate;
-                    if t < partial.0 {
-                        partial = (t, Blocking::Slack(j));
+            let i = act[idx];
+            if i >= hard && i < explicit {
+                let j = self.slack_of[i] as usize;
+                if self.pinned[j] {
+                    let rate = ri * self.coef[i];
+                    if rate > r_floor {
+                        let t = self.slack_multiplier(j, ui).max(0.0) / rate;
+                        if t < best {
+                            best = t;
+                            at = 2 * idx + 1;
+                        }
                     }
                 }
             }
         }
+        let mut partial = match at {
+            usize::MAX => (f64::INFINITY, Blocking::None),
+            a if a % 2 == 0 => (best, Blocking::Row(a / 2)),
+            a => (best, Blocking::Slack(self.slack_of[act[a / 2]] as usize)),
+        };
         if let Some(j) = self.pinned_slack_of(p) {
             let rate = -self.coef[p];
             let mu = self.g_hat[self.n + j] + up * self.coef[p];
@@ -308,6 +346,9 @@ impl ActiveSet {
             }
         }
         let soft_row = self.hard + j;
+        if !self.in_active[soft_row] {
+            return;
+        }
         if let Some(idx) = self.active.iter().position(|&i| i == soft_row) {
             let c = self.coef[soft_row];
             if !self.diagonal_rank_one(idx, c, !pinned) {
