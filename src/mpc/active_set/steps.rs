@@ -66,8 +66,8 @@ impl ActiveSet {
         s - self.b[i]
     }
 
-    /// (y, σ) = −ĝ − Σ_A uᵢñᵢ, plus `extra`·ñ_p for the row being added.
-    pub(super) fn primal_with(&mut self, extra: Option<(usize, f64)>) {
+    /// (y, σ) = −ĝ − Σ_A uᵢñᵢ.
+    pub(super) fn primal(&mut self) {
         let n = self.n;
         for k in 0..n {
             self.y[k] = -self.g_hat[k];
@@ -77,7 +77,7 @@ impl ActiveSet {
             self.sigma[j as usize] = -self.g_hat[n + j as usize];
         }
         let terms = self.active.iter().copied().zip(self.u.iter().copied());
-        for (i, ui) in terms.chain(extra) {
+        for (i, ui) in terms {
             if ui == 0.0 {
                 continue;
             }
@@ -93,10 +93,6 @@ impl ActiveSet {
                 self.sigma[j as usize] -= ui * self.coef[i];
             }
         }
-    }
-
-    pub(super) fn primal(&mut self) {
-        self.primal_with(None);
     }
 
     /// Makes the independent rows of `warm` tight, then restores dual feasibility — a
@@ -193,7 +189,8 @@ impl ActiveSet {
 
     /// Brings row p into A (dropping blocking rows and freeing blocking slacks on the way);
     /// a slack's own row, once reached, pins that slack instead. Returns the steps taken.
-    /// (y, σ) must be the primal point of the current multipliers (pricing's).
+    /// (y, σ) must be the primal point of the current multipliers (pricing's); on return it
+    /// is stale, and the caller forms it again ([`ActiveSet::primal`]).
     pub(super) fn add_row(&mut self, p: usize, budget: u32) -> Result<u32, ActiveSetFailure> {
         let mut up = 0.0;
         let mut steps = 0u32;
@@ -201,6 +198,12 @@ impl ActiveSet {
         // Whether A, its factor and the direction are as at the last step (only p's own
         // slack was freed since).
         let mut same_a = false;
+        // p's residual at the current point. Along a step the point moves by −t·z, with
+        // z = (I − P_A)ñ_p over the free coordinates, so the residual falls by t·ñ_pᵀz = t·zz
+        // (continuous where a row drops or a slack is freed, which only turns the direction).
+        // The point itself is not formed between the partial steps (that was one product
+        // per row of A each time); the solve loop forms it for pricing after the addition.
+        let mut s = 0.0;
         loop {
             steps += 1;
             if steps > budget {
@@ -213,11 +216,11 @@ impl ActiveSet {
                 self.dual_direction();
                 zz
             };
-            // The first time through, (y, σ) is the point pricing chose p at (up = 0).
-            if steps > 1 {
-                self.primal_with(Some((p, up)));
+            // The first time through, (y, σ) is the point pricing chose p at (up = 0); after
+            // a partial step of length t, s has fallen by t·zz (below).
+            if steps == 1 {
+                s = self.residual(p);
             }
-            let s = self.residual(p);
             if s <= FEAS_TOL {
                 // Dropping a row already brought p within tolerance: it is not needed.
                 if up > 0.0 {
@@ -256,6 +259,7 @@ impl ActiveSet {
                 }
                 return Ok(steps);
             }
+            s -= t * zz;
             same_a = matches!(partial.1, Blocking::Slack(j) if !self.in_active[self.hard + j]);
             match partial.1 {
                 Blocking::Row(idx) => self.drop_active(idx),
