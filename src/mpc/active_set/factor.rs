@@ -74,6 +74,17 @@ impl ActiveSet {
     /// rotations of neighbouring columns (orthogonal, so L Lᵀ is kept) clear that entry row by
     /// row.
     pub(super) fn drop_active(&mut self, idx: usize) {
+        self.drop_active_rotating(idx, false);
+    }
+
+    /// [`ActiveSet::drop_active`]; with `rotate_w`, the rotations also go through w (the
+    /// factor row of the row being added, from [`ActiveSet::project`]) as through one more
+    /// row of the factor. With row `idx` gone, L w = v still holds for the rows left (v
+    /// without entry idx), and rotating L's columns rotates w's entries alike, so the first
+    /// |A| entries of the rotated w are the new L⁻¹v: no products with the rows and no
+    /// triangular solve. Returns whether w is that (false: the factor was rebuilt, or w was
+    /// not asked for).
+    pub(super) fn drop_active_rotating(&mut self, idx: usize, rotate_w: bool) -> bool {
         let p = self.active.remove(idx);
         self.in_active[p] = false;
         self.pricing.release(p);
@@ -97,14 +108,23 @@ impl ActiveSet {
                 g[i * cap + r] = c * x + s * y;
                 g[i * cap + r + 1] = c * y - s * x;
             }
+            if rotate_w {
+                let (x, y) = (self.w[r], self.w[r + 1]);
+                self.w[r] = c * x + s * y;
+                self.w[r + 1] = c * y - s * x;
+            }
+        }
+        if rotate_w {
+            self.w.truncate(k);
         }
         for r in 0..k {
             if !(g[r * cap + r] > 0.0) {
                 // A dependent set slipped in (rounding): rebuild from the rows.
                 self.refactor();
-                return;
+                return false;
             }
         }
+        rotate_w
     }
 
     /// The factor of G ± c²·e_idx e_idxᵀ (`add`: +), in place in O((|A| − idx)²): rows above

@@ -204,12 +204,17 @@ impl ActiveSet {
         // The point itself is not formed between the partial steps (that was one product
         // per row of A each time); the solve loop forms it for pricing after the addition.
         let mut s = 0.0;
+        // Whether w is L⁻¹v for the current A already (a drop rotated it along).
+        let mut w_rotated = false;
         loop {
             steps += 1;
             if steps > budget {
                 return Err(ActiveSetFailure::IterationCap);
             }
             let zz = if same_a {
+                self.projected_norm(p)
+            } else if w_rotated {
+                self.dual_direction();
                 self.projected_norm(p)
             } else {
                 let zz = self.project(p);
@@ -261,8 +266,10 @@ impl ActiveSet {
             }
             s -= t * zz;
             same_a = matches!(partial.1, Blocking::Slack(j) if !self.in_active[self.hard + j]);
+            w_rotated = false;
             match partial.1 {
-                Blocking::Row(idx) => self.drop_active(idx),
+                // The drop's rotations carry w along: no new projection.
+                Blocking::Row(idx) => w_rotated = self.drop_active_rotating(idx, true),
                 Blocking::Slack(j) => self.set_pinned(j, false),
                 Blocking::None => unreachable!("a finite partial step has a blocking row"),
             }
