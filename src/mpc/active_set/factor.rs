@@ -360,6 +360,7 @@ pub(super) fn backward(l: &Mat, b: &mut [f64]) {
 
 #[cfg(test)]
 mod tests {
+    use super::super::ActiveSet;
     use super::{forward, forward_rows, lower_solve, row_starts, upper_solve};
     use crate::mpc::dense::{Mat, same_bits_but_zero_signs};
 
@@ -475,5 +476,55 @@ mod tests {
             upper_solve(&l, cap, &mut fast, &mut inv);
             assert_eq!(bits(&fast), bits(&plain), "upper, k = {k}");
         }
+    }
+
+    #[test]
+    fn a_drop_rotates_the_entering_rows_factor_row_into_the_fresh_one() {
+        let mut next = super::super::test_numbers(0x3c6e_f372_fe94_f82b);
+        let n = 9;
+        let mut h = Mat::zeros(n, n);
+        for i in 0..n {
+            for j in 0..n {
+                h[(i, j)] = 0.3 * next();
+            }
+        }
+        let mut h = h.t().mul(&h);
+        for i in 0..n {
+            h[(i, i)] += 1.0;
+        }
+        let q: Vec<f64> = (0..n).map(|_| next()).collect();
+        let (mut checked, k) = (0, 7);
+        for drop in 0..k {
+            let mut s = ActiveSet::default();
+            s.reset(&h, &q).unwrap();
+            for _ in 0..=k {
+                let c: Vec<f64> = (0..n).map(|_| next()).collect();
+                s.push_hard(&c, 1.0);
+            }
+            s.finish_rows();
+            s.pricing.start(s.rows());
+            for p in 0..k {
+                let zz = s.project(p);
+                s.append(p, zz, 0.0);
+            }
+            // Row k enters; row `drop` of A leaves on the way.
+            let _ = s.project(k);
+            assert!(s.drop_active_rotating(drop, true));
+            let (rotated, zz_rotated) = (s.w.clone(), s.projected_norm(k));
+            let zz = s.project(k);
+            assert_eq!(rotated.len(), s.w.len());
+            for (a, b) in rotated.iter().zip(&s.w) {
+                assert!(
+                    (a - b).abs() <= 1e-12 * (1.0 + b.abs()),
+                    "drop {drop}: {a} vs {b}"
+                );
+            }
+            assert!(
+                (zz - zz_rotated).abs() <= 1e-12,
+                "drop {drop}: {zz} vs {zz_rotated}"
+            );
+            checked += 1;
+        }
+        assert_eq!(checked, k);
     }
 }
