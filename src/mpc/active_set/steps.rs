@@ -227,19 +227,7 @@ impl ActiveSet {
                 s = self.residual(p);
             }
             if s <= FEAS_TOL {
-                // Dropping a row already brought p within tolerance: it is not needed.
-                if up > 0.0 {
-                    if slack_row {
-                        self.pin(p);
-                        return Ok(steps);
-                    }
-                    let zz = self.project(p);
-                    if zz > DEPENDENT {
-                        self.append(p, zz, up);
-                        return Ok(steps);
-                    }
-                }
-                self.fold_into_active(p, up);
+                self.settle_satisfied(p, up, slack_row);
                 return Ok(steps);
             }
             let full = if zz > DEPENDENT {
@@ -274,6 +262,24 @@ impl ActiveSet {
                 Blocking::None => unreachable!("a finite partial step has a blocking row"),
             }
         }
+    }
+
+    /// Ends an addition whose row p a drop already brought within tolerance (multiplier `up`
+    /// so far): with up > 0 its slack is pinned (a slack's own row) or p enters A if
+    /// independent; otherwise its multiplier is expressed through A's rows.
+    fn settle_satisfied(&mut self, p: usize, up: f64, slack_row: bool) {
+        if up > 0.0 {
+            if slack_row {
+                self.pin(p);
+                return;
+            }
+            let zz = self.project(p);
+            if zz > DEPENDENT {
+                self.append(p, zz, up);
+                return;
+            }
+        }
+        self.fold_into_active(p, up);
     }
 
     /// The longest step before something blocks: a multiplier of A reaching zero, or a pinned
