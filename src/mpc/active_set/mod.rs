@@ -31,6 +31,7 @@ mod bounds;
 mod box_qp;
 mod dots;
 mod factor;
+mod inverse;
 mod kkt;
 mod pricing;
 mod steps;
@@ -64,6 +65,10 @@ pub struct ActiveSetStats {
     /// Size of the final active set.
     pub active: u32,
 }
+
+/// Rows are scaled with H's factor inverted once ([`inverse`]) when a solve has at least
+/// this many new rows per variable, and by a forward solve each otherwise.
+const INVERT_FROM: usize = 2;
 
 /// Index of a slack's non-negativity row `−σⱼ ≤ 0`, for a problem with `hard` hard rows and
 /// `soft` soft rows: rows are numbered hard rows, then soft rows, then these.
@@ -149,6 +154,8 @@ pub struct ActiveSet {
     lhs: Vec<f64>,
     /// The warm start's ñᵢᵀĝ for the rows of A, in A's order (`steps.rs`).
     g_dots: Vec<f64>,
+    /// H's factor inverted, when a solve scales many rows (see [`ActiveSet::finish_rows`]).
+    l_inv: inverse::LowerInverse,
     /// Rows already scaled (see [`ActiveSet::finish_rows`]).
     scaled: usize,
     /// Residuals remembered between pricings (`pricing.rs`).
@@ -231,9 +238,8 @@ impl ActiveSet {
     fn push_row(&mut self, c: &[f64], d: f64, slack: Option<(u32, f64)>) {
         let n = self.n;
         self.orig_d.push(d);
-        // ñ = L⁻¹c comes in `finish_rows`, four rows at a time, after c is kept in `orig_c`
-        // (one copy of every new row there rather than one per row here).
-        self.a.extend_from_slice(&c[..n]);
+        // ñ = L⁻¹c comes in `finish_rows`, into `a`; c stays in `orig_c` for the KKT check.
+        self.orig_c.extend_from_slice(&c[..n]);
         let (j, coef) = slack.unwrap_or((NO_SLACK, 0.0));
         self.slack_of.push(j);
         self.coef.push(coef);
@@ -351,10 +357,22 @@ impl ActiveSet {
             "soft problems are solved once"
         );
         let explicit = self.hard + soft;
-        let rows = &mut self.a[self.scaled * n..explicit * n];
-        self.orig_c.truncate(self.scaled * n);
-        self.orig_c.extend_from_slice(rows);
-        forward_rows(&self.chol, &self.chol_start, rows);
+        let first = self.scaled.min(explicit);
+        let mut dense2_all = std::mem::take(&mut self.tmp);
+        let new_c = &self.orig_c[first * n..explicit * n];
+        self.a.truncate(first * n);
+        if explicit - first >= INVERT_FROM * n.max(1) {
+            // The new rows' squared norms come with them, each summed in order.
+            self.a.resize(explicit * n, 0.0);
+            self.l_inv.compute(&self.chol, &self.chol_start);
+            self.l_inv
+                .apply_rows(new_c, &mut self.a[first * n..], &mut dense2_all);
+        } else {
+            self.a.extend_from_slice(new_c);
+            forward_rows(&self.chol, &self.chol_start, &mut self.a[first * n..]);
+            // The new rows' squared norms four rows at a time (each summed in order).
+            dots::squares_first(&self.a[first * n..], explicit - first, n, &mut dense2_all);
+        }
         // The slacks' own rows −σⱼ ≤ 0: no dense part is stored (`dense` has none for them).
         for j in 0..soft {
             self.orig_d.push(0.0);
@@ -363,10 +381,6 @@ impl ActiveSet {
             self.b.push(0.0);
         }
         let m = self.rows();
-        // The new rows' squared norms four rows at a time (each summed in order).
-        let first = self.scaled.min(explicit);
-        let mut dense2_all = std::mem::take(&mut self.tmp);
-        dots::squares_first(&self.a[first * n..], explicit - first, n, &mut dense2_all);
         self.trivial.truncate(self.scaled);
         self.scale.truncate(self.scaled);
         self.reach.truncate(self.scaled.min(self.hard + soft));
