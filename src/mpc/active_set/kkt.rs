@@ -11,12 +11,16 @@ impl ActiveSet {
     /// rounding (G δ = Ñ_Aᵀy − b_A, u += δ), which removes the drift that rank-one appends
     /// and large slack prices leave. A drop that loses the factor's definiteness has
     /// rebuilt it already ([`ActiveSet::drop_active`]); the KKT check judges the result.
+    /// (y, σ) must be the point of A and u (the solve loop forms it before every pricing).
     pub(super) fn refine(&mut self) {
         if self.active.is_empty() {
             return;
         }
-        for _ in 0..3 {
-            self.primal();
+        for pass in 0..3 {
+            // The solve loop formed the point for its last pricing: the first pass reads it.
+            if pass > 0 {
+                self.primal();
+            }
             self.w.clear();
             for idx in 0..self.active.len() {
                 let r = self.residual(self.active[idx]);
