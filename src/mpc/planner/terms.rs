@@ -188,6 +188,41 @@ fn length_and_unit_or(v: DVec3, fallback: DVec3) -> (f64, DVec3) {
     (len, if len < 1e-6 { fallback } else { v / len })
 }
 
+/// The separating row's normal from `d` = (own linearisation − neighbour's plan) at one
+/// step, turned by the tie-break angle (cosine and sine in `cos_sin`) when `turned`, and
+/// `d`'s length (for the closing test). The same normal as [`tie_break`] of `d`'s
+/// direction, formed from `d` itself: the turn's tangent ẑ × n points along (−d_y, d_x, 0),
+/// so its length comes from d's horizontal part, and neither square root waits on the
+/// other. (x̂ when d is shorter than 1e-6, and the tangent x̂ × n when n is vertical, as
+/// there.)
+fn separating_normal(d: DVec3, turned: bool, cos_sin: (f64, f64)) -> (f64, DVec3) {
+    let len2 = d.length_squared();
+    let len = len2.sqrt();
+    if len < 1e-6 {
+        let n = DVec3::X;
+        return (
+            len,
+            if turned {
+                turn(n, cos_sin.0, cos_sin.1)
+            } else {
+                n
+            },
+        );
+    }
+    let inv = 1.0 / len;
+    let n = d * inv;
+    if !turned {
+        return (len, n);
+    }
+    let flat2 = d.x * d.x + d.y * d.y;
+    // ‖ẑ × n‖² = flat2 / len2: below 1e-12 the tangent is taken about x̂ instead.
+    if flat2 < 1e-12 * len2 {
+        return (len, turn(n, cos_sin.0, cos_sin.1));
+    }
+    let t = DVec3::new(-d.y, d.x, 0.0) * (1.0 / flat2.sqrt());
+    (len, n * cos_sin.0 + t * cos_sin.1)
+}
+
 /// Rotates a unit normal by `angle` towards a fixed tangent (ẑ × n, or x̂ × n when n is
 /// vertical): the deterministic tie-break that makes head-on encounters pass on one side.
 pub fn tie_break(n: DVec3, angle: f64) -> DVec3 {
@@ -364,13 +399,8 @@ fn separating_rows(
     let mut last_normal = DVec3::ZERO;
     for (s, lin) in ctx.linearization.iter().enumerate() {
         // One length for the closing test and the normal.
-        let (len, n) = length_and_unit_or(*lin - plan[s], DVec3::X);
+        let (len, m) = separating_normal(*lin - plan[s], v.tie_break_rad != 0.0, cos_sin);
         closing |= len < 2.0 * v.danger_m;
-        let m = if v.tie_break_rad == 0.0 {
-            n
-        } else {
-            turn(n, cos_sin.0, cos_sin.1)
-        };
         let mid = 0.5 * (*lin + plan[s]);
         let bound = m.dot(mid) + v.margin_m + 0.5 * v.buffer_m;
         qp.add_lower_bound(Quantity::Position, s + 1, m, bound, true);
@@ -564,5 +594,38 @@ mod tests {
         assert!(n.y > 0.0 && (n.x - 0.2f64.cos()).abs() < 1e-12);
         let v = tie_break(DVec3::Z, 0.2);
         assert!((v.length() - 1.0).abs() < 1e-12 && v.z < 1.0);
+    }
+
+    #[test]
+    fn separating_normal_is_the_tie_break_of_the_direction() {
+        let mut seed = 0x2f6b_93c1_5e0d_a7b3u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut ds: Vec<DVec3> = (0..2000)
+            .map(|k| DVec3::new(next(), next(), next()) * 10f64.powi(k % 9 - 4))
+            .collect();
+        // Vertical, nearly vertical, tiny and zero differences take the fallbacks.
+        ds.extend([
+            DVec3::Z * 3.0,
+            -DVec3::Z,
+            DVec3::new(1e-9, 0.0, 2.0),
+            DVec3::new(1e-7, 1e-7, 0.0),
+            DVec3::ZERO,
+        ]);
+        for angle in [0.0, 0.2, -0.5] {
+            let cs = (f64::cos(angle), f64::sin(angle));
+            for d in &ds {
+                let (len, m) = separating_normal(*d, angle != 0.0, cs);
+                let (want_len, n) = length_and_unit_or(*d, DVec3::X);
+                let want = if angle == 0.0 { n } else { turn(n, cs.0, cs.1) };
+                assert_eq!(len.to_bits(), want_len.to_bits());
+                assert!((m - want).length() <= 1e-14, "{d:?}: {m:?} vs {want:?}");
+                assert!((m.length() - 1.0).abs() < 1e-14, "{d:?}: {m:?}");
+            }
+        }
     }
 }
