@@ -1,9 +1,9 @@
-//! H's factor inverted once per problem, for scaling many rows: ñ = L⁻¹c as a sum of L⁻¹'s
-//! columns over c's nonzero entries. A forward solve per row waits on a division at every
-//! entry, each depending on the one before; the products with the explicit inverse wait on
-//! nothing but their own sums. A crowded swap QP scales ~225 rows against one inversion of
-//! a 15 × 15 factor (block diagonal over the axes when the terms are isotropic, so each
-//! column of L⁻¹ reaches only the rest of its block).
+//! H's factor inverted once per problem, for scaling many rows: ñ = L⁻¹c as inner products
+//! with L⁻¹'s rows. A forward solve per row waits on a division at every entry, each
+//! depending on the one before; the products with the explicit inverse wait on nothing but
+//! their own sums. A crowded swap QP scales ~225 rows against one inversion of a 15 × 15
+//! factor (block diagonal over the axes when the terms are isotropic, so each row of L⁻¹
+//! reaches back only to the start of its block).
 
 use super::factor::forward;
 use crate::mpc::dense::Mat;
@@ -81,7 +81,7 @@ impl LowerInverse {
     }
 
     /// `out = L⁻¹c` for one row.
-    pub(super) fn apply(&self, c: &[f64], out: &mut [f64]) {
+    fn apply(&self, c: &[f64], out: &mut [f64]) {
         let n = self.n;
         for i in 0..n {
             let lo = self.lo[i];

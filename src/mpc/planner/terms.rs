@@ -200,14 +200,12 @@ fn separating_normal(d: DVec3, turned: bool, cos_sin: (f64, f64)) -> (f64, DVec3
     let len = len2.sqrt();
     if len < 1e-6 {
         let n = DVec3::X;
-        return (
-            len,
-            if turned {
-                turn(n, cos_sin.0, cos_sin.1)
-            } else {
-                n
-            },
-        );
+        let m = if turned {
+            turn(n, cos_sin.0, cos_sin.1)
+        } else {
+            n
+        };
+        return (len, m);
     }
     let inv = 1.0 / len;
     let n = d * inv;
