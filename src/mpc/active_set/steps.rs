@@ -2,6 +2,7 @@
 //! from the multipliers, the warm start, adding a row (with partial steps that drop rows or
 //! free slacks) and pinning a slack. The choice of the row to add is in `pricing.rs`.
 
+use super::dots::dots;
 use super::factor::lower_solve;
 use super::{ActiveSet, ActiveSetFailure, DEPENDENT, FEAS_TOL, NO_SLACK};
 
@@ -115,12 +116,7 @@ impl ActiveSet {
         // The dense parts' ñᵢᵀĝ, once per row of A (drops below remove their entries).
         let n = self.n;
         let mut g_dots = std::mem::take(&mut self.g_dots);
-        g_dots.clear();
-        for &i in &self.active {
-            let a = &self.a[i * n..(i + 1) * n];
-            let s: f64 = a.iter().zip(&self.g_hat[..n]).map(|(a, g)| a * g).sum();
-            g_dots.push(s);
-        }
+        dots(&self.a, &self.active, &self.g_hat[..n], &mut g_dots);
         let kept = self.restore_dual_feasibility(&mut g_dots);
         self.g_dots = g_dots;
         kept
