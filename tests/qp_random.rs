@@ -55,6 +55,7 @@ fn random_qp(rng: &mut Rng, n: usize, hard: usize, soft: usize, degenerate: bool
         soft: soft_rows,
         warm: Vec::new(),
         warm_free: Vec::new(),
+        along: None,
     }
 }
 

@@ -266,6 +266,7 @@ fn box_snapshot(
         soft: Vec::new(),
         warm: warm.rows(),
         warm_free: Vec::new(),
+        along: None,
     }
 }
 

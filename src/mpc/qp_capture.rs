@@ -41,12 +41,39 @@ pub struct QpSnapshot {
     /// The soft rows whose slacks the run's warm start freed (see
     /// [`ActiveSet::solve_warm`]).
     pub warm_free: Vec<usize>,
+    /// How the rows lie along basis vectors, when the run pushed them so (the planner's:
+    /// [`ActiveSet::use_blocks`]); loading then pushes them the same way.
+    pub along: Option<Along>,
+}
+
+/// Every row of a [`QpSnapshot`] as a direction times a basis vector
+/// ([`ActiveSet::push_hard_along`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Along {
+    /// Blocks of H (the direction's length).
+    pub blocks: usize,
+    /// The basis vectors, one per row.
+    pub bases: Mat,
+    /// Per row, hard rows then soft ones: its basis vector and direction.
+    pub rows: Vec<(usize, Vec<f64>)>,
 }
 
 impl QpSnapshot {
     /// Loads this problem into an active-set workspace.
     pub fn load(&self, s: &mut ActiveSet) -> Result<(), ActiveSetFailure> {
         s.reset(&self.hessian, &self.linear)?;
+        if let Some(al) = &self.along
+            && s.use_blocks(al.blocks, &al.bases)
+        {
+            let (hard, soft) = al.rows.split_at(self.hard.len());
+            for ((b, dir), (_, d)) in hard.iter().zip(&self.hard) {
+                s.push_hard_along(*b, dir, *d);
+            }
+            for ((b, dir), (_, d, rho)) in soft.iter().zip(&self.soft) {
+                s.push_soft_along(*b, dir, *d, *rho);
+            }
+            return Ok(());
+        }
         for (c, d) in &self.hard {
             s.push_hard(c, *d);
         }

@@ -27,6 +27,7 @@
 //! negative multiplier leave one at a time, and the dual method continues from that
 //! dual-feasible point — a wrong guess costs iterations, never the answer.
 
+mod blocks;
 mod bounds;
 mod box_qp;
 mod dots;
@@ -160,6 +161,10 @@ pub struct ActiveSet {
     scaled: usize,
     /// Residuals remembered between pricings (`pricing.rs`).
     pricing: pricing::Pricing,
+    /// The basis vectors rows may come along (`blocks.rs`).
+    blocks: blocks::Blocks,
+    /// With [`blocks::Blocks::on`]: each explicit row's ‖ñ‖² (its dense part), as pushed.
+    dense2: Vec<f64>,
 }
 
 impl ActiveSet {
@@ -193,6 +198,7 @@ impl ActiveSet {
         self.g_hat.extend_from_slice(&linear[..n]);
         row_starts(&self.chol, &mut self.chol_start);
         forward(&self.chol, &self.chol_start, &mut self.g_hat[..n]);
+        self.blocks.on = false;
         self.clear_rows();
     }
 
@@ -214,6 +220,7 @@ impl ActiveSet {
             buf.clear();
         }
         self.slack_of.clear();
+        self.dense2.clear();
         self.trivial.clear();
         self.trivially_infeasible = false;
         self.scaled = 0;
@@ -236,14 +243,13 @@ impl ActiveSet {
     }
 
     fn push_row(&mut self, c: &[f64], d: f64, slack: Option<(u32, f64)>) {
-        let n = self.n;
-        self.orig_d.push(d);
-        // ñ = L⁻¹c comes in `finish_rows`, into `a`; c stays in `orig_c` for the KKT check.
-        self.orig_c.extend_from_slice(&c[..n]);
-        let (j, coef) = slack.unwrap_or((NO_SLACK, 0.0));
-        self.slack_of.push(j);
-        self.coef.push(coef);
-        self.b.push(d);
+        // ñ = L⁻¹c comes in `finish_rows`, into `a` (as the row comes, when rows come along
+        // basis vectors); c stays in `orig_c` for the KKT check.
+        self.orig_c.extend_from_slice(&c[..self.n]);
+        if self.blocks.on {
+            self.scale_plain_row(slack.map_or(0.0, |s| s.1));
+        }
+        self.push_rest(d, slack);
     }
 
     /// Number of rows so far, slack rows included.
@@ -359,19 +365,13 @@ impl ActiveSet {
         let explicit = self.hard + soft;
         let first = self.scaled.min(explicit);
         let mut dense2_all = std::mem::take(&mut self.tmp);
-        let new_c = &self.orig_c[first * n..explicit * n];
-        self.a.truncate(first * n);
-        if explicit - first >= INVERT_FROM * n.max(1) {
-            // The new rows' squared norms come with them, each summed in order.
-            self.a.resize(explicit * n, 0.0);
-            self.l_inv.compute(&self.chol, &self.chol_start);
-            self.l_inv
-                .apply_rows(new_c, &mut self.a[first * n..], &mut dense2_all);
+        let prescaled = self.blocks.on;
+        if prescaled {
+            // Scaled as they came (`blocks.rs`): only their norms are needed here.
+            dense2_all.clear();
+            dense2_all.extend_from_slice(&self.dense2[first..explicit]);
         } else {
-            self.a.extend_from_slice(new_c);
-            forward_rows(&self.chol, &self.chol_start, &mut self.a[first * n..]);
-            // The new rows' squared norms four rows at a time (each summed in order).
-            dots::squares_first(&self.a[first * n..], explicit - first, n, &mut dense2_all);
+            self.scale_rows(first, explicit, &mut dense2_all);
         }
         // The slacks' own rows −σⱼ ≤ 0: no dense part is stored (`dense` has none for them).
         for j in 0..soft {
@@ -391,10 +391,8 @@ impl ActiveSet {
                 self.scale.push(1.0);
                 continue;
             }
-            let row = &mut self.a[i * n..(i + 1) * n];
             let dense2 = dense2_all[i - first];
-            let norm = (dense2 + self.coef[i] * self.coef[i]).sqrt();
-            if !(norm > 1e-300) || !norm.is_finite() {
+            let Some(s) = blocks::row_scale(dense2, self.coef[i]) else {
                 self.trivial.push(true);
                 self.scale.push(0.0);
                 self.reach.push(0.0);
@@ -402,9 +400,10 @@ impl ActiveSet {
                     self.trivially_infeasible = true;
                 }
                 continue;
+            };
+            if !prescaled {
+                self.a[i * n..(i + 1) * n].iter_mut().for_each(|v| *v *= s);
             }
-            let s = 1.0 / norm;
-            row.iter_mut().for_each(|v| *v *= s);
             self.coef[i] *= s;
             self.b[i] *= s;
             self.trivial.push(false);
@@ -432,5 +431,25 @@ impl ActiveSet {
         self.sigma.clear();
         self.sigma.resize(soft, 0.0);
         self.x.resize(n, 0.0);
+    }
+
+    /// ñ = L⁻¹c for the rows `first..explicit` of `orig_c`, into `a` (unscaled), and their
+    /// squared norms into `dense2_all`.
+    fn scale_rows(&mut self, first: usize, explicit: usize, dense2_all: &mut Vec<f64>) {
+        let n = self.n;
+        let new_c = &self.orig_c[first * n..explicit * n];
+        self.a.truncate(first * n);
+        if explicit - first >= INVERT_FROM * n.max(1) {
+            // The new rows' squared norms come with them, each summed in order.
+            self.a.resize(explicit * n, 0.0);
+            self.l_inv.compute(&self.chol, &self.chol_start);
+            self.l_inv
+                .apply_rows(new_c, &mut self.a[first * n..], dense2_all);
+        } else {
+            self.a.extend_from_slice(new_c);
+            forward_rows(&self.chol, &self.chol_start, &mut self.a[first * n..]);
+            // The new rows' squared norms four rows at a time (each summed in order).
+            dots::squares_first(&self.a[first * n..], explicit - first, n, dense2_all);
+        }
     }
 }

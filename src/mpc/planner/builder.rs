@@ -32,6 +32,11 @@ pub struct Row {
     /// warm start finds last tick's tight rows by it, so a neighbour coming into range does
     /// not renumber the rows of the others.
     pub key: u64,
+    /// The row of [`QpBuilder::bases`] that g lies along: g's block for axis k (its entries
+    /// k·N..(k + 1)·N) is `along[k]` times that row.
+    pub basis: usize,
+    /// g's direction over the axes (see [`Row::basis`]).
+    pub along: DVec3,
 }
 
 /// The subject of rows added before any [`QpBuilder::set_subject`] call of their term.
@@ -86,14 +91,27 @@ pub struct QpBuilder {
     skipped_soft: bool,
     /// When set, no row is stored: the builder keeps only the costs ([`QpBuilder::costs_only`]).
     costs_only: bool,
-    /// Σ_m |Γ[s−1, m]| and Σ_m |Λ[s−1, m]| per step: ‖g‖₁ of a row is ‖dir‖₁ times these.
-    row_l1: Vec<[f64; 2]>,
+    /// The rows of Γ, of Λ and of the identity (see [`QpBuilder::bases`]).
+    bases: Mat,
+    /// Each basis row's ‖·‖₁: ‖g‖₁ of a row is ‖dir‖₁ times its basis row's.
+    basis_l1: Vec<f64>,
+    /// The basis rows' inner products with each axis's block of an x (`rows_hold`).
+    basis_x: Vec<f64>,
 }
 
 impl QpBuilder {
     /// An empty builder for this prediction model.
     pub fn new(pred: Prediction) -> Self {
         let n = pred.vars();
+        let h = pred.horizon;
+        let mut bases = Mat::zeros(3 * h, h);
+        for s in 0..h {
+            for m in 0..h {
+                bases[(s, m)] = pred.gamma[(s, m)];
+                bases[(h + s, m)] = pred.lambda[(s, m)];
+            }
+            bases[(2 * h + s, s)] = 1.0;
+        }
         Self {
             pred,
             p0: DVec3::ZERO,
@@ -113,8 +131,21 @@ impl QpBuilder {
             skip_a_max: None,
             skipped_soft: false,
             costs_only: false,
-            row_l1: Vec::new(),
+            basis_l1: bases
+                .data
+                .chunks_exact(h)
+                .map(|r| r.iter().map(|v| v.abs()).sum())
+                .collect(),
+            basis_x: vec![0.0; 3 * bases.rows],
+            bases,
         }
+    }
+
+    /// Every row's coefficients are a direction times one of these (see [`Row::basis`]):
+    /// rows 0..N are Γ's (positions at steps 1..N), N..2N Λ's (velocities), 2N..3N the
+    /// identity's (accelerations).
+    pub fn bases(&self) -> &Mat {
+        &self.bases
     }
 
     /// Leaves out, as they are added, the rows [`QpBuilder::prune_redundant`] would drop for
@@ -123,11 +154,6 @@ impl QpBuilder {
     /// and keeps a 1e-10 relative margin, so a row in doubt is still built and judged by
     /// `prune_redundant`: the QP is exactly the one building and pruning every row gives.
     pub fn skip_redundant_rows(&mut self, a_max: f64) {
-        let n = self.pred.horizon;
-        let l1 = |m: &Mat, s: usize| (0..n).map(|k| m[(s, k)].abs()).sum();
-        self.row_l1 = (0..n)
-            .map(|s| [l1(&self.pred.gamma, s), l1(&self.pred.lambda, s)])
-            .collect();
         self.skip_a_max = Some(a_max);
     }
 
@@ -159,15 +185,12 @@ impl QpBuilder {
         let Some(a_max) = self.skip_a_max else {
             return false;
         };
-        let dir_l1 = dir.x.abs() + dir.y.abs() + dir.z.abs();
+        let g_l1 = l1(dir) * self.basis_l1[self.basis_of(quantity, s)];
         // c exactly as `affine` computes it, so h is the row's own bound.
-        let (c, g_l1) = match quantity {
-            Quantity::Position => (
-                dir.dot(self.pred.free_position(self.p0, self.v0, s)),
-                self.row_l1[s - 1][0] * dir_l1,
-            ),
-            Quantity::Velocity => (dir.dot(self.v0), self.row_l1[s - 1][1] * dir_l1),
-            Quantity::Acceleration => (0.0, dir_l1),
+        let c = match quantity {
+            Quantity::Position => dir.dot(self.pred.free_position(self.p0, self.v0, s)),
+            Quantity::Velocity => dir.dot(self.v0),
+            Quantity::Acceleration => 0.0,
         };
         let h = c - bound;
         a_max * g_l1 * (1.0 + 1e-10) < h - 1e-9 - 1e-10 * h.abs()
@@ -356,6 +379,7 @@ impl QpBuilder {
         price: Option<f64>,
     ) {
         let key = self.next_key(quantity, s);
+        let basis = self.basis_of(quantity, s);
         if self.costs_only || self.surely_redundant(quantity, s, dir, bound) {
             self.skipped_soft |= soft;
             return;
@@ -375,6 +399,8 @@ impl QpBuilder {
                 tag: 0,
                 dir_norm: 1.0,
                 key: 0,
+                basis: 0,
+                along: DVec3::ZERO,
             });
         }
         let row = &mut rows[*len];
@@ -392,7 +418,40 @@ impl QpBuilder {
         row.tag = self.tag;
         row.dir_norm = dir.length();
         row.key = key;
+        row.basis = basis;
+        row.along = -dir;
         *len += 1;
+    }
+
+    /// The row of [`QpBuilder::bases`] a row on `quantity` at step `s` lies along.
+    fn basis_of(&self, quantity: Quantity, s: usize) -> usize {
+        quantity as usize * self.pred.horizon + (s - 1)
+    }
+
+    /// Whether every stored row holds at `x` within `tol` (`gᵀx ≤ h + tol`), each row's
+    /// left side formed from its direction and its basis row's products with x's blocks.
+    pub fn rows_hold(&mut self, x: &[f64], tol: f64) -> bool {
+        let n = self.pred.horizon;
+        for (b, out) in self
+            .bases
+            .data
+            .chunks_exact(n)
+            .zip(self.basis_x.chunks_exact_mut(3))
+        {
+            for (axis, o) in out.iter_mut().enumerate() {
+                *o = b
+                    .iter()
+                    .zip(&x[axis * n..(axis + 1) * n])
+                    .map(|(b, x)| b * x)
+                    .sum();
+            }
+        }
+        let bx = &self.basis_x;
+        let holds = |r: &Row| {
+            let p = &bx[3 * r.basis..3 * r.basis + 3];
+            r.along.x * p[0] + r.along.y * p[1] + r.along.z * p[2] <= r.h + tol
+        };
+        self.hard_rows().iter().all(holds) && self.soft_rows().iter().all(holds)
     }
 
     /// Drops every row that holds for all accelerations in the box |xᵢ| ≤ `a_max` (its largest
@@ -400,7 +459,9 @@ impl QpBuilder {
     /// sit exactly at the bound and stay. With the box enforced, the QP is unchanged; returns
     /// how many rows were dropped.
     pub fn prune_redundant(&mut self, a_max: f64) -> usize {
-        let redundant = |r: &Row| a_max * r.g.iter().map(|g| g.abs()).sum::<f64>() < r.h - 1e-9;
+        // ‖g‖₁ from the row's direction and basis row, as `surely_redundant` forms it.
+        let l1_of = &self.basis_l1;
+        let redundant = |r: &Row| a_max * (l1(r.along) * l1_of[r.basis]) < r.h - 1e-9;
         let mut dropped = 0;
         for (rows, len) in [
             (&mut self.hard, &mut self.hard_len),
@@ -498,6 +559,11 @@ fn slack_value<'a>(rows: impl Iterator<Item = &'a Row>, x: &[f64], default_price
         r.price.unwrap_or(default_price) * sigma + 0.5 * sigma * sigma
     })
     .sum()
+}
+
+/// ‖v‖₁.
+fn l1(v: DVec3) -> f64 {
+    v.x.abs() + v.y.abs() + v.z.abs()
 }
 
 /// [`QpBuilder`]'s affine map, `dirᵀ·quantity = c + gᵀx` at step s, written into `g`

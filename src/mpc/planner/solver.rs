@@ -86,6 +86,8 @@ pub struct PlannerSolver {
     /// The Cholesky factor of this pass's Hessian (from the closed-form try), which the
     /// active-set method then starts from; `None` when H is not positive definite.
     h_factor: Option<Mat>,
+    /// The H that `h_factor` factors.
+    h_factored: Mat,
     /// Keys of the rows tight at the last active-set answer (sorted).
     warm_keys: Vec<u64>,
     /// Keys of the soft rows whose slack was free at the last active-set answer (sorted).
@@ -133,6 +135,7 @@ impl PlannerSolver {
         Self {
             builder,
             h_factor: None,
+            h_factored: Mat::zeros(0, 0),
             warm_keys: Vec::new(),
             warm_free_keys: Vec::new(),
             warm_age: 0,
@@ -259,12 +262,21 @@ impl PlannerSolver {
 
     /// Tries the unconstrained optimum; true if it satisfies every row (then it is exact).
     fn closed_form(&mut self) -> bool {
-        let b = &self.builder;
-        let mut l = self.h_factor.take().unwrap_or_default();
-        if !b.hessian.cholesky_into(&mut l) {
-            return false;
+        let b = &mut self.builder;
+        // H is the same every tick unless a term's weights move: factored once then.
+        let same = |a: &Mat| {
+            let (x, y) = (&a.data, &b.hessian.data);
+            a.rows == b.hessian.rows && x.iter().zip(y).all(|(x, y)| x.to_bits() == y.to_bits())
+        };
+        if self.h_factor.is_none() || !same(&self.h_factored) {
+            let mut l = self.h_factor.take().unwrap_or_default();
+            if !b.hessian.cholesky_into(&mut l) {
+                return false;
+            }
+            self.h_factor = Some(l);
+            self.h_factored.clone_from(&b.hessian);
         }
-        let l = self.h_factor.insert(l);
+        let l = self.h_factor.as_ref().expect("factored above");
         for (x, q) in self.x.iter_mut().zip(&b.linear) {
             *x = -q;
         }
@@ -272,11 +284,7 @@ impl PlannerSolver {
         if !self.x.iter().all(|v| v.is_finite()) {
             return false;
         }
-        const TOL: f64 = 1e-9;
-        let holds = |row: &super::Row| {
-            row.g.iter().zip(&self.x).map(|(g, x)| g * x).sum::<f64>() <= row.h + TOL
-        };
-        b.hard_rows().iter().all(holds) && b.soft_rows().iter().all(holds)
+        b.rows_hold(&self.x, 1e-9)
     }
 
     /// The constrained QP: the active-set method first (unless clarabel is configured), then
@@ -325,12 +333,7 @@ impl PlannerSolver {
         let factor = self.h_factor.as_ref().filter(|l| l.rows == b.hessian.rows);
         let factor = factor.ok_or(ActiveSetFailure::NotPositiveDefinite)?;
         s.reset_factored(&b.hessian, factor, &b.linear);
-        for r in hard {
-            s.push_hard(&r.g, r.h);
-        }
-        for r in soft {
-            s.push_soft(&r.g, r.h, price(r));
-        }
+        let blocks = load_rows(s, b, params.slack_weight);
         let horizon = b.prediction().horizon;
         for _ in 0..self.warm_age.min(horizon) {
             carry_keys(&mut self.warm_keys);
@@ -364,6 +367,13 @@ impl PlannerSolver {
             soft: soft.iter().map(|r| (r.g.clone(), r.h, price(r))).collect(),
             warm: self.warm.clone(),
             warm_free: self.warm_free.clone(),
+            along: blocks.then(|| qp_capture::Along {
+                blocks: 3,
+                bases: b.bases().clone(),
+                rows: (hard.iter().chain(soft))
+                    .map(|r| (r.basis, r.along.to_array().to_vec()))
+                    .collect(),
+            }),
         });
         let stats = s.solve_warm(&self.warm, &self.warm_free)?;
         self.x.copy_from_slice(s.x());
@@ -570,6 +580,31 @@ impl KeyFilter {
     fn bit(key: u64) -> usize {
         (key.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 56) as usize
     }
+}
+
+/// Pushes the builder's rows into `s` (reset for its H), soft rows priced at their own price
+/// or `slack_weight`. Isotropic terms make H three equal blocks over the axes: then every
+/// row is scaled from its direction and basis row alone (`active_set/blocks.rs`), and the
+/// return value says so.
+fn load_rows(s: &mut ActiveSet, b: &QpBuilder, slack_weight: f64) -> bool {
+    let price = |r: &super::Row| r.price.unwrap_or(slack_weight);
+    let blocks = s.use_blocks(3, b.bases());
+    if blocks {
+        for r in b.hard_rows() {
+            s.push_hard_along(r.basis, &r.along.to_array(), r.h);
+        }
+        for r in b.soft_rows() {
+            s.push_soft_along(r.basis, &r.along.to_array(), r.h, price(r));
+        }
+    } else {
+        for r in b.hard_rows() {
+            s.push_hard(&r.g, r.h);
+        }
+        for r in b.soft_rows() {
+            s.push_soft(&r.g, r.h, price(r));
+        }
+    }
+    blocks
 }
 
 #[cfg(test)]

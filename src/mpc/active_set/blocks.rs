@@ -1,0 +1,293 @@
+//! Rows along one basis vector in every block, for a problem whose H is k identical
+//! diagonal blocks (the planner's is I₃ ⊗ H₁ over the axes when its terms are isotropic, and
+//! every row it builds is a direction times a row of Γ, of Λ or of the identity).
+//!
+//! H's factor is then I_k ⊗ L₁, and a row c = d ⊗ b (c[k·m + j] = d_k·b_j) scales as
+//! ñ = L⁻¹c = d ⊗ (L₁⁻¹b), with ‖ñ‖² = ‖d‖²·‖L₁⁻¹b‖². With L₁⁻¹b formed once per basis vector
+//! (a few dozen short forward solves per problem), a row costs 2n products — its original
+//! coefficients and its scaled ones, already divided by its norm — instead of a solve over
+//! the whole factor, a copy and a second pass to scale it.
+
+use super::factor::{forward, row_starts};
+use super::{ActiveSet, NO_SLACK};
+use crate::mpc::dense::Mat;
+
+/// The basis vectors of the rows and what H's factor makes of them.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Blocks {
+    /// Whether rows may be pushed along the bases (see [`ActiveSet::use_blocks`]).
+    pub(super) on: bool,
+    /// Number of blocks k and their size m.
+    count: usize,
+    size: usize,
+    /// The basis vectors b (row-major, m entries each) and L₁⁻¹b for each.
+    basis: Vec<f64>,
+    scaled: Vec<f64>,
+    /// ‖L₁⁻¹b‖² per basis vector.
+    norm2: Vec<f64>,
+    /// L₁ while the bases are solved against it, and its rows' first nonzero columns.
+    l1: Mat,
+    start: Vec<usize>,
+}
+
+impl Blocks {
+    /// Whether `l` is I_count ⊗ L₁ to the bit (every block below the diagonal zero, every
+    /// diagonal block the first one); copies L₁ when it is.
+    fn fit(&mut self, l: &Mat, count: usize) -> bool {
+        let n = l.rows;
+        if count == 0 || !n.is_multiple_of(count) {
+            return false;
+        }
+        let m = n / count;
+        for i in 0..n {
+            for j in 0..=i {
+                let v = l.data[i * n + j];
+                let same = if i / m != j / m {
+                    v == 0.0
+                } else {
+                    v.to_bits() == l.data[(i % m) * n + j % m].to_bits()
+                };
+                if !same {
+                    return false;
+                }
+            }
+        }
+        self.l1 = Mat::zeros(m, m);
+        for i in 0..m {
+            self.l1.data[i * m..(i + 1) * m].copy_from_slice(&l.data[i * n..i * n + m]);
+        }
+        row_starts(&self.l1, &mut self.start);
+        self.count = count;
+        self.size = m;
+        true
+    }
+
+    /// Takes the rows of `bases` as the basis vectors and solves each against L₁.
+    fn set_bases(&mut self, bases: &Mat) {
+        let m = self.size;
+        self.basis.clear();
+        self.basis.extend_from_slice(&bases.data[..bases.rows * m]);
+        self.scaled.clone_from(&self.basis);
+        self.norm2.clear();
+        for w in self.scaled.chunks_exact_mut(m) {
+            forward(&self.l1, &self.start, w);
+            self.norm2.push(w.iter().map(|v| v * v).sum());
+        }
+    }
+}
+
+/// 1/‖(ñ, coef)‖ for a row whose dense part has squared norm `dense2` and whose slack
+/// coefficient is `coef`; `None` for a zero (or not finite) row.
+pub(super) fn row_scale(dense2: f64, coef: f64) -> Option<f64> {
+    let norm = (dense2 + coef * coef).sqrt();
+    (norm > 1e-300 && norm.is_finite()).then(|| 1.0 / norm)
+}
+
+impl ActiveSet {
+    /// Declares the rows to come as directions along basis vectors: `count` blocks of H of
+    /// m = n/count variables each, and the basis vectors as the rows of `bases` (m columns).
+    /// Call after [`ActiveSet::reset`] (or `reset_factored`) and before the first row; then
+    /// [`ActiveSet::push_hard_along`] and [`ActiveSet::push_soft_along`] may be used (the
+    /// plain pushes still work). False, and only the plain pushes may be used, when H's
+    /// factor is not `count` identical diagonal blocks to the bit (a term that is not
+    /// isotropic) or `bases` has not m columns.
+    pub fn use_blocks(&mut self, count: usize, bases: &Mat) -> bool {
+        debug_assert_eq!(self.hard + self.soft, 0, "before the first row");
+        self.blocks.on = false;
+        if !self.blocks.fit(&self.chol, count) || bases.cols != self.blocks.size {
+            return false;
+        }
+        self.blocks.set_bases(bases);
+        self.blocks.on = true;
+        true
+    }
+
+    /// Adds the hard row `cᵀx ≤ d` with c = `dir` ⊗ (row `basis` of the bases): c's block k
+    /// is `dir[k]` times the basis vector. As [`ActiveSet::push_hard`] otherwise.
+    pub fn push_hard_along(&mut self, basis: usize, dir: &[f64], d: f64) {
+        debug_assert_eq!(self.soft, 0, "hard rows come first");
+        self.push_row_along(basis, dir, d, None);
+        self.hard += 1;
+    }
+
+    /// Adds the soft row `cᵀx − σ ≤ d` with c = `dir` ⊗ (row `basis` of the bases), its new
+    /// slack σ ≥ 0 priced `ρσ + ½σ²`. As [`ActiveSet::push_soft`] otherwise.
+    pub fn push_soft_along(&mut self, basis: usize, dir: &[f64], d: f64, price: f64) {
+        let j = self.soft;
+        self.push_row_along(basis, dir, d, Some((j as u32, -1.0)));
+        self.g_hat.push(price);
+        self.soft += 1;
+    }
+
+    fn push_row_along(&mut self, basis: usize, dir: &[f64], d: f64, slack: Option<(u32, f64)>) {
+        let bl = &self.blocks;
+        assert!(bl.on, "use_blocks first");
+        assert_eq!(dir.len(), bl.count, "one direction entry per block");
+        let m = bl.size;
+        let b = &bl.basis[basis * m..(basis + 1) * m];
+        let w = &bl.scaled[basis * m..(basis + 1) * m];
+        let d2: f64 = dir.iter().map(|v| v * v).sum();
+        let dense2 = d2 * bl.norm2[basis];
+        let coef = slack.map_or(0.0, |s| s.1);
+        let s = row_scale(dense2, coef).unwrap_or(0.0);
+        let n = self.n;
+        let (c0, a0) = (self.orig_c.len(), self.a.len());
+        self.orig_c.resize(c0 + n, 0.0);
+        self.a.resize(a0 + n, 0.0);
+        let c_row = self.orig_c[c0..].chunks_exact_mut(m);
+        let a_row = self.a[a0..].chunks_exact_mut(m);
+        for ((c, a), &dk) in c_row.zip(a_row).zip(dir) {
+            let sk = s * dk;
+            for j in 0..m {
+                c[j] = dk * b[j];
+                a[j] = sk * w[j];
+            }
+        }
+        self.dense2.push(dense2);
+        self.push_rest(d, slack);
+    }
+
+    /// A plain row's scaled dense part while rows come along the bases: its forward solve
+    /// now, so that every row is scaled by the time the solve starts (`finish_rows`).
+    pub(super) fn scale_plain_row(&mut self, coef: f64) {
+        let n = self.n;
+        let start = self.a.len();
+        let row = self.orig_c.len() - n;
+        self.a.extend_from_slice(&self.orig_c[row..]);
+        let a = &mut self.a[start..];
+        forward(&self.chol, &self.chol_start, a);
+        let dense2: f64 = a.iter().map(|v| v * v).sum();
+        let s = row_scale(dense2, coef).unwrap_or(0.0);
+        a.iter_mut().for_each(|v| *v *= s);
+        self.dense2.push(dense2);
+    }
+
+    /// The right-hand side and slack of a new row (its coefficients are stored already).
+    pub(super) fn push_rest(&mut self, d: f64, slack: Option<(u32, f64)>) {
+        self.orig_d.push(d);
+        let (j, coef) = slack.unwrap_or((NO_SLACK, 0.0));
+        self.slack_of.push(j);
+        self.coef.push(coef);
+        self.b.push(d);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{ActiveSet, test_numbers};
+    use crate::mpc::dense::Mat;
+
+    /// H = I₃ ⊗ H₁ with a random positive definite H₁ of size m.
+    fn block_hessian(m: usize, next: &mut impl FnMut() -> f64) -> Mat {
+        let r = Mat {
+            rows: m,
+            cols: m,
+            data: (0..m * m).map(|_| next()).collect(),
+        };
+        let mut h1 = r.t().mul(&r);
+        for i in 0..m {
+            h1[(i, i)] += 0.5;
+        }
+        let mut h = Mat::zeros(3 * m, 3 * m);
+        for k in 0..3 {
+            for i in 0..m {
+                for j in 0..m {
+                    h[(k * m + i, k * m + j)] = h1[(i, j)];
+                }
+            }
+        }
+        h
+    }
+
+    #[test]
+    fn rows_along_bases_give_the_plain_rows_answer() {
+        let mut next = test_numbers(0x2b7e_1516_28ae_d2a6);
+        let m = 5;
+        for seed in 0..20 {
+            let h = block_hessian(m, &mut next);
+            let q: Vec<f64> = (0..3 * m).map(|_| 4.0 * next()).collect();
+            let bases = Mat {
+                rows: 2 * m,
+                cols: m,
+                data: (0..2 * m * m).map(|_| next()).collect(),
+            };
+            // (basis, direction, d, price): hard rows first; one all-zero row holds always.
+            let rows: Vec<(usize, [f64; 3], f64, Option<f64>)> = (0..40)
+                .map(|k| {
+                    let dir = if k == 7 {
+                        [0.0; 3]
+                    } else {
+                        [next(), next(), next()]
+                    };
+                    let d = if k % 5 == 0 {
+                        -0.3 + next()
+                    } else {
+                        1.0 + next().abs()
+                    };
+                    (
+                        k % bases.rows,
+                        dir,
+                        d,
+                        (k >= 12).then(|| 1.0 + next().abs()),
+                    )
+                })
+                .collect();
+            let solve = |along: bool| {
+                let mut s = ActiveSet::default();
+                s.reset(&h, &q).expect("positive definite");
+                // The reference scales its rows in `finish_rows`, as without blocks.
+                assert!(!along || s.use_blocks(3, &bases));
+                for (k, &(b, dir, d, price)) in rows.iter().enumerate() {
+                    let c: Vec<f64> = dir
+                        .iter()
+                        .flat_map(|dk| bases.data[b * m..(b + 1) * m].iter().map(move |v| dk * v))
+                        .collect();
+                    // Every third row plain (scaled as it comes): the two kinds mix.
+                    match (price, along && k % 3 != 0) {
+                        (None, true) => s.push_hard_along(b, &dir, d),
+                        (None, false) => s.push_hard(&c, d),
+                        (Some(p), true) => s.push_soft_along(b, &dir, d, p),
+                        (Some(p), false) => s.push_soft(&c, d, p),
+                    }
+                }
+                s.solve(&[]).expect("feasible with slack");
+                s.x()
+                    .iter()
+                    .chain(s.slacks())
+                    .copied()
+                    .collect::<Vec<f64>>()
+            };
+            let (plain, along) = (solve(false), solve(true));
+            for (a, p) in along.iter().zip(&plain) {
+                assert!(
+                    (a - p).abs() <= 1e-9 * (1.0 + p.abs()),
+                    "seed {seed}: {a} vs {p}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn blocks_are_refused_when_h_is_not_three_equal_blocks() {
+        let mut next = test_numbers(0x7f4a_7c15_9e37_79b9);
+        let m = 4;
+        let mut h = block_hessian(m, &mut next);
+        let bases = Mat::identity(m);
+        let mut s = ActiveSet::default();
+        s.reset(&h, &vec![0.0; 3 * m]).expect("positive definite");
+        assert!(s.use_blocks(3, &bases));
+        assert!(
+            !s.use_blocks(2, &bases),
+            "blocks of 6 do not match the bases"
+        );
+        // A heavier z axis, or a coupling between the axes: not three equal blocks.
+        h[(2 * m, 2 * m)] += 1.0;
+        s.reset(&h, &vec![0.0; 3 * m]).expect("positive definite");
+        assert!(!s.use_blocks(3, &bases));
+        h[(2 * m, 2 * m)] -= 1.0;
+        h[(0, m)] = 0.1;
+        h[(m, 0)] = 0.1;
+        s.reset(&h, &vec![0.0; 3 * m]).expect("positive definite");
+        assert!(!s.use_blocks(3, &bases));
+    }
+}
