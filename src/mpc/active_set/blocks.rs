@@ -4,9 +4,11 @@
 //!
 //! H's factor is then I_k ⊗ L₁, and a row c = d ⊗ b (c[k·m + j] = d_k·b_j) scales as
 //! ñ = L⁻¹c = d ⊗ (L₁⁻¹b), with ‖ñ‖² = ‖d‖²·‖L₁⁻¹b‖². With L₁⁻¹b formed once per basis vector
-//! (a few dozen short forward solves per problem), a row costs 2n products — its original
-//! coefficients and its scaled ones, already divided by its norm — instead of a solve over
-//! the whole factor, a copy and a second pass to scale it.
+//! (a few dozen short forward solves per problem), a row costs n products — its scaled
+//! coefficients, already divided by its norm — instead of a copy, a solve over the whole
+//! factor and a second pass to scale it. Its original coefficients are never written out:
+//! the KKT check forms cᵀx as Σ_k d_k·(bᵀx_k) from each basis vector's products with x's
+//! blocks, and c itself only for the rows with a multiplier.
 
 use super::factor::{forward, row_starts};
 use super::{ActiveSet, NO_SLACK};
@@ -28,6 +30,21 @@ pub(super) struct Blocks {
     /// L₁ while the bases are solved against it, and its rows' first nonzero columns.
     l1: Mat,
     start: Vec<usize>,
+    /// Per explicit row, where its original coefficients are.
+    pub(super) rows: Vec<Coefs>,
+    /// The directions of the rows along the bases, `count` entries each.
+    dirs: Vec<f64>,
+    /// Each basis vector's inner products with x's blocks (the KKT check).
+    bx: Vec<f64>,
+}
+
+/// Where a row's original coefficients c are, while rows come along the bases.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Coefs {
+    /// Pushed plain: c is row `p` of `orig_c`.
+    Plain(u32),
+    /// c = d ⊗ b: the basis vector's index and d's offset in [`Blocks::dirs`].
+    Along(u32, u32),
 }
 
 impl Blocks {
@@ -60,6 +77,12 @@ impl Blocks {
         self.count = count;
         self.size = m;
         true
+    }
+
+    /// Forgets the rows (not the bases).
+    pub(super) fn clear_rows(&mut self) {
+        self.rows.clear();
+        self.dirs.clear();
     }
 
     /// Takes the rows of `bases` as the basis vectors and solves each against L₁.
@@ -124,25 +147,20 @@ impl ActiveSet {
         assert!(bl.on, "use_blocks first");
         assert_eq!(dir.len(), bl.count, "one direction entry per block");
         let m = bl.size;
-        let b = &bl.basis[basis * m..(basis + 1) * m];
         let w = &bl.scaled[basis * m..(basis + 1) * m];
         let d2: f64 = dir.iter().map(|v| v * v).sum();
         let dense2 = d2 * bl.norm2[basis];
         let coef = slack.map_or(0.0, |s| s.1);
         let s = row_scale(dense2, coef).unwrap_or(0.0);
-        let n = self.n;
-        let (c0, a0) = (self.orig_c.len(), self.a.len());
-        self.orig_c.resize(c0 + n, 0.0);
-        self.a.resize(a0 + n, 0.0);
-        let c_row = self.orig_c[c0..].chunks_exact_mut(m);
-        let a_row = self.a[a0..].chunks_exact_mut(m);
-        for ((c, a), &dk) in c_row.zip(a_row).zip(dir) {
+        self.a.reserve(self.n);
+        for &dk in dir {
             let sk = s * dk;
-            for j in 0..m {
-                c[j] = dk * b[j];
-                a[j] = sk * w[j];
-            }
+            self.a.extend(w.iter().map(|v| sk * v));
         }
+        let bl = &mut self.blocks;
+        bl.rows
+            .push(Coefs::Along(basis as u32, bl.dirs.len() as u32));
+        bl.dirs.extend_from_slice(dir);
         self.dense2.push(dense2);
         self.push_rest(d, slack);
     }
@@ -160,6 +178,72 @@ impl ActiveSet {
         let s = row_scale(dense2, coef).unwrap_or(0.0);
         a.iter_mut().for_each(|v| *v *= s);
         self.dense2.push(dense2);
+        let p = self.orig_c.len() / n - 1;
+        self.blocks.rows.push(Coefs::Plain(p as u32));
+    }
+
+    /// Every explicit row's left side cᵀx at `x`, into `out`, while rows come along the
+    /// bases: Σ_k d_k·(bᵀx_k) from the basis vectors' products with x's blocks.
+    pub(super) fn lhs_of_rows(&mut self, x: &[f64], out: &mut Vec<f64>) {
+        let (n, bl) = (self.n, &mut self.blocks);
+        let (m, k) = (bl.size, bl.count);
+        bl.bx.clear();
+        for b in bl.basis.chunks_exact(m) {
+            for xk in x[..n].chunks_exact(m) {
+                bl.bx.push(b.iter().zip(xk).map(|(b, x)| b * x).sum());
+            }
+        }
+        out.clear();
+        for row in &bl.rows {
+            out.push(match *row {
+                Coefs::Plain(p) => {
+                    let c = &self.orig_c[p as usize * n..(p as usize + 1) * n];
+                    c.iter().zip(x).map(|(c, x)| c * x).sum()
+                }
+                Coefs::Along(b, off) => {
+                    let (b, off) = (b as usize, off as usize);
+                    let d = &bl.dirs[off..off + k];
+                    d.iter()
+                        .zip(&bl.bx[b * k..(b + 1) * k])
+                        .map(|(d, p)| d * p)
+                        .sum()
+                }
+            });
+        }
+    }
+
+    /// Adds λ·c of explicit row `i` to `grad` (its dense part) and returns max |cⱼ|; each
+    /// cⱼ formed as a stored row holds it (d_k·b_j along the bases).
+    pub(super) fn add_row_times(&self, i: usize, lambda: f64, grad: &mut [f64]) -> f64 {
+        let n = self.n;
+        let plain = |p: usize, grad: &mut [f64]| {
+            let c = &self.orig_c[p * n..(p + 1) * n];
+            for (g, c) in grad.iter_mut().zip(c) {
+                *g += lambda * c;
+            }
+            c.iter().map(|v| v.abs()).fold(0.0, f64::max)
+        };
+        if !self.blocks.on {
+            return plain(i, grad);
+        }
+        match self.blocks.rows[i] {
+            Coefs::Plain(p) => plain(p as usize, grad),
+            Coefs::Along(b, off) => {
+                let bl = &self.blocks;
+                let (m, k) = (bl.size, bl.count);
+                let b = &bl.basis[b as usize * m..(b as usize + 1) * m];
+                let d = &bl.dirs[off as usize..off as usize + k];
+                let mut top = 0.0f64;
+                for (gk, &dk) in grad.chunks_exact_mut(m).zip(d) {
+                    for (g, bj) in gk.iter_mut().zip(b) {
+                        let c = dk * bj;
+                        *g += lambda * c;
+                        top = top.max(c.abs());
+                    }
+                }
+                top
+            }
+        }
     }
 
     /// The right-hand side and slack of a new row (its coefficients are stored already).

@@ -110,9 +110,14 @@ impl ActiveSet {
         // dense part (their zero coefficients would add only zeros, to the gradient too).
         let explicit = self.hard + self.soft;
         let mut lhs_all = std::mem::take(&mut self.lhs);
-        dots_first(&self.orig_c, explicit, &self.x, &mut lhs_all);
+        if self.blocks.on {
+            let x = std::mem::take(&mut self.x);
+            self.lhs_of_rows(&x, &mut lhs_all);
+            self.x = x;
+        } else {
+            dots_first(&self.orig_c, explicit, &self.x, &mut lhs_all);
+        }
         for i in 0..explicit {
-            let c = &self.orig_c[i * n..(i + 1) * n];
             let lhs = lhs_all[i];
             let j = self.slack_of[i];
             let slack = if j == NO_SLACK {
@@ -126,13 +131,11 @@ impl ActiveSet {
             let lambda = self.tmp[i];
             if lambda != 0.0 {
                 worst_comp = worst_comp.max((lambda * res).abs() / (row_mag * mag));
-                for (g, c) in grad[..n].iter_mut().zip(c) {
-                    *g += lambda * c;
-                }
+                let c_max = self.add_row_times(i, lambda, &mut grad[..n]);
                 if j != NO_SLACK {
                     grad[n + j as usize] -= lambda;
                 }
-                mag = mag.max(lambda * c.iter().map(|v| v.abs()).fold(0.0, f64::max));
+                mag = mag.max(lambda * c_max);
             }
         }
         // After the explicit rows, as they come in the numbering (`mag` has grown by then).

@@ -111,7 +111,8 @@ pub struct ActiveSet {
     q: Vec<f64>,
     /// ĝ: dense part L⁻¹q, then the slack prices ρ.
     g_hat: Vec<f64>,
-    /// Original rows (dense part) and right-hand sides, for the KKT check.
+    /// Original rows (dense part; rows pushed along the bases are not written out, see
+    /// `blocks.rs`) and right-hand sides, for the KKT check.
     orig_c: Vec<f64>,
     orig_d: Vec<f64>,
     /// Scaled rows in y: dense part, slack index and coefficient, right-hand side, 1/‖ñ‖.
@@ -221,6 +222,7 @@ impl ActiveSet {
         }
         self.slack_of.clear();
         self.dense2.clear();
+        self.blocks.clear_rows();
         self.trivial.clear();
         self.trivially_infeasible = false;
         self.scaled = 0;
