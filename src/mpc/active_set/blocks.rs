@@ -69,11 +69,20 @@ impl Blocks {
                 }
             }
         }
-        self.l1 = Mat::zeros(m, m);
-        for i in 0..m {
-            self.l1.data[i * m..(i + 1) * m].copy_from_slice(&l.data[i * n..i * n + m]);
+        let same = self.size == m
+            && (0..m).all(|i| {
+                let (old, new) = (&self.l1.data[i * m..(i + 1) * m], &l.data[i * n..i * n + m]);
+                same_bits(old, new)
+            });
+        if !same {
+            self.l1 = Mat::zeros(m, m);
+            for i in 0..m {
+                self.l1.data[i * m..(i + 1) * m].copy_from_slice(&l.data[i * n..i * n + m]);
+            }
+            row_starts(&self.l1, &mut self.start);
+            // The bases were solved against another L₁.
+            self.basis.clear();
         }
-        row_starts(&self.l1, &mut self.start);
         self.count = count;
         self.size = m;
         true
@@ -85,9 +94,15 @@ impl Blocks {
         self.dirs.clear();
     }
 
-    /// Takes the rows of `bases` as the basis vectors and solves each against L₁.
+    /// Takes the rows of `bases` as the basis vectors and solves each against L₁ — unless
+    /// they are the ones already solved against this L₁ (the planner's H and bases are the
+    /// same from one QP to the next).
     fn set_bases(&mut self, bases: &Mat) {
         let m = self.size;
+        let given = &bases.data[..bases.rows * m];
+        if self.basis.len() == given.len() && same_bits(&self.basis, given) {
+            return;
+        }
         self.basis.clear();
         self.basis.extend_from_slice(&bases.data[..bases.rows * m]);
         self.scaled.clone_from(&self.basis);
@@ -97,6 +112,11 @@ impl Blocks {
             self.norm2.push(w.iter().map(|v| v * v).sum());
         }
     }
+}
+
+/// Whether `a` and `b` hold the same numbers to the bit.
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
 /// 1/‖(ñ, coef)‖ for a row whose dense part has squared norm `dense2` and whose slack
@@ -287,14 +307,15 @@ mod tests {
     fn rows_along_bases_give_the_plain_rows_answer() {
         let mut next = test_numbers(0x2b7e_1516_28ae_d2a6);
         let m = 5;
+        let mut shared = ActiveSet::default();
+        let mut bases = Mat::zeros(2 * m, m);
         for seed in 0..20 {
             let h = block_hessian(m, &mut next);
             let q: Vec<f64> = (0..3 * m).map(|_| 4.0 * next()).collect();
-            let bases = Mat {
-                rows: 2 * m,
-                cols: m,
-                data: (0..2 * m * m).map(|_| next()).collect(),
-            };
+            // Every other problem keeps the bases and changes only H.
+            if seed % 2 == 0 {
+                bases.data = (0..2 * m * m).map(|_| next()).collect();
+            }
             // (basis, direction, d, price): hard rows first; one all-zero row holds always.
             let rows: Vec<(usize, [f64; 3], f64, Option<f64>)> = (0..40)
                 .map(|k| {
@@ -316,8 +337,9 @@ mod tests {
                     )
                 })
                 .collect();
-            let solve = |along: bool| {
-                let mut s = ActiveSet::default();
+            // One workspace for every problem: the bases solved for one H must not serve the
+            // next (each problem has its own H), and serve the same H again.
+            let solve = |along: bool, s: &mut ActiveSet| {
                 s.reset(&h, &q).expect("positive definite");
                 // The reference scales its rows in `finish_rows`, as without blocks.
                 assert!(!along || s.use_blocks(3, &bases));
@@ -341,12 +363,15 @@ mod tests {
                     .copied()
                     .collect::<Vec<f64>>()
             };
-            let (plain, along) = (solve(false), solve(true));
-            for (a, p) in along.iter().zip(&plain) {
-                assert!(
-                    (a - p).abs() <= 1e-9 * (1.0 + p.abs()),
-                    "seed {seed}: {a} vs {p}"
-                );
+            let plain = solve(false, &mut ActiveSet::default());
+            for _ in 0..2 {
+                let along = solve(true, &mut shared);
+                for (a, p) in along.iter().zip(&plain) {
+                    assert!(
+                        (a - p).abs() <= 1e-9 * (1.0 + p.abs()),
+                        "seed {seed}: {a} vs {p}"
+                    );
+                }
             }
         }
     }
