@@ -56,15 +56,14 @@ impl Blocks {
             return false;
         }
         let m = n / count;
-        for i in 0..n {
-            for j in 0..=i {
-                let v = l.data[i * n + j];
-                let same = if i / m != j / m {
-                    v == 0.0
-                } else {
-                    v.to_bits() == l.data[(i % m) * n + j % m].to_bits()
-                };
-                if !same {
+        // Block by block (no division per entry): those below the diagonal zero, those on it
+        // the first one's lower triangle.
+        for bi in 0..count {
+            for ii in 0..m {
+                let row = &l.data[(bi * m + ii) * n..(bi * m + ii + 1) * n];
+                let first = &l.data[ii * n..ii * n + ii + 1];
+                let on_diagonal = &row[bi * m..bi * m + ii + 1];
+                if !row[..bi * m].iter().all(|v| *v == 0.0) || !same_bits(on_diagonal, first) {
                     return false;
                 }
             }
