@@ -277,20 +277,12 @@ impl ActiveSet {
 
 #[cfg(test)]
 mod tests {
-    use super::super::{ActiveSet, test_numbers};
+    use super::super::{ActiveSet, test_numbers, test_spd};
     use crate::mpc::dense::Mat;
 
     /// H = I₃ ⊗ H₁ with a random positive definite H₁ of size m.
     fn block_hessian(m: usize, next: &mut impl FnMut() -> f64) -> Mat {
-        let r = Mat {
-            rows: m,
-            cols: m,
-            data: (0..m * m).map(|_| next()).collect(),
-        };
-        let mut h1 = r.t().mul(&r);
-        for i in 0..m {
-            h1[(i, i)] += 0.5;
-        }
+        let h1 = test_spd(m, next);
         let mut h = Mat::zeros(3 * m, 3 * m);
         for k in 0..3 {
             for i in 0..m {

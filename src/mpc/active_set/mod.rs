@@ -89,6 +89,22 @@ pub(super) fn test_numbers(seed: u64) -> impl FnMut() -> f64 {
     }
 }
 
+/// Tests' matrices: MᵀM + ½I for an n×n M of `next()`'s numbers (row by row), positive
+/// definite.
+#[cfg(test)]
+pub(super) fn test_spd(n: usize, next: &mut impl FnMut() -> f64) -> Mat {
+    let m = Mat {
+        rows: n,
+        cols: n,
+        data: (0..n * n).map(|_| next()).collect(),
+    };
+    let mut h = m.t().mul(&m);
+    for i in 0..n {
+        h[(i, i)] += 0.5;
+    }
+    h
+}
+
 const NO_SLACK: u32 = u32::MAX;
 /// A step shorter than this relative to the row norm counts as linearly dependent.
 const DEPENDENT: f64 = 1e-12;

@@ -301,15 +301,7 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
         };
-        let m = Mat {
-            rows: n,
-            cols: n,
-            data: (0..n * n).map(|_| next()).collect(),
-        };
-        let mut h = m.t().mul(&m);
-        for i in 0..n {
-            h[(i, i)] += 0.5;
-        }
+        let h = super::super::test_spd(n, &mut next);
         let q: Vec<f64> = (0..n).map(|_| 3.0 * next()).collect();
         let rows = (0..hard + soft)
             .map(|k| {
