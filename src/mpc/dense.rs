@@ -21,6 +21,11 @@ impl Mat {
         }
     }
 
+    /// Row r's entries.
+    pub fn row(&self, r: usize) -> &[f64] {
+        &self.data[r * self.cols..(r + 1) * self.cols]
+    }
+
     /// The identity.
     pub fn identity(n: usize) -> Self {
         let mut m = Self::zeros(n, n);

@@ -79,7 +79,7 @@ pub fn slack_row(hard: usize, soft: usize, j: usize) -> usize {
 
 /// Tests' numbers: uniform in [−1, 1) from a xorshift generator seeded with `seed` (≠ 0).
 #[cfg(test)]
-pub(super) fn test_numbers(seed: u64) -> impl FnMut() -> f64 {
+pub(crate) fn test_numbers(seed: u64) -> impl FnMut() -> f64 {
     let mut s = seed;
     move || {
         s ^= s << 13;

@@ -9,6 +9,7 @@
 use glam::DVec3;
 
 use super::prediction::Prediction;
+use super::quadratics::{Quadratic, Quadratics};
 use crate::mpc::dense::Mat;
 
 /// One inequality row `gᵀx ≤ h` (dense over the accelerations).
@@ -59,23 +60,24 @@ pub struct QpBuilder {
     pred: Prediction,
     p0: DVec3,
     v0: DVec3,
-    /// Hessian on the accelerations (3N×3N, symmetric).
-    pub hessian: Mat,
+    /// Hessian on the accelerations (3N×3N, symmetric): the sum of the quadratic costs
+    /// [`QpBuilder::settle`] last made it ([`QpBuilder::hessian`]).
+    hessian: Mat,
+    /// The quadratic costs of this QP, and how many of them `hessian` holds.
+    quadratics: Quadratics,
     /// Linear term on the accelerations (3N).
     pub linear: Vec<f64>,
     /// Constant part of the cost (does not move the optimum; makes term costs meaningful).
     pub constant: f64,
-    /// Hard rows.
-    pub hard: Vec<Row>,
-    /// Soft rows (one slack each).
-    pub soft: Vec<Row>,
+    /// Hard rows (`..hard_len`; the rest are slots kept from earlier QPs).
+    hard: Vec<Row>,
+    /// Soft rows (one slack each; `..soft_len`, as `hard`).
+    soft: Vec<Row>,
     hard_len: usize,
     soft_len: usize,
     /// One row's coefficients while a term is added (3N; reused, so nothing is zeroed per row
     /// beyond the 3N entries `affine` clears).
     scratch: Vec<f64>,
-    /// Indices of the nonzero entries of `scratch` (reused).
-    nonzero: Vec<usize>,
     /// Tag of the rows being added.
     tag: u16,
     /// Tag and subject bits of the next row's key ([`Row::key`]).
@@ -117,6 +119,7 @@ impl QpBuilder {
             p0: DVec3::ZERO,
             v0: DVec3::ZERO,
             hessian: Mat::zeros(n, n),
+            quadratics: Quadratics::default(),
             linear: vec![0.0; n],
             constant: 0.0,
             hard: Vec::new(),
@@ -124,7 +127,6 @@ impl QpBuilder {
             hard_len: 0,
             soft_len: 0,
             scratch: vec![0.0; n],
-            nonzero: Vec::with_capacity(n),
             tag: 0,
             key_base: 0,
             key_count: [0; KEY_SLOTS],
@@ -181,18 +183,12 @@ impl QpBuilder {
     }
 
     /// Whether the row `dirᵀq ≥ bound` surely holds for every x in the box.
-    fn surely_redundant(&self, quantity: Quantity, s: usize, dir: DVec3, bound: f64) -> bool {
+    /// `h`: the row's right side c − bound (c exactly as `affine` computes it).
+    fn surely_redundant(&self, basis: usize, dir: DVec3, h: f64) -> bool {
         let Some(a_max) = self.skip_a_max else {
             return false;
         };
-        let g_l1 = l1(dir) * self.basis_l1[self.basis_of(quantity, s)];
-        // c exactly as `affine` computes it, so h is the row's own bound.
-        let c = match quantity {
-            Quantity::Position => dir.dot(self.pred.free_position(self.p0, self.v0, s)),
-            Quantity::Velocity => dir.dot(self.v0),
-            Quantity::Acceleration => 0.0,
-        };
-        let h = c - bound;
+        let g_l1 = l1(dir) * self.basis_l1[basis];
         a_max * g_l1 * (1.0 + 1e-10) < h - 1e-9 - 1e-10 * h.abs()
     }
 
@@ -218,7 +214,7 @@ impl QpBuilder {
         self.tag = 0;
         self.p0 = p0;
         self.v0 = v0;
-        self.hessian.data.fill(0.0);
+        self.quadratics.begin();
         self.linear.fill(0.0);
         self.constant = 0.0;
         self.hard_len = 0;
@@ -288,23 +284,73 @@ impl QpBuilder {
         target: f64,
     ) {
         let n = self.pred.horizon;
-        let mut g = std::mem::take(&mut self.scratch);
-        let c = self.affine(quantity, s, dir, &mut g[..3 * n]) - target;
+        let c = self.free_value(quantity, s, dir) - target;
         // weight (c + gᵀx)² = weight xᵀggᵀx + 2 weight c gᵀx + weight c²
         self.constant += weight * c * c;
-        // Only the nonzero coefficients (a step's row of Γ or Λ along one direction: at most
-        // 3s of the 3N), in increasing order, so every entry gets the same sum as a full pass.
-        let mut nz = std::mem::take(&mut self.nonzero);
-        nz.clear();
-        nz.extend((0..3 * n).filter(|&i| g[i] != 0.0));
-        for &i in &nz {
-            self.linear[i] += 2.0 * weight * c * g[i];
-            for &j in &nz {
-                self.hessian[(i, j)] += 2.0 * weight * g[i] * g[j];
+        // Only g's nonzero coefficients, formed as `affine` forms them (a step's row of Γ or
+        // Λ along dir: at most 3s of the 3N), so every entry of q gets the sum a full pass
+        // gives. The 2·weight·ggᵀ on P is added when P is read (`settle`), and only when
+        // the quadratics differ from those P already holds.
+        let k = 2.0 * weight * c;
+        let linear = &mut self.linear;
+        let mut add = |i: usize, g: f64| {
+            if g != 0.0 {
+                linear[i] += k * g;
+            }
+        };
+        let row = match quantity {
+            Quantity::Position => self.pred.gamma.row(s - 1),
+            Quantity::Velocity => self.pred.lambda.row(s - 1),
+            Quantity::Acceleration => {
+                for axis in 0..3 {
+                    add(axis * n + (s - 1), dir[axis]);
+                }
+                &[]
+            }
+        };
+        for (m, &coef) in row.iter().enumerate().take(s.min(n)) {
+            if coef != 0.0 {
+                for axis in 0..3 {
+                    add(axis * n + m, coef * dir[axis]);
+                }
             }
         }
-        self.nonzero = nz;
-        self.scratch = g;
+        self.quadratics.push(Quadratic {
+            quantity,
+            s,
+            dir,
+            weight,
+        });
+    }
+
+    /// `dirᵀ` of the quantity at step s with every acceleration zero: the c of
+    /// `dirᵀ·quantity = c + gᵀx`, exactly as `affine` computes it.
+    fn free_value(&self, quantity: Quantity, s: usize, dir: DVec3) -> f64 {
+        match quantity {
+            Quantity::Position => dir.dot(self.pred.free_position(self.p0, self.v0, s)),
+            Quantity::Velocity => dir.dot(self.v0),
+            Quantity::Acceleration => 0.0,
+        }
+    }
+
+    /// Makes [`QpBuilder::hessian`] the sum of this QP's quadratic costs, in the order they
+    /// were added (the sum a pass over them from zero gives, to the bit). Cheap when they
+    /// are the ones P already holds, as from one planner tick to the next.
+    pub fn settle(&mut self) {
+        self.quadratics.settle(&self.pred, &mut self.hessian);
+    }
+
+    /// Hessian P on the accelerations (3N×3N, symmetric), as [`QpBuilder::settle`] made it.
+    ///
+    /// # Panics
+    /// If a quadratic cost was added or the QP reset since the last `settle` (P would be
+    /// another QP's).
+    pub fn hessian(&self) -> &Mat {
+        assert!(
+            self.quadratics.settled(),
+            "QpBuilder::hessian read before QpBuilder::settle"
+        );
+        &self.hessian
     }
 
     /// Adds the linear cost `gradᵀ q` for the quantity at step s.
@@ -380,12 +426,14 @@ impl QpBuilder {
     ) {
         let key = self.next_key(quantity, s);
         let basis = self.basis_of(quantity, s);
-        if self.costs_only || self.surely_redundant(quantity, s, dir, bound) {
+        // dirᵀq = c + gᵀx ≥ bound  ⇔  −gᵀx ≤ c − bound
+        let c = (!self.costs_only).then(|| self.free_value(quantity, s, dir));
+        let Some(c) = c.filter(|c| !self.surely_redundant(basis, dir, c - bound)) else {
+            // Not stored: every row when only costs are kept, or a surely redundant one.
             self.skipped_soft |= soft;
             return;
-        }
+        };
         let n = self.pred.horizon;
-        // dirᵀq = c + gᵀx ≥ bound  ⇔  −gᵀx ≤ c − bound
         let (rows, len) = if soft {
             (&mut self.soft, &mut self.soft_len)
         } else {
@@ -399,27 +447,26 @@ impl QpBuilder {
                 tag: 0,
                 dir_norm: 1.0,
                 key: 0,
-                basis: 0,
+                // No row's: the slot's g is written below.
+                basis: usize::MAX,
                 along: DVec3::ZERO,
             });
         }
         let row = &mut rows[*len];
-        let c = affine_into::<true>(
-            &self.pred,
-            self.p0,
-            self.v0,
-            quantity,
-            s,
-            dir,
-            &mut row.g[..3 * n],
-        );
+        let along = -dir;
+        // g depends on the basis row and the direction alone: a slot that held a row along
+        // the same ones (the acceleration box, every tick) holds this g already.
+        if row.basis != basis || !same_bits(row.along, along) {
+            let g = &mut row.g[..3 * n];
+            affine_into::<true>(&self.pred, self.p0, self.v0, quantity, s, dir, g);
+        }
         row.h = c - bound;
         row.price = price;
         row.tag = self.tag;
         row.dir_norm = dir.length();
         row.key = key;
         row.basis = basis;
-        row.along = -dir;
+        row.along = along;
         *len += 1;
     }
 
@@ -481,7 +528,8 @@ impl QpBuilder {
     }
 
     /// The smooth part of the cost at `x`: `½xᵀPx + qᵀx + constant`.
-    pub fn cost(&self, x: &[f64]) -> f64 {
+    pub fn cost(&mut self, x: &[f64]) -> f64 {
+        self.settle();
         let n = x.len();
         let mut v = self.constant;
         for i in 0..n {
@@ -497,8 +545,9 @@ impl QpBuilder {
     /// `ρσ + ½σ²` for each soft row violated by σ = max(0, gᵀx − h). Soft rows left out as
     /// redundant ([`QpBuilder::skip_redundant_rows`]) hold at every `x` in the box, where
     /// each would add exactly +0: the value is then the one every row gives, to the bit.
-    pub fn value(&self, x: &[f64], default_price: f64) -> f64 {
-        self.value_plus(slack_value(self.soft_rows().iter(), x, default_price), x)
+    pub fn value(&mut self, x: &[f64], default_price: f64) -> f64 {
+        let slack = slack_value(self.soft_rows().iter(), x, default_price);
+        self.value_plus(slack, x)
     }
 
     /// [`QpBuilder::value`] of a term added to this builder with [`QpBuilder::costs_only`],
@@ -507,7 +556,7 @@ impl QpBuilder {
     /// rows `rows` pruned as redundant in the box hold at `x` (in the box) and add +0, so the
     /// value is the one building the term's rows here gives, to the bit.
     pub fn value_with_rows_of(
-        &self,
+        &mut self,
         rows: &QpBuilder,
         tag: u16,
         x: &[f64],
@@ -518,7 +567,7 @@ impl QpBuilder {
     }
 
     /// The smooth part plus `slack`, the slack costs of the rows built.
-    fn value_plus(&self, slack: f64, x: &[f64]) -> f64 {
+    fn value_plus(&mut self, slack: f64, x: &[f64]) -> f64 {
         // The rows left out add +0 (a sum of none is −0, and −0 + 0 = +0).
         let slack = if self.skipped_soft {
             slack + 0.0
@@ -530,7 +579,7 @@ impl QpBuilder {
 
     /// Gradient of [`QpBuilder::value`] (where it is differentiable): `Px + q` plus
     /// `(ρ + σ)·g` for every violated soft row.
-    pub fn value_gradient(&self, x: &[f64], default_price: f64, out: &mut [f64]) {
+    pub fn value_gradient(&mut self, x: &[f64], default_price: f64, out: &mut [f64]) {
         self.gradient(x, out);
         for r in self.soft_rows() {
             let sigma = r.g.iter().zip(x).map(|(g, x)| g * x).sum::<f64>() - r.h;
@@ -544,7 +593,8 @@ impl QpBuilder {
     }
 
     /// Gradient of the smooth part, `Px + q`.
-    pub fn gradient(&self, x: &[f64], out: &mut [f64]) {
+    pub fn gradient(&mut self, x: &[f64], out: &mut [f64]) {
+        self.settle();
         self.hessian.mul_vec(x, out);
         for (o, q) in out.iter_mut().zip(&self.linear) {
             *o += q;
@@ -561,6 +611,13 @@ fn slack_value<'a>(rows: impl Iterator<Item = &'a Row>, x: &[f64], default_price
     .sum()
 }
 
+/// Whether `a` and `b` are the same to the bit.
+fn same_bits(a: DVec3, b: DVec3) -> bool {
+    a.x.to_bits() == b.x.to_bits()
+        && a.y.to_bits() == b.y.to_bits()
+        && a.z.to_bits() == b.z.to_bits()
+}
+
 /// ‖v‖₁.
 fn l1(v: DVec3) -> f64 {
     v.x.abs() + v.y.abs() + v.z.abs()
@@ -570,6 +627,17 @@ fn l1(v: DVec3) -> f64 {
 /// (negated when `NEGATE`: the row form `−gᵀx ≤ c − bound` written in place); returns `c`.
 /// Γ and Λ are lower triangular (row s − 1 is zero from column s on), so only columns
 /// below s are visited; zero coefficients leave `g` at (signed) zero as a full pass would.
+/// The coefficients g of `dirᵀ·quantity = c + gᵀx` at step s, into `g` (3N).
+pub(super) fn coefficients(
+    pred: &Prediction,
+    quantity: Quantity,
+    s: usize,
+    dir: DVec3,
+    g: &mut [f64],
+) {
+    affine_into::<false>(pred, DVec3::ZERO, DVec3::ZERO, quantity, s, dir, g);
+}
+
 fn affine_into<const NEGATE: bool>(
     pred: &Prediction,
     p0: DVec3,
@@ -725,6 +793,56 @@ mod tests {
     }
 
     #[test]
+    fn reused_row_slots_hold_the_rows_a_fresh_builder_builds() {
+        // Row slots keep g from the last QP when basis and direction are the same: rows that
+        // repeat (the box), rows that change direction, basis or sign of zero, and pruning
+        // in between (it moves rows between slots) must leave every row as a fresh builder's.
+        let pred = Prediction::new(0.35, 5);
+        let mut next = crate::mpc::active_set::test_numbers(0x6a09_e667_f3bc_c908);
+        let quantities = [
+            Quantity::Position,
+            Quantity::Velocity,
+            Quantity::Acceleration,
+        ];
+        let mut reused = QpBuilder::new(pred.clone());
+        for tick in 0..12 {
+            let (p0, v0) = (
+                DVec3::new(next(), next(), 1.0),
+                DVec3::new(next(), 0.0, next()),
+            );
+            let mut fresh = QpBuilder::new(pred.clone());
+            for b in [&mut reused, &mut fresh] {
+                b.reset(p0, v0);
+            }
+            for k in 0..40 {
+                let (q, s) = (quantities[(k + tick % 2) % 3], 1 + (k + tick / 3) % 5);
+                let dir = match k % 4 {
+                    0 => DVec3::AXES[k % 3],
+                    1 => DVec3::new(next(), next(), next()),
+                    2 if tick % 2 == 0 => DVec3::new(0.0, -0.0, 1.0),
+                    2 => DVec3::new(-0.0, 0.0, 1.0),
+                    _ => -DVec3::AXES[(k + tick) % 3],
+                };
+                let bound = next() * 5.0 - if k % 3 == 0 { 50.0 } else { 0.0 };
+                for b in [&mut reused, &mut fresh] {
+                    b.add_lower_bound(q, s, dir, bound, k % 2 == 0);
+                }
+            }
+            let rows = |b: &QpBuilder| {
+                let f = |r: &Row| {
+                    let g: Vec<u64> = r.g.iter().map(|v| v.to_bits()).collect();
+                    (g, r.h.to_bits(), r.key, r.basis)
+                };
+                let hard: Vec<_> = b.hard_rows().iter().map(f).collect();
+                let soft: Vec<_> = b.soft_rows().iter().map(f).collect();
+                (hard, soft)
+            };
+            assert_eq!(rows(&reused), rows(&fresh), "tick {tick}");
+            reused.prune_redundant(2.0);
+        }
+    }
+
+    #[test]
     fn skipping_redundant_rows_gives_the_pruned_qp() {
         // Random rows of every kind, most of them far from binding: building them all and
         // pruning must leave exactly the rows the skipping builder keeps.
@@ -785,12 +903,13 @@ mod tests {
         for s in 1..=5 {
             b.add_tracking(Quantity::Position, s, 10.0, DVec3::X);
         }
+        b.settle();
         // P_J = 2 Q_t ΓᵀΓ per axis.
         let gtg = pred.gamma.t().mul(&pred.gamma);
         for i in 0..5 {
             for j in 0..5 {
-                assert!((b.hessian[(i, j)] - 20.0 * gtg[(i, j)]).abs() < 1e-12);
-                assert!((b.hessian[(10 + i, 10 + j)] - 20.0 * gtg[(i, j)]).abs() < 1e-12);
+                assert!((b.hessian()[(i, j)] - 20.0 * gtg[(i, j)]).abs() < 1e-12);
+                assert!((b.hessian()[(10 + i, 10 + j)] - 20.0 * gtg[(i, j)]).abs() < 1e-12);
             }
         }
     }

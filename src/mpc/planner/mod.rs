@@ -4,6 +4,7 @@
 
 pub mod builder;
 pub mod prediction;
+mod quadratics;
 pub mod registry;
 pub mod solver;
 pub mod sqp;

@@ -200,6 +200,7 @@ impl PlannerSolver {
     fn finish_pass(&mut self, params: &PlannerParams) -> PlanOutcome {
         self.add_common_rows(params);
         self.builder.prune_redundant(params.max_accel_mps2);
+        self.builder.settle();
         let n = self.builder.prediction().vars();
         let outcome = match self.closed_form() {
             true => PlanOutcome::ClosedForm,
@@ -263,18 +264,19 @@ impl PlannerSolver {
     /// Tries the unconstrained optimum; true if it satisfies every row (then it is exact).
     fn closed_form(&mut self) -> bool {
         let b = &mut self.builder;
+        let h = b.hessian();
         // H is the same every tick unless a term's weights move: factored once then.
         let same = |a: &Mat| {
-            let (x, y) = (&a.data, &b.hessian.data);
-            a.rows == b.hessian.rows && x.iter().zip(y).all(|(x, y)| x.to_bits() == y.to_bits())
+            let (x, y) = (&a.data, &h.data);
+            a.rows == h.rows && x.iter().zip(y).all(|(x, y)| x.to_bits() == y.to_bits())
         };
         if self.h_factor.is_none() || !same(&self.h_factored) {
             let mut l = self.h_factor.take().unwrap_or_default();
-            if !b.hessian.cholesky_into(&mut l) {
+            if !h.cholesky_into(&mut l) {
                 return false;
             }
             self.h_factor = Some(l);
-            self.h_factored.clone_from(&b.hessian);
+            self.h_factored.clone_from(h);
         }
         let l = self.h_factor.as_ref().expect("factored above");
         for (x, q) in self.x.iter_mut().zip(&b.linear) {
@@ -330,9 +332,12 @@ impl PlannerSolver {
         let (hard, soft) = (b.hard_rows(), b.soft_rows());
         let nh = hard.len();
         let price = |r: &super::Row| r.price.unwrap_or(params.slack_weight);
-        let factor = self.h_factor.as_ref().filter(|l| l.rows == b.hessian.rows);
+        let factor = self
+            .h_factor
+            .as_ref()
+            .filter(|l| l.rows == b.hessian().rows);
         let factor = factor.ok_or(ActiveSetFailure::NotPositiveDefinite)?;
-        s.reset_factored(&b.hessian, factor, &b.linear);
+        s.reset_factored(b.hessian(), factor, &b.linear);
         let blocks = load_rows(s, b, params.slack_weight);
         let horizon = b.prediction().horizon;
         for _ in 0..self.warm_age.min(horizon) {
@@ -361,7 +366,7 @@ impl PlannerSolver {
         }
         qp_capture::record(|| QpSnapshot {
             origin: QpOrigin::Planner,
-            hessian: b.hessian.clone(),
+            hessian: b.hessian().clone(),
             linear: b.linear[..nv].to_vec(),
             hard: hard.iter().map(|r| (r.g.clone(), r.h)).collect(),
             soft: soft.iter().map(|r| (r.g.clone(), r.h, price(r))).collect(),
@@ -435,7 +440,7 @@ impl PlannerSolver {
         p_pat.colptr.push(0);
         for c in 0..nv {
             for r in 0..=c {
-                let v = b.hessian[(r, c)];
+                let v = b.hessian()[(r, c)];
                 if v != 0.0 || r == c {
                     p_pat.rowval.push(r);
                     self.p_nz.push(v);

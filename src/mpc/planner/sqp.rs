@@ -8,8 +8,9 @@ use super::{PlanOutcome, PlannerParams, PlannerSolver, PlannerTerm, QpBuilder, T
 /// One worker's buffers for [`solve_with_sqp`] and [`price_terms`], reused across vehicles.
 #[derive(Default)]
 pub struct SqpScratch {
-    /// Rebuilds one term at a time to price it at the chosen plan.
-    pricing: Option<QpBuilder>,
+    /// Rebuilds each term to price it at the chosen plan: a builder per term, so that each
+    /// keeps its own term's Hessian from one vehicle and tick to the next.
+    pricing: Vec<QpBuilder>,
     /// The priced solution (stacked per axis).
     x: Vec<f64>,
     /// The linearisation the accepted SQP pass was solved about.
@@ -116,8 +117,11 @@ pub fn price_terms(
         },
         ..*ctx
     };
-    let pricing =
-        pricing.get_or_insert_with(|| QpBuilder::new(solver.builder().prediction().clone()));
+    let pred = solver.builder().prediction();
+    if pricing.first().is_some_and(|b| b.prediction() != pred) {
+        pricing.clear();
+    }
+    pricing.resize_with(terms.len(), || QpBuilder::new(pred.clone()));
     let n = params.horizon;
     x.clear();
     x.resize(3 * n, 0.0);
@@ -131,18 +135,18 @@ pub fn price_terms(
     // rows of a swarm are such rows: they are not built (same values to the bit).
     let a_max = params.max_accel_mps2;
     let in_box = x.iter().all(|v| v.abs() <= a_max);
-    match (in_box, pricing.skips_redundant_rows()) {
-        (true, Some(b)) if b == a_max => {}
-        (true, _) => pricing.skip_redundant_rows(a_max),
-        (false, _) => pricing.keep_every_row(),
-    }
     // The solver's builder holds every term's rows, built about this linearisation with the
     // same rows left out (and more pruned, which hold in the box): only the costs are built
     // again, each term's rows are priced where they are.
     let reuse = *builder_priced && in_box;
-    pricing.costs_only(reuse);
     last.clear();
-    for (k, term) in terms.iter().enumerate() {
+    for (k, (term, pricing)) in terms.iter().zip(pricing.iter_mut()).enumerate() {
+        match (in_box, pricing.skips_redundant_rows()) {
+            (true, Some(b)) if b == a_max => {}
+            (true, _) => pricing.skip_redundant_rows(a_max),
+            (false, _) => pricing.keep_every_row(),
+        }
+        pricing.costs_only(reuse);
         pricing.reset(ctx.position, ctx.velocity);
         term.add_to(&ctx, pricing);
         last.push(match reuse {
