@@ -161,6 +161,51 @@ impl ActiveSet {
         self.soft += 1;
     }
 
+    /// [`ActiveSet::push_hard_along`] for every `(basis, dir, d)` of `rows`, in order, with
+    /// the buffers grown once for them all (the same rows, to the bit).
+    pub fn push_hard_along_all<const K: usize>(
+        &mut self,
+        rows: impl ExactSizeIterator<Item = (usize, [f64; K], f64)>,
+    ) {
+        debug_assert_eq!(self.soft, 0, "hard rows come first");
+        let count = rows.len();
+        self.reserve_along(count, K);
+        for (basis, dir, d) in rows {
+            self.push_row_along(basis, &dir, d, None);
+        }
+        self.hard += count;
+    }
+
+    /// [`ActiveSet::push_soft_along`] for every `(basis, dir, d, price)` of `rows`, in
+    /// order, with the buffers grown once for them all (the same rows, to the bit).
+    pub fn push_soft_along_all<const K: usize>(
+        &mut self,
+        rows: impl ExactSizeIterator<Item = (usize, [f64; K], f64, f64)>,
+    ) {
+        let count = rows.len();
+        self.reserve_along(count, K);
+        self.g_hat.reserve(count);
+        for (basis, dir, d, price) in rows {
+            let j = self.soft;
+            self.push_row_along(basis, &dir, d, Some((j as u32, -1.0)));
+            self.g_hat.push(price);
+            self.soft += 1;
+        }
+    }
+
+    /// Room for `count` more rows along the bases with `k` direction entries each.
+    fn reserve_along(&mut self, count: usize, k: usize) {
+        self.a.reserve(count * self.n);
+        self.blocks.rows.reserve(count);
+        self.blocks.dirs.reserve(count * k);
+        self.dense2.reserve(count);
+        for v in [&mut self.orig_d, &mut self.coef, &mut self.b] {
+            v.reserve(count);
+        }
+        self.slack_of.reserve(count);
+    }
+
+    #[inline(always)]
     fn push_row_along(&mut self, basis: usize, dir: &[f64], d: f64, slack: Option<(u32, f64)>) {
         let bl = &self.blocks;
         assert!(bl.on, "use_blocks first");
@@ -364,6 +409,58 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    #[test]
+    fn rows_pushed_all_at_once_are_the_rows_pushed_one_by_one() {
+        let mut next = test_numbers(0x1f83_d9ab_fb41_bd6b);
+        let m = 4;
+        let mut bases = Mat::zeros(3 * m, m);
+        bases.data = (0..3 * m * m).map(|_| next()).collect();
+        let (mut one, mut all) = (ActiveSet::default(), ActiveSet::default());
+        for seed in 0..6 {
+            let h = block_hessian(m, &mut next);
+            let q: Vec<f64> = (0..3 * m).map(|_| 4.0 * next()).collect();
+            let mut row = |k: usize| {
+                let d = if k % 4 == 0 {
+                    -0.2 + next()
+                } else {
+                    1.0 + next().abs()
+                };
+                (k % bases.rows, [next(), next(), next()], d)
+            };
+            let hard: Vec<_> = (0..5 + seed).map(&mut row).collect();
+            let soft: Vec<_> = (0..30 - seed)
+                .map(|k| {
+                    let (b, dir, d) = row(k);
+                    (b, dir, d, 1.0 + (3.0 * d).abs())
+                })
+                .collect();
+            for s in [&mut one, &mut all] {
+                s.reset(&h, &q).expect("positive definite");
+                assert!(s.use_blocks(3, &bases));
+            }
+            for &(b, dir, d) in &hard {
+                one.push_hard_along(b, &dir, d);
+            }
+            for &(b, dir, d, p) in &soft {
+                one.push_soft_along(b, &dir, d, p);
+            }
+            all.push_hard_along_all(hard.iter().copied());
+            all.push_soft_along_all(soft.iter().copied());
+            let answer = |s: &mut ActiveSet| {
+                s.solve(&[]).expect("feasible with slack");
+                let v: Vec<u64> = s
+                    .x()
+                    .iter()
+                    .chain(s.slacks())
+                    .map(|v| v.to_bits())
+                    .collect();
+                (v, s.active().to_vec())
+            };
+            assert_eq!(answer(&mut one), answer(&mut all), "seed {seed}");
+            assert_eq!(one.a, all.a, "seed {seed}");
         }
     }
 

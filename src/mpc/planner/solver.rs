@@ -595,12 +595,10 @@ fn load_rows(s: &mut ActiveSet, b: &QpBuilder, slack_weight: f64) -> bool {
     let price = |r: &super::Row| r.price.unwrap_or(slack_weight);
     let blocks = s.use_blocks(3, b.bases());
     if blocks {
-        for r in b.hard_rows() {
-            s.push_hard_along(r.basis, &r.along.to_array(), r.h);
-        }
-        for r in b.soft_rows() {
-            s.push_soft_along(r.basis, &r.along.to_array(), r.h, price(r));
-        }
+        let hard = b.hard_rows().iter();
+        s.push_hard_along_all(hard.map(|r| (r.basis, r.along.to_array(), r.h)));
+        let soft = b.soft_rows().iter();
+        s.push_soft_along_all(soft.map(|r| (r.basis, r.along.to_array(), r.h, price(r))));
     } else {
         for r in b.hard_rows() {
             s.push_hard(&r.g, r.h);
