@@ -423,7 +423,7 @@ mod tests {
             let h = block_hessian(m, &mut next);
             let q: Vec<f64> = (0..3 * m).map(|_| 4.0 * next()).collect();
             let mut row = |k: usize| {
-                let d = if k % 4 == 0 {
+                let d = if k.is_multiple_of(4) {
                     -0.2 + next()
                 } else {
                     1.0 + next().abs()
