@@ -517,7 +517,10 @@ impl QpBuilder {
             let mut keep = 0;
             for i in 0..*len {
                 if !redundant(&rows[i]) {
-                    rows.swap(keep, i);
+                    // Rows before the first dropped one stay where they are.
+                    if keep != i {
+                        rows.swap(keep, i);
+                    }
                     keep += 1;
                 }
             }
