@@ -6,7 +6,9 @@ binaries in alternating rounds (the VM drifts by +-30 %, so they share its phase
 
 The p99 is the summary's `planner.solve_time_us.p99` (a vehicle's planner tick: neighbour
 gathering, term building, the QP with its fallback; pricing the terms afterwards is not in
-it). Prints the median and range of each per binary. Logging is off.
+it). Prints the median and range of each per binary, and the planner stage's total time
+(`planner.total_time_s`, the sum of those ticks: finer than the p99's histogram buckets,
+~4 % apart) with its median ratio to the first binary's in the same round. Logging is off.
 """
 
 import json
@@ -31,13 +33,20 @@ def main():
             cmd = [b, "run", scenario, "--quiet", "--summary", "-"] + threads
             s = json.loads(subprocess.run(cmd, capture_output=True, text=True,
                                           check=True).stdout)
-            got[b].append((s["planner"]["solve_time_us"]["p99"], s["real_time_factor"]))
+            planner = s["planner"]
+            got[b].append((planner["solve_time_us"]["p99"], s["real_time_factor"],
+                           planner["total_time_s"]))
+    first = [x[2] for x in got[binaries[0]]]
     for b in binaries:
         p = [x[0] for x in got[b]]
         r = [x[1] for x in got[b]]
+        t = [x[2] * 1e3 for x in got[b]]
+        ratio = statistics.median(x[2] / f for x, f in zip(got[b], first))
         print(f"{b}: planner p99 median {statistics.median(p):.1f} us "
               f"({min(p):.0f}-{max(p):.0f}), RTF median {statistics.median(r):.1f} "
-              f"({min(r):.1f}-{max(r):.1f})")
+              f"({min(r):.1f}-{max(r):.1f}), planner total median "
+              f"{statistics.median(t):.1f} ms ({min(t):.1f}-{max(t):.1f}), "
+              f"{ratio:.3f}x the first binary's")
 
 
 if __name__ == "__main__":
