@@ -343,8 +343,8 @@ impl QpBuilder {
     /// Hessian P on the accelerations (3N×3N, symmetric), as [`QpBuilder::settle`] made it.
     ///
     /// # Panics
-    /// If a quadratic cost was added or the QP reset since the last `settle` (P would be
-    /// another QP's).
+    /// If this QP's quadratic costs so far are not the ones P holds (the QP was reset, or a
+    /// cost added, since the last `settle`, and they differ): P would be another QP's.
     pub fn hessian(&self) -> &Mat {
         assert!(
             self.quadratics.settled(),

@@ -438,9 +438,10 @@ impl PlannerSolver {
         self.a_nz.clear();
         // P: upper triangle of the Hessian's nonzeros, identity on the slacks.
         p_pat.colptr.push(0);
+        let h = b.hessian();
         for c in 0..nv {
             for r in 0..=c {
-                let v = b.hessian()[(r, c)];
+                let v = h[(r, c)];
                 if v != 0.0 || r == c {
                     p_pat.rowval.push(r);
                     self.p_nz.push(v);
