@@ -535,10 +535,23 @@ impl QpBuilder {
         self.settle();
         let n = x.len();
         let mut v = self.constant;
+        // P's zero entries add ±0 (x finite), which leaves any sum but −0 as it is, and a sum
+        // that is not −0 never becomes −0 (under rounding to nearest, only −0 + −0 is): from
+        // a constant that is not −0 they can be left out, and the value is the full pass's.
+        let sparse = n == self.hessian.rows
+            && !(v == 0.0 && v.is_sign_negative())
+            && x.iter().all(|v| v.is_finite());
         for i in 0..n {
             v += self.linear[i] * x[i];
-            for j in 0..n {
-                v += 0.5 * x[i] * self.hessian[(i, j)] * x[j];
+            if sparse {
+                for &j in self.quadratics.nonzero_columns(i) {
+                    let j = j as usize;
+                    v += 0.5 * x[i] * self.hessian[(i, j)] * x[j];
+                }
+            } else {
+                for j in 0..n {
+                    v += 0.5 * x[i] * self.hessian[(i, j)] * x[j];
+                }
             }
         }
         v

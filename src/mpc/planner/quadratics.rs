@@ -50,6 +50,10 @@ pub(crate) struct Quadratics {
     g: Vec<f64>,
     /// Scratch for g's nonzero indices.
     nonzero: Vec<usize>,
+    /// P's nonzero entries, row by row: row i's columns are `cols[starts[i]..starts[i + 1]]`
+    /// (formed when `settle` changes P).
+    cols: Vec<u32>,
+    starts: Vec<u32>,
 }
 
 impl Quadratics {
@@ -79,16 +83,34 @@ impl Quadratics {
     /// Makes P the sum of this QP's calls: adds the calls it lacks, or sums again from zero
     /// when it holds a call this QP did not make.
     pub fn settle(&mut self, pred: &Prediction, p: &mut Mat) {
+        let mut changed = self.starts.len() != p.rows + 1;
         if self.stale || self.summed > self.len {
             p.data.fill(0.0);
             self.summed = 0;
             self.stale = false;
+            changed = true;
         }
+        changed |= self.summed != self.len;
         for k in self.summed..self.len {
             let call = self.calls[k];
             add_outer(pred, call, p, &mut self.g, &mut self.nonzero);
         }
         self.summed = self.len;
+        if changed {
+            self.cols.clear();
+            self.starts.clear();
+            self.starts.push(0);
+            for row in p.data.chunks_exact(p.cols) {
+                let nonzero = row.iter().enumerate().filter(|(_, v)| **v != 0.0);
+                self.cols.extend(nonzero.map(|(j, _)| j as u32));
+                self.starts.push(self.cols.len() as u32);
+            }
+        }
+    }
+
+    /// Row i's nonzero columns of P as the last [`Quadratics::settle`] left it.
+    pub fn nonzero_columns(&self, i: usize) -> &[u32] {
+        &self.cols[self.starts[i] as usize..self.starts[i + 1] as usize]
     }
 }
 
@@ -177,6 +199,18 @@ mod tests {
             add(&mut fresh, calls);
             assert_eq!(bits(&reused), bits(&fresh), "QP {k}");
             assert_eq!(reused.linear, fresh.linear, "QP {k}");
+            // The cost over P's nonzero entries is the full pass's, to the bit.
+            let x: Vec<f64> = (0..reused.linear.len()).map(|_| next()).collect();
+            let (p, q, n) = (reused.hessian(), &reused.linear, x.len());
+            let mut full = reused.constant;
+            for i in 0..n {
+                full += q[i] * x[i];
+                for j in 0..n {
+                    full += 0.5 * x[i] * p[(i, j)] * x[j];
+                }
+            }
+            assert_eq!(reused.cost(&x).to_bits(), full.to_bits(), "QP {k}");
+            assert_eq!(fresh.cost(&x).to_bits(), full.to_bits(), "QP {k}");
         }
     }
 
