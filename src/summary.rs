@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::components::{
     AttitudeMpcStats, Formation, LayerStats, MemberOf, PlannerState, PlannerStats,
-    PositionMpcStats, Quadrotor, RigidBody, Slot,
+    PositionMpcStats, Quadrotor, RigidBody, Slot, VehicleId,
 };
 use crate::resources::{ContactMetrics, ContactTotals, FlightMetrics, Separation, SimClock};
 use crate::scenario::ValidScenario;
@@ -505,10 +505,14 @@ fn term_costs(world: &mut World, priced: u64) -> Vec<TermCost> {
         .map(|t| t.names())
         .unwrap_or_default();
     let mut totals = vec![0.0; names.len()];
-    for c in world
-        .query::<&crate::components::PlannerTermCosts>()
+    // Summed in vehicle order, not in the ECS's storage order (which moves with archetype
+    // changes such as a vehicle marked lost).
+    let mut per_vehicle: Vec<_> = world
+        .query::<(&VehicleId, &crate::components::PlannerTermCosts)>()
         .iter(world)
-    {
+        .collect();
+    per_vehicle.sort_unstable_by_key(|(id, _)| id.0);
+    for (_, c) in per_vehicle {
         for (t, v) in totals.iter_mut().zip(&c.total) {
             *t += v;
         }

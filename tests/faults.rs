@@ -209,3 +209,78 @@ fn a_weak_motor_is_flown_around() {
         s.goal_error_max_m
     );
 }
+
+/// Marks vehicle 0 lost at t = 20 s from a user's system, the way a `vehicle_loss` fault
+/// does: rotors off, `Lost`, out of its formation.
+fn lose_vehicle_0_at_20_s(
+    mut commands: bevy_ecs::prelude::Commands,
+    clock: bevy_ecs::prelude::Res<SimClock>,
+    mut vehicles: bevy_ecs::prelude::Query<(
+        bevy_ecs::prelude::Entity,
+        &VehicleId,
+        &mut quadswarm::components::RotorLimits,
+    )>,
+) {
+    if clock.tick != (20.0 / clock.dt_s).round() as u64 {
+        return;
+    }
+    for (e, id, mut limits) in vehicles.iter_mut() {
+        if id.0 == 0 {
+            limits.0 = Some([0.0; 4]);
+            commands.entity(e).insert(Lost).remove::<(MemberOf, Plan)>();
+        }
+    }
+}
+
+#[test]
+fn a_vehicle_lost_by_a_users_system_puts_the_fault_systems_in_play() {
+    use bevy_ecs::schedule::IntoScheduleConfigs;
+    use quadswarm::resources::FaultsInPlay;
+    let v = common::scenario_file("paper_constraint.toml");
+    let mut sim = Simulation::with_plugins(&v, &SimOptions::default(), |app| {
+        app.add_systems(SimStep, lose_vehicle_0_at_20_s.in_set(SimSystems::Record));
+    })
+    .unwrap();
+    let in_play = |sim: &Simulation| sim.world().resource::<FaultsInPlay>().0;
+    sim.step_n((20.0 / v.dt_s).round() as u64);
+    assert!(!in_play(&sim), "no fault scheduled, none lost: not in play");
+    sim.step_n((40.0 / v.dt_s).round() as u64);
+    assert!(in_play(&sim), "a vehicle was marked Lost");
+    // `ground_lost_vehicles` (in the set) holds the fallen vehicle on the ground.
+    let w = sim.app_mut().world_mut();
+    let body = w
+        .query::<(&VehicleId, &RigidBody)>()
+        .iter(w)
+        .find(|(id, _)| id.0 == 0)
+        .map(|(_, b)| b.0)
+        .unwrap();
+    assert_eq!(body.position.z, 0.0);
+    assert_eq!(body.velocity, DVec3::ZERO);
+    // Failover (an observer) and the watch for the shape coming back (in the set) both ran.
+    let s = sim.summary();
+    let what: Vec<(&str, f64)> = s
+        .events
+        .iter()
+        .map(|e| (e.what.as_str(), e.time_s))
+        .collect();
+    println!("{what:?}");
+    assert!(
+        what.iter().any(|(w, _)| *w == "leader_failover"),
+        "{what:?}"
+    );
+    assert!(
+        what.iter().any(|(w, t)| *w == "reformed" && *t > 20.0),
+        "{what:?}"
+    );
+
+    let mut sim = Simulation::new(
+        &common::scenario_file("leader_loss.toml"),
+        &SimOptions::default(),
+    )
+    .unwrap();
+    sim.step();
+    assert!(
+        in_play(&sim),
+        "a scheduled fault puts the set in play from the start"
+    );
+}

@@ -4,22 +4,32 @@ use bevy_app::prelude::*;
 use bevy_ecs::prelude::*;
 
 use super::schedule::{LayerTicks, SimStep, SimSystems};
-use crate::resources::SwarmEvent;
+use crate::resources::{FaultsInPlay, SwarmEvent, faults_in_play};
 use crate::systems::events::log_events;
 use crate::systems::faults::{
-    apply_faults, apply_wind, ground_lost_vehicles, inject_solver_failures,
+    apply_faults, apply_wind, ground_lost_vehicles, inject_solver_failures, mark_faults_in_play,
 };
 use crate::systems::formation::{end_reformation, fail_over, watch_reformation};
 
 /// Applies the scenario's `[[faults]]` at their ticks, fails over the formations whose leader
 /// is lost (an observer on `Lost`), and logs the run's [`SwarmEvent`]s. Needs the resources the
-/// scenario plugin inserts (`FaultSchedule`, `ActiveFaults`, `EventLog`).
+/// scenario plugin inserts (`FaultSchedule`, `ActiveFaults`, `EventLog`, `FaultsInPlay`).
 pub struct FaultsPlugin;
+
+/// The systems that apply faults and look after lost vehicles, in three stages. They run only
+/// while [`FaultsInPlay`]: from the first tick when the scenario schedules faults; when a
+/// vehicle is marked `Lost` otherwise, from the set's next evaluation (once a tick, at its
+/// first system, in the `Events` stage). Until then each would find nothing to do.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct FaultSystems;
 
 impl Plugin for FaultsPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<Messages<SwarmEvent>>();
+        app.init_resource::<Messages<SwarmEvent>>()
+            .init_resource::<FaultsInPlay>();
         app.add_observer(fail_over);
+        app.add_observer(mark_faults_in_play);
+        app.configure_sets(SimStep, FaultSystems.run_if(faults_in_play));
         app.add_systems(
             SimStep,
             (
@@ -31,12 +41,14 @@ impl Plugin for FaultsPlugin {
                 apply_wind,
             )
                 .chain()
+                .in_set(FaultSystems)
                 .in_set(SimSystems::Events),
         )
         .add_systems(
             SimStep,
             ground_lost_vehicles
                 .after(crate::systems::dynamics::integrate_rigid_bodies)
+                .in_set(FaultSystems)
                 .in_set(SimSystems::Integrate),
         )
         .add_systems(
@@ -44,6 +56,7 @@ impl Plugin for FaultsPlugin {
             (
                 watch_reformation
                     .in_set(LayerTicks::Attitude)
+                    .in_set(FaultSystems)
                     .after(crate::systems::monitor::sample_flight_metrics),
                 // Every tick, after the last writer and before the sinks read the log.
                 log_events,

@@ -30,6 +30,7 @@ impl Plugin for ScenarioPlugin {
             exhaustive_contacts: false,
         });
         world.insert_resource(ObstacleList(v.obstacles.clone()));
+        world.insert_resource(crate::resources::FaultsInPlay(!v.faults.is_empty()));
         world.insert_resource(crate::resources::FaultSchedule {
             faults: v.faults.clone(),
             next: 0,

@@ -5,13 +5,26 @@ use serde::{Deserialize, Serialize};
 
 use crate::faults::{Fault, LinkModel, Wind};
 
-/// Faults still to come, sorted by tick.
+/// Faults still to come, sorted by tick. (One who adds faults to a running app sets
+/// [`FaultsInPlay`] too.)
 #[derive(Resource, Debug, Clone, Default)]
 pub struct FaultSchedule {
     /// The faults.
     pub faults: Vec<Fault>,
     /// Index of the next fault to apply.
     pub next: usize,
+}
+
+/// Whether the fault systems have anything to do: the scenario schedules faults, or a vehicle
+/// has been marked `Lost` (by a fault or by anyone's system; an observer sets it). Until then
+/// the `FaultSystems` set does not run: a run of its six systems costs a tick of a
+/// three-vehicle scenario more than their empty loops.
+#[derive(Resource, Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FaultsInPlay(pub bool);
+
+/// The fault systems' run condition: [`FaultsInPlay`].
+pub fn faults_in_play(in_play: Res<FaultsInPlay>) -> bool {
+    in_play.0
 }
 
 /// Effects of the faults applied so far.

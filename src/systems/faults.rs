@@ -7,7 +7,9 @@ use crate::components::{
     Turbulence, VehicleId,
 };
 use crate::faults::{Fault, normals, wind_acceleration};
-use crate::resources::{ActiveFaults, FaultSchedule, SimClock, SwarmEvent, SwarmEventKind};
+use crate::resources::{
+    ActiveFaults, FaultSchedule, FaultsInPlay, SimClock, SwarmEvent, SwarmEventKind,
+};
 
 fn event(clock: &SimClock, kind: SwarmEventKind) -> SwarmEvent {
     SwarmEvent {
@@ -137,6 +139,14 @@ pub fn apply_wind(
         peak = peak.max(dist.linear_mps2.length());
     }
     active.max_disturbance_mps2 = active.max_disturbance_mps2.max(peak);
+}
+
+/// Puts the fault systems in play once any vehicle is marked [`Lost`], by a fault or by
+/// anyone's system (an observer).
+pub fn mark_faults_in_play(_lost: On<Add<Lost>>, mut in_play: ResMut<FaultsInPlay>) {
+    if !in_play.0 {
+        in_play.0 = true;
+    }
 }
 
 /// A lost vehicle that reaches the ground stays there.
