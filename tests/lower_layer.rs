@@ -111,3 +111,56 @@ fn three_vehicles_follow_a_ramped_straight_reference_within_10_cm() {
     assert!(worst <= 0.1, "steady-state position error {worst} m");
     assert_eq!(s.nonfinite_states, 0);
 }
+
+/// The rotor map keeps a vehicle's rotor speeds between attitude ticks only while nobody
+/// writes its command or its speeds: a command set (or speeds overwritten) from outside on a
+/// tick without an attitude solve is mapped on the next step.
+#[test]
+fn a_command_or_speeds_written_between_attitude_ticks_are_mapped_on_the_next_step() {
+    use quadswarm::mpc::quadrotor::{actuation_from_rotor_speeds, rotor_speeds_from_commands};
+    let v = common::scenario_file("paper.toml");
+    let mut sim = Simulation::new(&v, &SimOptions::default()).unwrap();
+    let every = v.rates.attitude_every;
+    assert!(every > 2, "the test needs ticks between attitude ticks");
+    // Run to just after an attitude tick, so the next two steps solve no attitude MPC.
+    sim.step_n(10 * every + 1);
+    let speeds_of = |sim: &mut Simulation| {
+        let w = sim.app_mut().world_mut();
+        let mut q = w.query::<(&VehicleId, &QuadParams, &RotorCommand, &RotorSpeeds)>();
+        let (_, p, c, s) = q.iter(w).find(|(id, ..)| id.0 == 1).unwrap();
+        let want = rotor_speeds_from_commands(&p.0, c.u1_n, c.u2_n, c.u3_n, c.u4_nm);
+        (s.omega_radps, want, actuation_from_rotor_speeds(&p.0, want))
+    };
+    let (before, want, _) = speeds_of(&mut sim);
+    assert_eq!(before, want);
+
+    // A new command, written from outside.
+    {
+        let w = sim.app_mut().world_mut();
+        let mut q = w.query::<(&VehicleId, &mut RotorCommand)>();
+        let (_, mut c) = q.iter_mut(w).find(|(id, _)| id.0 == 1).unwrap();
+        c.u1_n *= 1.1;
+        c.u2_n += 0.01;
+    }
+    sim.step();
+    let (after, want, act) = speeds_of(&mut sim);
+    assert_ne!(after, before, "the new command was mapped");
+    assert_eq!(after, want);
+    let w = sim.app_mut().world_mut();
+    let mut q = w.query::<(&VehicleId, &RotorSpeeds)>();
+    assert_eq!(
+        q.iter(w).find(|(id, _)| id.0 == 1).unwrap().1.actuation,
+        act
+    );
+
+    // Speeds overwritten from outside are mapped again from the command.
+    {
+        let w = sim.app_mut().world_mut();
+        let mut q = w.query::<(&VehicleId, &mut RotorSpeeds)>();
+        let (_, mut s) = q.iter_mut(w).find(|(id, _)| id.0 == 1).unwrap();
+        s.omega_radps = [0.0; 4];
+    }
+    sim.step();
+    let (again, want, _) = speeds_of(&mut sim);
+    assert_eq!(again, want);
+}

@@ -10,10 +10,18 @@ use crate::mpc::quadrotor::{QuadState, actuation_from_rotor_speeds, rotor_speeds
 use crate::resources::{Parallelism, SimClock};
 
 /// Inverse rotor map with clamping (spec §1.2): commanded U1..U4 → rotor speeds → the
-/// actuation the rotors really produce (U recomputed, Ωr derived).
+/// actuation the rotors really produce (U recomputed, Ωr derived). A vehicle whose command,
+/// limits, airframe and rotor speeds nobody has written since this system's last run keeps
+/// its rotor speeds, which are then what the map would give again (the command changes on
+/// attitude ticks only).
 pub fn map_rotor_commands(
     par: Res<Parallelism>,
-    mut vehicles: Query<(&QuadParams, &RotorCommand, &RotorLimits, &mut RotorSpeeds)>,
+    mut vehicles: Query<(
+        Ref<QuadParams>,
+        Ref<RotorCommand>,
+        Ref<RotorLimits>,
+        Mut<RotorSpeeds>,
+    )>,
 ) {
     super::for_each_vehicle!(vehicles, par.cheap_min, |(
         params,
@@ -21,6 +29,11 @@ pub fn map_rotor_commands(
         limits,
         mut speeds,
     )| {
+        let touched =
+            params.is_changed() || cmd.is_changed() || limits.is_changed() || speeds.is_changed();
+        if !touched {
+            return;
+        }
         let mut omega =
             rotor_speeds_from_commands(&params.0, cmd.u1_n, cmd.u2_n, cmd.u3_n, cmd.u4_nm);
         if let Some(max) = limits.0 {
