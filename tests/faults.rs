@@ -256,6 +256,17 @@ fn a_vehicle_lost_by_a_users_system_puts_the_fault_systems_in_play() {
         .unwrap();
     assert_eq!(body.position.z, 0.0);
     assert_eq!(body.velocity, DVec3::ZERO);
+    // The monitor's index dropped the lost vehicle and follows the others.
+    let index = w.resource::<quadswarm::resources::SwarmIndex>().clone();
+    let mut ids = index.ids.clone();
+    ids.sort_unstable();
+    assert_eq!(ids, [1, 2]);
+    assert_eq!(index.point_of(0), None);
+    for (id, b) in w.query::<(&VehicleId, &RigidBody)>().iter(w) {
+        if let Some(k) = index.point_of(id.0) {
+            assert_eq!(index.points[k], b.0.position, "vehicle {}", id.0);
+        }
+    }
     // Failover (an observer) and the watch for the shape coming back (in the set) both ran.
     let s = sim.summary();
     let what: Vec<(&str, f64)> = s

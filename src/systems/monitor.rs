@@ -33,6 +33,21 @@ pub fn index_positions(
     vehicles: Query<(&VehicleId, &RigidBody), (With<Quadrotor>, Without<crate::components::Lost>)>,
 ) {
     let m = &mut *index;
+    // The usual tick: the same vehicles as on the last, in the same order; only the points
+    // move, and the ids and their index stay.
+    if vehicles.iter().len() == m.ids.len() && m.points.len() == m.ids.len() {
+        let mut same = true;
+        for ((id, b), (known, point)) in vehicles.iter().zip(m.ids.iter().zip(&mut m.points)) {
+            if id.0 != *known {
+                same = false;
+                break;
+            }
+            *point = b.0.position;
+        }
+        if same {
+            return;
+        }
+    }
     m.ids.clear();
     m.ids.extend(vehicles.iter().map(|(id, _)| id.0));
     let max_id = m.ids.iter().max().map_or(0, |i| *i as usize + 1);
