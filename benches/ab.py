@@ -4,8 +4,9 @@
     python3 benches/ab.py ROUNDS CASE BINARY [BINARY ...]
 
 CASE is a scenario file, or `scaling:N:SECONDS` for the `bench --case N` scaling case. Each
-round runs every binary once, in turn, so the VM's drift hits them alike; the output is the
-median and range of the real-time factors per binary. Logging is off.
+round runs every binary once, in turn (the order turning each round), so the VM's drift
+hits them alike; the output is the median and range of the real-time factors per binary,
+and the median over rounds of its RTF over the first binary's. Logging is off.
 """
 
 import collections
@@ -30,12 +31,18 @@ def main():
         sys.exit(__doc__)
     rounds, case, binaries = int(sys.argv[1]), sys.argv[2], sys.argv[3:]
     got = collections.defaultdict(list)
-    for _ in range(rounds):
-        for b in binaries:
+    for k in range(rounds):
+        # The order turns every round, so that no binary always runs first after a pause.
+        for b in binaries[k % len(binaries):] + binaries[:k % len(binaries)]:
             got[b].append(rtf(b, case))
+    first = got[binaries[0]]
     for b in binaries:
         v = got[b]
-        print(f"{case} {b}: median {statistics.median(v):.2f}  range {min(v):.2f}-{max(v):.2f}")
+        # Per round, this binary's RTF over the first's: the VM's phase, which moves both
+        # runs of a round alike, cancels; its median is finer than the medians' ratio.
+        ratio = statistics.median(x / y for x, y in zip(v, first))
+        print(f"{case} {b}: median {statistics.median(v):.2f}  range {min(v):.2f}-{max(v):.2f}"
+              f"  per-round ratio to the first {ratio:.3f}")
 
 
 if __name__ == "__main__":
