@@ -3,11 +3,12 @@
 
     python3 benches/speed_targets.py OLD_BINARY NEW_BINARY [--repeat 3] [--only CASE,...]
 
-Each case runs alternately with the two binaries (old, new, old, new, ...) so that the
+Each case runs alternately with the two binaries (old, new, new, old, ...) so that the
 machine's drift (+-30 % between runs here) hits both alike; the table shows the median real-
-time factor of each, the planner's solve-time p99 (the planner stage per vehicle and tick:
-neighbour gathering, term building, QP, pricing) and, for the scaling cases, the wall time per
-vehicle-second and the peak RSS. Logging is off everywhere.
+time factor of each, the median over rounds of new's RTF over old's, the planner's
+solve-time p99 (the planner stage per vehicle and tick: neighbour gathering, term building,
+QP, pricing) and, for the scaling cases, the wall time per vehicle-second and the peak RSS.
+Logging is off everywhere.
 """
 
 import argparse
@@ -64,21 +65,28 @@ def main():
         ("scaling 1000", lambda b: run_scaling(b, 1000, a.scaling_seconds)),
     ]
     only = [c for c in a.only.split(",") if c]
-    print("| case | old RTF | new RTF | new/old | old planner p99 us | new planner p99 us "
+    print("| case | old RTF | new RTF | new/old per round | old planner p99 us | new planner p99 us "
           "| new us/veh-s | new peak RSS MB | contacts old/new |")
     print("|---|---|---|---|---|---|---|---|---|")
     for name, fn in cases:
         if only and not any(o in name for o in only):
             continue
         old, new = [], []
-        for _ in range(a.repeat):
-            old.append(fn(a.old))
-            new.append(fn(a.new))
+        for k in range(a.repeat):
+            # The order turns every round, so that neither binary always runs first.
+            if k % 2 == 0:
+                old.append(fn(a.old))
+                new.append(fn(a.new))
+            else:
+                new.append(fn(a.new))
+                old.append(fn(a.old))
         med = lambda rs, k: statistics.median(r[k] for r in rs)
         ro, rn = med(old, "rtf"), med(new, "rtf")
+        # Per round, new's RTF over old's: the VM's phase moves both runs of a round alike.
+        ratio = statistics.median(n["rtf"] / o["rtf"] for o, n in zip(old, new))
         per = f"{med(new, 'us_per_veh_s'):.1f}" if "us_per_veh_s" in new[0] else "-"
         rss = f"{max(r['rss'] for r in new):.0f}" if new[0].get("rss") else "-"
-        print(f"| {name} | {ro:.1f} | {rn:.1f} | {rn / ro:.2f} | {med(old, 'p99'):.1f} "
+        print(f"| {name} | {ro:.1f} | {rn:.1f} | {ratio:.2f} | {med(old, 'p99'):.1f} "
               f"| {med(new, 'p99'):.1f} | {per} | {rss} | {old[0]['contacts']}/{new[0]['contacts']} |",
               flush=True)
 
