@@ -45,6 +45,8 @@ pub struct Simulation {
     total_ticks: u64,
     wall: Duration,
     live_addr: Option<std::net::SocketAddr>,
+    /// The fault systems are out of the schedule until something puts them in play.
+    fault_systems_out: bool,
 }
 
 impl Simulation {
@@ -109,6 +111,7 @@ impl Simulation {
             total_ticks,
             wall: Duration::ZERO,
             live_addr: None,
+            fault_systems_out: false,
         }
     }
 
@@ -142,6 +145,7 @@ impl Simulation {
         if self.app.plugins_state() == bevy_app::PluginsState::Ready {
             self.app.finish();
             self.app.cleanup();
+            self.fault_systems_out = take_out_fault_systems(self.app.world_mut());
         }
     }
 
@@ -163,15 +167,21 @@ impl Simulation {
         self.ensure_ready();
         let started = Instant::now();
         let mut done = 0;
+        let mut fault_systems_out = self.fault_systems_out;
         self.app
             .world_mut()
             .schedule_scope(crate::plugins::SimStep, |world, schedule| {
                 while done < n && !stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+                    if fault_systems_out && faults_in_play(world) {
+                        crate::plugins::add_fault_systems(schedule);
+                        fault_systems_out = false;
+                    }
                     schedule.run(world);
                     world.clear_trackers();
                     done += 1;
                 }
             });
+        self.fault_systems_out = fault_systems_out;
         self.wall += started.elapsed();
         done
     }
@@ -313,4 +323,35 @@ impl Simulation {
         let wall = self.wall;
         Summary::collect(self.app.world_mut(), &self.scenario, wall)
     }
+}
+
+fn faults_in_play(world: &bevy_ecs::world::World) -> bool {
+    world
+        .get_resource::<crate::resources::FaultsInPlay>()
+        .is_some_and(|f| f.0)
+}
+
+/// Takes the [`FaultSystems`](crate::plugins::FaultSystems) out of the schedule when nothing
+/// puts them in play yet, after the schedule with them is built (so that an ambiguity with
+/// them is still found before the first tick); `run_ticks` puts them back before the first
+/// tick that finds [`FaultsInPlay`](crate::resources::FaultsInPlay) set. Out of the schedule,
+/// their six skipped systems and the sync point after `apply_faults` cost nothing a tick.
+/// Returns whether they were taken out.
+fn take_out_fault_systems(world: &mut bevy_ecs::world::World) -> bool {
+    use bevy_ecs::schedule::ScheduleCleanupPolicy;
+    if faults_in_play(world) {
+        return false;
+    }
+    world
+        .try_schedule_scope(crate::plugins::SimStep, |world, schedule| {
+            schedule.initialize(world).is_ok()
+                && schedule
+                    .remove_systems_in_set(
+                        crate::plugins::FaultSystems,
+                        world,
+                        ScheduleCleanupPolicy::RemoveSystemsOnly,
+                    )
+                    .is_ok()
+        })
+        .unwrap_or(false)
 }

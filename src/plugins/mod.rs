@@ -13,7 +13,7 @@ mod schedule;
 
 pub use cost_terms::{AppPlannerTermsExt, CostTermPlugin};
 pub use dynamics::DynamicsPlugin;
-pub use faults::{FaultSystems, FaultsPlugin};
+pub use faults::{FaultSystems, FaultsPlugin, add_fault_systems};
 pub use group::SimulationPlugins;
 pub use lower_layer::LowerLayerPlugin;
 pub use monitor::CollisionMonitorPlugin;

@@ -17,8 +17,9 @@ pub struct FaultSchedule {
 
 /// Whether the fault systems have anything to do: the scenario schedules faults, or a vehicle
 /// has been marked `Lost` (by a fault or by anyone's system; an observer sets it). Until then
-/// the `FaultSystems` set does not run: each of its six systems would cost the schedule a few
-/// hundred instructions a tick to find nothing to do.
+/// a `Simulation` keeps the `FaultSystems` out of its schedule (and an app run by hand skips
+/// them by this run condition): each of the six would cost bevy's executor ~175 instructions
+/// a tick to find nothing to do.
 #[derive(Resource, Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct FaultsInPlay(pub bool);
 
