@@ -88,18 +88,18 @@ impl AxisMpc {
         let n = w.horizon;
         let (f, h) = prediction_matrices(w.dt_s, beta, n);
         let mut rbar_h = h.clone();
-        for j in 0..n {
-            for r in 0..3 {
-                let wr = w.tracking_weight * w.state_weights[r];
-                for c in 0..n {
-                    rbar_h[(3 * j + r, c)] *= wr;
-                }
+        for (k, row) in rbar_h.data.chunks_exact_mut(n.max(1)).enumerate() {
+            let wr = w.tracking_weight * w.state_weights[k % 3];
+            for v in row {
+                *v *= wr;
             }
         }
-        // rbar_h = R̄ H, so Hᵀ R̄ H = (R̄H)ᵀ H and Hᵀ R̄ F = (R̄H)ᵀ F.
-        let rht = rbar_h.t();
-        let hessian = rht.mul(&h).add_scaled(&Mat::identity(n), w.input_weight);
-        let cross = rht.mul(&f);
+        // Hᵀ R̄ H = (R̄H)ᵀ H and Hᵀ R̄ F = (R̄H)ᵀ F. Row k = 3j + r of H (and of R̄H) is zero
+        // past column j.
+        let lower = |k: usize| k / 3 + 1;
+        let hessian =
+            t_mul(&rbar_h, lower, &h, lower).add_scaled(&Mat::identity(n), w.input_weight);
+        let cross = t_mul(&rbar_h, lower, &f, |_| 3);
         let gain_sequence = hessian.spd_solve(&cross)?;
         Some(Self {
             beta,
@@ -132,6 +132,43 @@ impl AxisMpc {
     pub fn linear_term(&self, e: [f64; 3], out: &mut [f64]) {
         times_e(&self.cross, e, out);
     }
+}
+
+/// `Aᵀ · B` for matrices of as many rows, row k of `A` zero from column `a_width(k)` on and
+/// row k of `B` from column `b_width(k)` on. Each entry is the sum `A.t().mul(B)`
+/// forms, of the same products in the same order: over k ascending, a zero `A[k, r]`
+/// skipped. The products with `B`'s zeros that it also adds change no sum (the sums start at
+/// +0 and are never −0), so they are left out, and so is the transpose.
+fn t_mul(
+    a: &Mat,
+    a_width: impl Fn(usize) -> usize,
+    b: &Mat,
+    b_width: impl Fn(usize) -> usize,
+) -> Mat {
+    let cols = b.cols;
+    let mut out = Mat::zeros(a.cols, cols);
+    if cols == 0 || a.cols == 0 {
+        return out;
+    }
+    // Row k of both adds its products to every entry; k ascending keeps each entry's order.
+    for (k, (a_row, b_row)) in a
+        .data
+        .chunks_exact(a.cols)
+        .zip(b.data.chunks_exact(cols))
+        .enumerate()
+    {
+        let wa = a_width(k).min(a.cols);
+        let wb = b_width(k).min(cols);
+        for (&av, out_row) in a_row[..wa].iter().zip(out.data.chunks_exact_mut(cols)) {
+            if av == 0.0 {
+                continue;
+            }
+            for (o, &bv) in out_row[..wb].iter_mut().zip(&b_row[..wb]) {
+                *o += av * bv;
+            }
+        }
+    }
+    out
 }
 
 /// `m · e` for an N×3 matrix, written into `out`: `Mat::mul_vec` with the row length known,
@@ -248,6 +285,29 @@ mod tests {
                     .zip(&want)
                     .all(|(g, w)| g.to_bits() == w.to_bits())
             );
+        }
+    }
+
+    #[test]
+    fn condensed_matrices_equal_the_plain_products_bit_for_bit() {
+        let bits = |m: &Mat| m.data.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        for (n, w) in [(10, [1.0, 0.1, 0.1]), (3, [1.0; 3]), (7, [0.0, 2.5, 1e-3])] {
+            for beta in [0.0, 1.0 / 0.74, 3.217, 9.81, -4.5] {
+                let wt = weights(0.09, n, 10.0, 1e4, w);
+                let m = AxisMpc::new(&wt, beta).unwrap();
+                // The products as `Mat` forms them: R̄H scaled in place, transposed, multiplied.
+                let (f, h) = prediction_matrices(0.09, beta, n);
+                let mut rbar_h = h.clone();
+                for k in 0..3 * n {
+                    for c in 0..n {
+                        rbar_h[(k, c)] *= 1e4 * w[k % 3];
+                    }
+                }
+                let rht = rbar_h.t();
+                let hessian = rht.mul(&h).add_scaled(&Mat::identity(n), 10.0);
+                assert_eq!(bits(&m.hessian), bits(&hessian), "N {n}, β {beta}");
+                assert_eq!(bits(&m.cross), bits(&rht.mul(&f)), "N {n}, β {beta}");
+            }
         }
     }
 }
