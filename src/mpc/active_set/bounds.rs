@@ -395,15 +395,17 @@ fn most_wrong_multiplier(
 }
 
 /// The answer's KKT conditions: inside the box, stationary in the free variables, and the
-/// fixed ones' multipliers of the right sign (all to [`tolerance`]); finite.
+/// fixed ones' multipliers of the right sign (all to [`tolerance`]); finite. Reads the
+/// gradient at `x` that both callers have just computed (`w.grad`; they stop when the last
+/// pass changed nothing, so `x` is the point it was computed at).
 fn kkt_check(
-    w: &mut BoundsWorkspace,
+    w: &BoundsWorkspace,
     hess: &Mat,
     g: &[f64],
     x: &[f64],
     (lo, hi): (f64, f64),
 ) -> Result<(), ActiveSetFailure> {
-    gradient(w, hess, g, x);
+    debug_assert_eq!(w.grad.len(), x.len());
     let tol = tolerance(hess, g, x);
     let ok = x.iter().zip(&w.grad).zip(&w.at).all(|((&xk, &gk), at)| {
         let inside = xk >= lo && xk <= hi;
