@@ -37,6 +37,8 @@ pub struct AxisMpc {
     pub cross: Mat,
     /// `G = hessian⁻¹ · cross` (N×3): the unconstrained moves are `−G e`.
     pub gain_sequence: Mat,
+    /// `G`'s three columns one after the other (for [`AxisMpc::first_move_and_fit`]).
+    gain_columns: Vec<f64>,
 }
 
 /// Prediction matrices `(F, H)` of the Euler error model (spec §2.1, eq. 6).
@@ -101,6 +103,10 @@ impl AxisMpc {
             t_mul(&rbar_h, lower, &h, lower).add_scaled(&Mat::identity(n), w.input_weight);
         let cross = t_mul(&rbar_h, lower, &f, |_| 3);
         let gain_sequence = hessian.spd_solve(&cross)?;
+        let gain_columns = (0..3)
+            .flat_map(|c| (0..n).map(move |r| (r, c)))
+            .map(|rc| gain_sequence[rc])
+            .collect();
         Some(Self {
             beta,
             dt_s: w.dt_s,
@@ -108,6 +114,7 @@ impl AxisMpc {
             hessian,
             cross,
             gain_sequence,
+            gain_columns,
         })
     }
 
@@ -126,6 +133,26 @@ impl AxisMpc {
         for v in out.iter_mut() {
             *v = -*v;
         }
+    }
+
+    /// The first unconstrained move `(−G e)₀`, and whether every move of `−G e` lies in
+    /// `[lo, hi]` (a NaN does not): what [`AxisMpc::unconstrained_moves`] and a check of each
+    /// move give, each move the same sum of the same products (the same bits), without
+    /// writing the sequence. From `G`'s columns, so that the moves are formed side by side.
+    pub fn first_move_and_fit(&self, e: [f64; 3], lo: f64, hi: f64) -> (f64, bool) {
+        let n = self.horizon;
+        let (c0, rest) = self.gain_columns.split_at(n);
+        let (c1, c2) = rest.split_at(n);
+        let mut fits = true;
+        let mut first = f64::NAN;
+        for (k, ((a, b), c)) in c0.iter().zip(c1).zip(c2).enumerate() {
+            let m = -[a * e[0], b * e[1], c * e[2]].into_iter().sum::<f64>();
+            if k == 0 {
+                first = m;
+            }
+            fits &= m >= lo && m <= hi;
+        }
+        (first, fits)
     }
 
     /// Linear term `HᵀR̄F e` of the QP `½ûᵀ(2·hessian)û + 2(HᵀR̄Fe)ᵀû` (scaled by ½).
@@ -307,6 +334,29 @@ mod tests {
                 let hessian = rht.mul(&h).add_scaled(&Mat::identity(n), 10.0);
                 assert_eq!(bits(&m.hessian), bits(&hessian), "N {n}, β {beta}");
                 assert_eq!(bits(&m.cross), bits(&rht.mul(&f)), "N {n}, β {beta}");
+            }
+        }
+    }
+
+    #[test]
+    fn first_move_and_fit_equal_the_moves_bit_for_bit() {
+        let m = AxisMpc::new(&weights(0.01, 8, 1.0, 1e3, [1.0, 0.1, 0.1]), 41.7).unwrap();
+        let mut moves = vec![0.0; 8];
+        for e in [
+            [0.3, -1.2, 0.05],
+            [0.0, -0.0, 0.0],
+            [-2.0, 0.0, 1e-9],
+            [f64::NAN, 0.0, 0.0],
+        ] {
+            m.unconstrained_moves(e, &mut moves);
+            for (lo, hi) in [(-1.0, 1.0), (-1e-3, 1e-3), (-50.0, 0.0), (0.0, 0.0)] {
+                let (first, fits) = m.first_move_and_fit(e, lo, hi);
+                assert_eq!(first.to_bits(), moves[0].to_bits(), "{e:?}");
+                assert_eq!(
+                    fits,
+                    moves.iter().all(|v| *v >= lo && *v <= hi),
+                    "{e:?} {lo} {hi}"
+                );
             }
         }
     }

@@ -184,10 +184,8 @@ pub struct RotationalState {
     pub box_warm: [active_set::BoxWarm; 3],
 }
 
-fn within(moves: &[f64], lo: f64, hi: f64) -> bool {
-    const TOL: f64 = 1e-9;
-    moves.iter().all(|m| *m >= lo - TOL && *m <= hi + TOL)
-}
+/// How far an unconstrained move may pass its bound and still count as inside.
+const WITHIN_TOL: f64 = 1e-9;
 
 /// The box and how it is handled, with the loop's warm start (updated by the solve).
 struct BoxSpec<'a> {
@@ -214,15 +212,14 @@ fn box_limited_move(
         warm,
     } = spec;
     let n = mpc.horizon;
-    mpc.unconstrained_moves(e, &mut buf[..n]);
-    if within(&buf[..n], lo, hi) {
+    let (first, fits) = mpc.first_move_and_fit(e, lo - WITHIN_TOL, hi + WITHIN_TOL);
+    if fits {
         *warm = active_set::BoxWarm::default();
-        return (buf[0], SolvePath::ClosedForm);
+        return (first, SolvePath::ClosedForm);
     }
     if limits == LimitHandling::Clip {
-        return (buf[0].clamp(lo, hi), SolvePath::ClosedForm);
+        return (first.clamp(lo, hi), SolvePath::ClosedForm);
     }
-    let first = buf[0];
     mpc.linear_term(e, &mut buf[..n]);
     let g = &buf[..n];
     let mut rescued = false;
