@@ -6,6 +6,7 @@
 //! is the constant gain `K`.
 
 use super::dense::Mat;
+use super::move_fit::GainColumns;
 
 /// Weights and horizon of one axis loop.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,8 +38,8 @@ pub struct AxisMpc {
     pub cross: Mat,
     /// `G = hessian⁻¹ · cross` (N×3): the unconstrained moves are `−G e`.
     pub gain_sequence: Mat,
-    /// `G`'s three columns one after the other (for [`AxisMpc::first_move_and_fit`]).
-    gain_columns: Vec<f64>,
+    /// `G`'s columns, for [`AxisMpc::first_move_and_fit`].
+    gain_columns: GainColumns,
 }
 
 /// Prediction matrices `(F, H)` of the Euler error model (spec §2.1, eq. 6).
@@ -103,10 +104,7 @@ impl AxisMpc {
             t_mul(&rbar_h, lower, &h, lower).add_scaled(&Mat::identity(n), w.input_weight);
         let cross = t_mul(&rbar_h, lower, &f, |_| 3);
         let gain_sequence = hessian.spd_solve(&cross)?;
-        let gain_columns = (0..3)
-            .flat_map(|c| (0..n).map(move |r| (r, c)))
-            .map(|rc| gain_sequence[rc])
-            .collect();
+        let gain_columns = GainColumns::new(&gain_sequence);
         Some(Self {
             beta,
             dt_s: w.dt_s,
@@ -138,21 +136,15 @@ impl AxisMpc {
     /// The first unconstrained move `(−G e)₀`, and whether every move of `−G e` lies in
     /// `[lo, hi]` (a NaN does not): what [`AxisMpc::unconstrained_moves`] and a check of each
     /// move give, each move the same sum of the same products (the same bits), without
-    /// writing the sequence. From `G`'s columns, so that the moves are formed side by side.
+    /// writing the sequence (four moves at a time, [`GainColumns::all_within`]).
     pub fn first_move_and_fit(&self, e: [f64; 3], lo: f64, hi: f64) -> (f64, bool) {
-        let n = self.horizon;
-        let (c0, rest) = self.gain_columns.split_at(n);
-        let (c1, c2) = rest.split_at(n);
-        let mut fits = true;
-        let mut first = f64::NAN;
-        for (k, ((a, b), c)) in c0.iter().zip(c1).zip(c2).enumerate() {
-            let m = -[a * e[0], b * e[1], c * e[2]].into_iter().sum::<f64>();
-            if k == 0 {
-                first = m;
-            }
-            fits &= m >= lo && m <= hi;
-        }
-        (first, fits)
+        let first = match self.gain_sequence.data.get(..3) {
+            Some(row) => -[row[0] * e[0], row[1] * e[1], row[2] * e[2]]
+                .into_iter()
+                .sum::<f64>(),
+            None => f64::NAN,
+        };
+        (first, self.gain_columns.all_within(e, lo, hi))
     }
 
     /// Linear term `HᵀR̄F e` of the QP `½ûᵀ(2·hessian)û + 2(HᵀR̄Fe)ᵀû` (scaled by ½).

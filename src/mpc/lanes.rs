@@ -76,6 +76,17 @@ mod avx {
             unsafe { _mm256_storeu_pd(a.as_mut_ptr(), self.0) };
             a
         }
+
+        /// Whether every lane lies in `[lo, hi]` lane by lane (a NaN does not).
+        #[inline(always)]
+        pub fn all_within(self, lo: Self, hi: Self) -> bool {
+            // SAFETY: as for `load`.
+            unsafe {
+                let ge = _mm256_cmp_pd::<_CMP_GE_OQ>(self.0, lo.0);
+                let le = _mm256_cmp_pd::<_CMP_LE_OQ>(self.0, hi.0);
+                _mm256_movemask_pd(_mm256_and_pd(ge, le)) == 0b1111
+            }
+        }
     }
 
     macro_rules! binary {

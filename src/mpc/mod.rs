@@ -6,6 +6,7 @@ pub mod axis;
 pub mod dense;
 pub mod lanes;
 pub mod lower;
+pub mod move_fit;
 pub mod path;
 pub mod planner;
 pub mod plant_batch;
