@@ -3,6 +3,8 @@
 //! Pure functions on plain data: the plant derivative, the rotor-speed map and its clamped
 //! inverse, and one RK4 step with the inputs held (zero-order hold).
 
+use std::f64::consts::FRAC_PI_2;
+
 use glam::DVec3;
 
 /// Standard gravity [m/s²].
@@ -102,7 +104,20 @@ impl QuadState {
         let c = self.attitude.x.cos() * self.attitude.y.cos();
         c.clamp(-1.0, 1.0).acos()
     }
+
+    /// A bound that [`QuadState::tilt_rad`] never exceeds, without trigonometry: |φ| + |θ|
+    /// (cos φ cos θ ≥ cos(|φ| + |θ|) for |φ|, |θ| ≤ π/2) plus [`TILT_ROUNDING_RAD`] for the
+    /// rounding of the computed value; `None` beyond ±π/2 or for a non-finite angle.
+    pub fn tilt_bound_rad(&self) -> Option<f64> {
+        let (p, t) = (self.attitude.x.abs(), self.attitude.y.abs());
+        (p <= FRAC_PI_2 && t <= FRAC_PI_2).then(|| p + t + TILT_ROUNDING_RAD)
+    }
 }
+
+/// How far the computed tilt may exceed the exact one. acos is ill-conditioned near 1: the
+/// few ulps (≤ 4e-16) by which `cos φ · cos θ` is rounded move it by up to
+/// ~1.4·√(2 · 4e-16) ≈ 4e-8 rad near zero tilt (and by less elsewhere), acos itself by an ulp.
+pub const TILT_ROUNDING_RAD: f64 = 1e-6;
 
 /// The actuator vector that reaches the plant (spec §1.2): forces, torque and residual speed.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -212,6 +227,39 @@ pub fn rk4_step(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_tilt_never_exceeds_its_bound() {
+        let mut seed = 11u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut angles: Vec<f64> = (0..4000)
+            .map(|_| (next() * 2.0 - 1.0) * FRAC_PI_2)
+            .collect();
+        // Near zero, where acos rounds worst, and at the edges.
+        for k in 0..60 {
+            let a = 10f64.powi(-k / 4);
+            angles.extend([a, -a, a.next_up(), FRAC_PI_2 - a * 1e-3]);
+        }
+        angles.extend([0.0, -0.0, FRAC_PI_2, -FRAC_PI_2, f64::MIN_POSITIVE]);
+        for (i, &p) in angles.iter().enumerate() {
+            for &t in angles.iter().skip(i % 97).step_by(97) {
+                let mut s = QuadState::at_rest(DVec3::ZERO);
+                s.attitude = DVec3::new(p, t, next() * 6.0 - 3.0);
+                let b = s.tilt_bound_rad().unwrap();
+                assert!(s.tilt_rad() <= b, "φ {p}, θ {t}: {} > {b}", s.tilt_rad());
+            }
+        }
+        let mut s = QuadState::at_rest(DVec3::ZERO);
+        s.attitude.y = 2.0;
+        assert_eq!(s.tilt_bound_rad(), None);
+        s.attitude.y = f64::NAN;
+        assert_eq!(s.tilt_bound_rad(), None);
+    }
 
     #[test]
     fn hover_is_an_equilibrium() {

@@ -337,7 +337,10 @@ pub fn sample_flight_metrics(
             m.nonfinite_states += 1;
             continue;
         }
-        m.max_tilt_rad = m.max_tilt_rad.max(s.tilt_rad());
+        // A vehicle whose tilt cannot beat the largest so far needs no trigonometry.
+        if s.tilt_bound_rad().is_none_or(|b| b >= m.max_tilt_rad) {
+            m.max_tilt_rad = m.max_tilt_rad.max(s.tilt_rad());
+        }
         // A vehicle the index does not hold (lost) is near nothing.
         let Some(k) = index.point_of(id.0) else {
             continue;
