@@ -198,12 +198,7 @@ struct BoxSpec<'a> {
 
 /// One box-limited axis move: closed form when it fits, else the active-set method
 /// (warm-started from the loop's last bounds), else clarabel.
-fn box_limited_move(
-    mpc: &AxisMpc,
-    e: [f64; 3],
-    spec: BoxSpec<'_>,
-    buf: &mut [f64],
-) -> (f64, SolvePath) {
+fn box_limited_move(mpc: &AxisMpc, e: [f64; 3], spec: BoxSpec<'_>) -> (f64, SolvePath) {
     let BoxSpec {
         lo,
         hi,
@@ -220,6 +215,8 @@ fn box_limited_move(
     if limits == LimitHandling::Clip {
         return (first.clamp(lo, hi), SolvePath::ClosedForm);
     }
+    // Only here is a buffer needed (horizons are at most 50 moves).
+    let mut buf = [0.0; 64];
     mpc.linear_term(e, &mut buf[..n]);
     let g = &buf[..n];
     let mut rescued = false;
@@ -279,7 +276,6 @@ pub fn translational_step(
     let frame = &model.frame;
     let m = frame.mass_kg;
     let dt = model.xy_weights.dt_s;
-    let mut buf = [0.0; 64];
     let err = s.position - r.position;
     let derr = s.velocity - r.velocity;
 
@@ -295,7 +291,7 @@ pub fn translational_step(
         solver: model.qp_solver,
         warm: &mut state.z_warm,
     };
-    let (dz, z_path) = box_limited_move(&model.z, e_z, z_box, &mut buf);
+    let (dz, z_path) = box_limited_move(&model.z, e_z, z_box);
     let u1 = ((ff + dz) / tilt_cos).clamp(0.0, u1_max);
 
     // xy loop (§2.3): β = U1/m, gain cached on a β grid.
@@ -437,7 +433,6 @@ pub fn rotational_step(
 ) -> (TorqueCommand, [SolvePath; 3]) {
     let (force_lim, yaw_lim) = torque_limits(&model.frame, target.thrust_n);
     let err = s.attitude - target.attitude_rad;
-    let mut buf = [0.0; 64];
     let mut out = [0.0; 3];
     let mut paths = [SolvePath::ClosedForm; 3];
     for axis in 0..3 {
@@ -450,7 +445,7 @@ pub fn rotational_step(
             solver: model.qp_solver,
             warm: &mut state.box_warm[axis],
         };
-        let (u, path) = box_limited_move(&model.attitude[axis], e, spec, &mut buf);
+        let (u, path) = box_limited_move(&model.attitude[axis], e, spec);
         out[axis] = u;
         paths[axis] = path;
     }

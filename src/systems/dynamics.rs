@@ -89,6 +89,8 @@ fn step_part<'a>(
 ) {
     let mut inputs = [PlantInput::ZERO; LANES];
     let mut bodies: [Option<Mut<'a, RigidBody>>; LANES] = std::array::from_fn(|_| None);
+    // The batches' next states, reused: each batch writes and reads only its own entries.
+    let mut next = [QuadState::default(); LANES];
     let mut len = 0;
     for (p, speeds, dist, body) in items {
         let c = PlantCoeffs::of(&p.0);
@@ -97,21 +99,26 @@ fn step_part<'a>(
         bodies[len] = Some(body);
         len += 1;
         if len == LANES {
-            step_batch(&inputs, &mut bodies, h);
+            step_batch(&inputs, &mut bodies, h, &mut next);
             len = 0;
         }
     }
-    step_batch(&inputs[..len], &mut bodies[..len], h);
+    step_batch(&inputs[..len], &mut bodies[..len], h, &mut next);
 }
 
-/// Steps the vehicles of one batch (none: nothing) and writes their states back.
-fn step_batch(inputs: &[PlantInput], bodies: &mut [Option<Mut<'_, RigidBody>>], h: f64) {
+/// Steps the vehicles of one batch (none: nothing) through `next` and writes their states
+/// back.
+fn step_batch(
+    inputs: &[PlantInput],
+    bodies: &mut [Option<Mut<'_, RigidBody>>],
+    h: f64,
+    next: &mut [QuadState; LANES],
+) {
     if inputs.is_empty() {
         return;
     }
-    let mut next = [QuadState::default(); LANES];
-    rk4_step_four(inputs, h, &mut next);
-    for (body, state) in bodies.iter_mut().zip(&next) {
+    rk4_step_four(inputs, h, next);
+    for (body, state) in bodies.iter_mut().zip(next.iter()) {
         if let Some(mut b) = body.take() {
             b.0 = *state;
         }
