@@ -357,6 +357,14 @@ fn xy_gain<'a>(
     }
 }
 
+/// `hypot(a, b) ≤ r`, the same verdict, mostly without the `hypot`: the computed
+/// `|a| + |b|` is at least the exact sum less half an ulp, the exact hypot at most the exact
+/// sum, and the computed hypot within an ulp of the exact, so a computed sum within
+/// `r / (1 + 1e-15)` puts the computed hypot within `r` as well.
+fn in_disc(a: f64, b: f64, r: f64) -> bool {
+    a.abs() + b.abs() <= r / (1.0 + 1e-15) || a.hypot(b) <= r
+}
+
 fn xy_moves(
     xy: &AxisMpc,
     ex: [f64; 3],
@@ -371,7 +379,7 @@ fn xy_moves(
     let mut my = [0.0; 32];
     xy.unconstrained_moves(ex, &mut mx[..n]);
     xy.unconstrained_moves(ey, &mut my[..n]);
-    let fits = (0..n).all(|k| (ff.0 + mx[k]).hypot(ff.1 + my[k]) <= limit + 1e-9);
+    let fits = (0..n).all(|k| in_disc(ff.0 + mx[k], ff.1 + my[k], limit + 1e-9));
     if fits || limits == LimitHandling::Clip {
         return (ff.0 + mx[0], ff.1 + my[0], SolvePath::ClosedForm);
     }
@@ -463,6 +471,39 @@ pub fn rotational_step(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_disc_check_gives_hypots_verdict() {
+        let mut seed = 5u64;
+        let mut next = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut cases = vec![
+            (f64::NAN, 0.1),
+            (f64::INFINITY, f64::NAN),
+            (0.0, -0.0),
+            (0.3, 0.4),
+        ];
+        cases.extend((0..20_000).map(|_| (next() * 0.6, next() * 0.6)));
+        // One component near zero: the sum and the hypot almost agree.
+        cases.extend((0..5_000).map(|_| (next() * 0.5, next() * 1e-9)));
+        for (a, b) in cases {
+            let h = a.hypot(b);
+            for r in [
+                0.5,
+                h,
+                h.next_down(),
+                h.next_up(),
+                a.abs() + b.abs(),
+                (a.abs() + b.abs()).next_down(),
+            ] {
+                assert_eq!(in_disc(a, b, r), h <= r, "a {a}, b {b}, r {r}");
+            }
+        }
+    }
 
     fn model() -> LowerLayerModel {
         let t = |dt, n, q, r, w| AxisWeights {
