@@ -110,7 +110,7 @@ impl QuadState {
     /// rounding of the computed value; `None` beyond ±π/2 or for a non-finite angle.
     pub fn tilt_bound_rad(&self) -> Option<f64> {
         let (p, t) = (self.attitude.x.abs(), self.attitude.y.abs());
-        (p <= FRAC_PI_2 && t <= FRAC_PI_2).then(|| p + t + TILT_ROUNDING_RAD)
+        (p <= FRAC_PI_2 && t <= FRAC_PI_2).then_some(p + t + TILT_ROUNDING_RAD)
     }
 }
 
