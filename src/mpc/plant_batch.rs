@@ -188,10 +188,14 @@ mod batched {
     use super::super::lanes::F64x4;
     use super::*;
 
-    /// Component c of four rows as one vector (plain loops: generic helpers such as
-    /// `array::map` would not inline into the AVX2 function, and nor would the intrinsics).
+    // `four` names the four lanes one by one.
+    const _: () = assert!(LANES == 4);
+
+    /// Component c of four rows as one vector, read where the rows are (plain loops: generic
+    /// helpers such as `array::map` would not inline into the AVX2 function, and nor would
+    /// the intrinsics).
     #[inline(always)]
-    fn gather<const N: usize>(rows: &[[f64; N]; LANES], out: &mut [F64x4; N]) {
+    fn gather<const N: usize>(rows: [&[f64; N]; LANES], out: &mut [F64x4; N]) {
         for (c, o) in out.iter_mut().enumerate() {
             let mut lane = [0.0; LANES];
             for k in 0..LANES {
@@ -206,24 +210,37 @@ mod batched {
     #[inline(always)]
     fn four(chunk: &[PlantInput], h: f64, out: &mut [QuadState]) {
         let zero = F64x4::splat(0.0);
-        let (mut u, mut dist, mut c) = ([[0.0; 5]; LANES], [[0.0; 6]; LANES], [[0.0; 9]; LANES]);
-        let mut rows = [[0.0; 12]; LANES];
-        for k in 0..LANES {
-            let v = &chunk[k.min(chunk.len() - 1)];
-            (u[k], dist[k], c[k]) = (v.held.u, v.held.dist, v.held.c);
-            rows[k] = v.state;
-        }
+        let last = chunk.len() - 1;
+        let v = [
+            &chunk[0],
+            &chunk[1.min(last)],
+            &chunk[2.min(last)],
+            &chunk[3.min(last)],
+        ];
         let mut held = Held {
             u: [zero; 5],
             dist: [zero; 6],
             c: [zero; 9],
         };
-        gather(&u, &mut held.u);
-        gather(&dist, &mut held.dist);
-        gather(&c, &mut held.c);
+        gather(
+            [&v[0].held.u, &v[1].held.u, &v[2].held.u, &v[3].held.u],
+            &mut held.u,
+        );
+        let dist = [
+            &v[0].held.dist,
+            &v[1].held.dist,
+            &v[2].held.dist,
+            &v[3].held.dist,
+        ];
+        gather(dist, &mut held.dist);
+        gather(
+            [&v[0].held.c, &v[1].held.c, &v[2].held.c, &v[3].held.c],
+            &mut held.c,
+        );
         let mut s = [zero; 12];
-        gather(&rows, &mut s);
+        gather([&v[0].state, &v[1].state, &v[2].state, &v[3].state], &mut s);
         let next = rk4(&held, &s, h);
+        let mut rows = [[0.0; 12]; LANES];
         for (c, v) in next.iter().enumerate() {
             let lane = v.store();
             for k in 0..LANES {
