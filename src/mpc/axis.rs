@@ -134,7 +134,8 @@ impl AxisMpc {
     }
 
     /// The first unconstrained move `(−G e)₀`, and whether every move of `−G e` lies in
-    /// `[lo, hi]` (a NaN does not): what [`AxisMpc::unconstrained_moves`] and a check of each
+    /// `[lo, hi]` (a NaN does not; zero and true for no moves): what
+    /// [`AxisMpc::unconstrained_moves`] and a check of each
     /// move give, each move the same sum of the same products (the same bits), without
     /// writing the sequence (four moves at a time, [`GainColumns::all_within`]).
     pub fn first_move_and_fit(&self, e: [f64; 3], lo: f64, hi: f64) -> (f64, bool) {
@@ -142,7 +143,8 @@ impl AxisMpc {
             Some(row) => -[row[0] * e[0], row[1] * e[1], row[2] * e[2]]
                 .into_iter()
                 .sum::<f64>(),
-            None => f64::NAN,
+            // No moves (a horizon of zero): no move, as the sequence would give none.
+            None => 0.0,
         };
         (first, self.gain_columns.all_within(e, lo, hi))
     }
@@ -328,6 +330,15 @@ mod tests {
                 assert_eq!(bits(&m.cross), bits(&rht.mul(&f)), "N {n}, β {beta}");
             }
         }
+    }
+
+    #[test]
+    fn no_moves_fit_and_give_no_move() {
+        let m = AxisMpc::new(&weights(0.01, 0, 1.0, 1e3, [1.0, 0.1, 0.1]), 41.7).unwrap();
+        assert_eq!(
+            m.first_move_and_fit([1.0, 2.0, 3.0], -1.0, 1.0),
+            (0.0, true)
+        );
     }
 
     #[test]
