@@ -474,13 +474,8 @@ mod tests {
 
     #[test]
     fn the_disc_check_gives_hypots_verdict() {
-        let mut seed = 5u64;
-        let mut next = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut r = crate::mpc::test_numbers::Lcg(5);
+        let mut next = move || r.next();
         let mut cases = vec![
             (f64::NAN, 0.1),
             (f64::INFINITY, f64::NAN),

@@ -16,6 +16,9 @@ pub mod quadrotor;
 pub mod sincos;
 pub mod tilt_cone;
 
+#[cfg(test)]
+pub(crate) mod test_numbers;
+
 /// Which solver answers the QPs whose unconstrained optimum violates a row.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]

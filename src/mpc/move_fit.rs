@@ -93,13 +93,8 @@ mod tests {
 
     #[test]
     fn the_verdict_is_the_check_of_the_moves_for_every_horizon() {
-        let mut seed = 7u64;
-        let mut next = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut r = crate::mpc::test_numbers::Lcg(7);
+        let mut next = move || r.next();
         for n in 1..=11 {
             let mut g = Mat::zeros(n, 3);
             for v in g.data.iter_mut() {

@@ -230,13 +230,9 @@ mod tests {
 
     #[test]
     fn the_tilt_never_exceeds_its_bound() {
-        let mut seed = 11u64;
-        let mut next = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        // Uniform in [0, 1).
+        let mut r = crate::mpc::test_numbers::Lcg(11);
+        let mut next = move || (r.next() + 1.0) / 2.0;
         let mut angles: Vec<f64> = (0..4000)
             .map(|_| (next() * 2.0 - 1.0) * FRAC_PI_2)
             .collect();

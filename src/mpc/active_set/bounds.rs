@@ -427,18 +427,7 @@ fn kkt_check(
 mod tests {
     use super::super::ActiveSet;
     use super::*;
-
-    /// A small deterministic generator (no dependency).
-    struct Lcg(u64);
-    impl Lcg {
-        fn next(&mut self) -> f64 {
-            self.0 = self
-                .0
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        }
-    }
+    use crate::mpc::test_numbers::Lcg;
 
     /// H = AᵀA + εI with a condition number spread by the column scales.
     fn spd(n: usize, r: &mut Lcg, eps: f64) -> Mat {
