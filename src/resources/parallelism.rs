@@ -2,6 +2,9 @@
 
 use bevy_ecs::prelude::*;
 
+/// Default of [`Parallelism::mpc_min`].
+pub const MPC_MIN: usize = 32;
+
 /// Default of [`Parallelism::planner_min`].
 pub const PLANNER_MIN: usize = 8;
 
@@ -11,11 +14,13 @@ pub const PLANNER_MIN: usize = 8;
 /// reads and writes only its own components).
 ///
 /// The defaults are measured (`quadswarm bench --scaling N --parallel-min CHEAP,MPC`,
-/// alternating configurations, tables in BENCHMARKS.md): on the project's 2-core machine,
-/// with the claiming pool, both kinds of stage split across the two cores gain from ~96
-/// vehicles (96: +3 %, 128: +6 %, 160: +8 %, 256: +17 %, 1000: +50 % real-time factor
-/// against one thread) and lose below (64: −5 %, 32: −19 %), where a whole tick takes under
-/// 10 µs and a stage a few. The planner (tens of µs a vehicle, every 175 ticks) splits from
+/// alternating configurations, per-round ratios, tables in BENCHMARKS.md) on the project's
+/// 2-core machine with the claiming pool. The cheap stages split across the two cores gain
+/// from ~96 vehicles (96: +3 %, 128: +6 %, 160: +8 %, 256: +17 %) and lose below (at 50:
+/// −7 %, where a whole stage takes a few µs and the bodies it writes are read next on the
+/// calling thread). The MPCs gain from ~32 (median per-round ratios of two
+/// measurements each: 32: +1 %, +11 %; 50: +5 %, +8 %; 64: +8 %, +9 %; 24: +4 %, inside
+/// the noise; 16: −5 %). The planner (tens of µs a vehicle, every 175 ticks) splits from
 /// [`PLANNER_MIN`] vehicles. Machines with more cores may gain earlier: measure with
 /// `--parallel-min`.
 #[derive(Resource, Debug, Clone, Copy, PartialEq, Eq)]
@@ -32,7 +37,7 @@ impl Default for Parallelism {
     fn default() -> Self {
         Self {
             cheap_min: 96,
-            mpc_min: 96,
+            mpc_min: MPC_MIN,
             planner_min: PLANNER_MIN,
         }
     }
