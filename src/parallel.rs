@@ -78,9 +78,36 @@ pub struct VehiclePool {
     shared: Arc<Shared>,
     workers: Vec<Thread>,
     submit: Mutex<()>,
-    /// The process that started the workers: a forked child (Python's `multiprocessing`)
-    /// has none of them, and runs every call serially.
-    pid: u32,
+    /// The process's [`forks`] count when the workers started: a forked child (Python's
+    /// `multiprocessing`) has none of them, and runs every call serially.
+    forks_at_start: u64,
+}
+
+/// Forked children this process is (counted in the child by a `pthread_atfork` handler,
+/// registered when the first pool starts). A split compares it with the count its pool
+/// started under instead of asking for the process id: `getpid` is a system call, measured
+/// at ~450 ns on this project's virtual machines, most of what a split cost.
+static FORKS: AtomicU64 = AtomicU64::new(0);
+
+#[cfg(unix)]
+extern "C" fn count_fork_in_child() {
+    // Async-signal-safe: one atomic add.
+    FORKS.fetch_add(1, Ordering::SeqCst);
+}
+
+/// How many forks separate this process from the one that started counting; counting starts
+/// with the first pool, before its workers.
+fn forks() -> u64 {
+    #[cfg(unix)]
+    {
+        static REGISTER: std::sync::Once = std::sync::Once::new();
+        REGISTER.call_once(|| {
+            // SAFETY: the handler only does an atomic add, which is safe in a forked child.
+            let err = unsafe { libc::pthread_atfork(None, None, Some(count_fork_in_child)) };
+            assert_eq!(err, 0, "pthread_atfork failed");
+        });
+    }
+    FORKS.load(Ordering::SeqCst)
 }
 
 static POOL: OnceLock<VehiclePool> = OnceLock::new();
@@ -144,6 +171,8 @@ impl VehiclePool {
 
     fn new(threads: usize) -> Self {
         let threads = threads.min(0xffff);
+        // Before the workers start, so that a fork after them is counted.
+        let forks_at_start = forks();
         let shared = Arc::new(Shared {
             claim: AtomicU64::new(0),
             job: UnsafeCell::new(Job {
@@ -169,7 +198,7 @@ impl VehiclePool {
             shared,
             workers,
             submit: Mutex::new(()),
-            pid: std::process::id(),
+            forks_at_start,
         }
     }
 
@@ -197,7 +226,7 @@ impl VehiclePool {
             Err(TryLockError::Poisoned(p)) => p.into_inner(),
             Err(TryLockError::WouldBlock) => return f(0..n),
         };
-        if parts == 1 || n < parts || std::process::id() != self.pid {
+        if parts == 1 || n < parts || FORKS.load(Ordering::Relaxed) != self.forks_at_start {
             drop(guard);
             return f(0..n);
         }
