@@ -2,6 +2,9 @@
 
 use bevy_ecs::prelude::*;
 
+/// Default of [`Parallelism::cheap_min`].
+pub const CHEAP_MIN: usize = 32;
+
 /// Default of [`Parallelism::mpc_min`].
 pub const MPC_MIN: usize = 32;
 
@@ -14,15 +17,14 @@ pub const PLANNER_MIN: usize = 8;
 /// reads and writes only its own components).
 ///
 /// The defaults are measured (`quadswarm bench --scaling N --parallel-min CHEAP,MPC`,
-/// alternating configurations, per-round ratios, tables in BENCHMARKS.md) on the project's
-/// 2-core machine with the claiming pool. The cheap stages split across the two cores gain
-/// from ~96 vehicles (96: +3 %, 128: +6 %, 160: +8 %, 256: +17 %) and lose below (at 50:
-/// −7 %, where a whole stage takes a few µs and the bodies it writes are read next on the
-/// calling thread). The MPCs gain from ~32 (median per-round ratios of two
-/// measurements each: 32: +1 %, +11 %; 50: +5 %, +8 %; 64: +8 %, +9 %; 24: +4 %, inside
-/// the noise; 16: −5 %). The planner (tens of µs a vehicle, every 175 ticks) splits from
-/// [`PLANNER_MIN`] vehicles. Machines with more cores may gain earlier: measure with
-/// `--parallel-min`.
+/// alternating configurations, median per-round ratios, tables in BENCHMARKS.md) on the
+/// project's 2-core machine with the claiming pool, whose split costs ~220 ns there. Both
+/// kinds of stage gain from ~32 vehicles: the cheap ones split across the two cores
+/// +6 % at 32, +7 to +14 % at 50, +6 to +7 % at 64; the MPCs +1 to +11 % at 32, +5 to +8 % at
+/// 50, +8 to +9 % at 64. At 16 and 24 the measurements fall on both sides of zero (−7 % to
+/// +11 %, runs of a fifth of a second), so nothing splits there. The planner (tens of µs a
+/// vehicle, every 175 ticks) splits from [`PLANNER_MIN`] vehicles. Machines with more cores
+/// may gain earlier: measure with `--parallel-min`.
 #[derive(Resource, Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Parallelism {
     /// Rotor map, rigid-body integration and tracking references.
@@ -36,7 +38,7 @@ pub struct Parallelism {
 impl Default for Parallelism {
     fn default() -> Self {
         Self {
-            cheap_min: 96,
+            cheap_min: CHEAP_MIN,
             mpc_min: MPC_MIN,
             planner_min: PLANNER_MIN,
         }
