@@ -103,8 +103,10 @@ fn forks() -> u64 {
         static REGISTER: std::sync::Once = std::sync::Once::new();
         REGISTER.call_once(|| {
             // SAFETY: the handler only does an atomic add, which is safe in a forked child.
-            let err = unsafe { libc::pthread_atfork(None, None, Some(count_fork_in_child)) };
-            assert_eq!(err, 0, "pthread_atfork failed");
+            // It fails only without memory for the entry. A child that cannot be told from
+            // its parent still ends every split: nobody else claims a part there, so its
+            // caller runs them all, one after the other.
+            let _ = unsafe { libc::pthread_atfork(None, None, Some(count_fork_in_child)) };
         });
     }
     FORKS.load(Ordering::SeqCst)
