@@ -83,10 +83,11 @@ pub struct VehiclePool {
     forks_at_start: u64,
 }
 
-/// Forked children this process is (counted in the child by a `pthread_atfork` handler,
-/// registered when the first pool starts). A split compares it with the count its pool
-/// started under instead of asking for the process id: `getpid` is a system call, measured
-/// at ~450 ns on this project's virtual machines, most of what a split cost.
+/// How many forks lie between this process and the one whose first pool registered the
+/// counting (a `pthread_atfork` handler adds one in each child). A split compares it with
+/// the count its pool started under instead of asking for the process id: `getpid` is a
+/// system call, measured at ~450 ns on this project's virtual machines, most of what a
+/// split cost.
 static FORKS: AtomicU64 = AtomicU64::new(0);
 
 #[cfg(unix)]
@@ -95,8 +96,8 @@ extern "C" fn count_fork_in_child() {
     FORKS.fetch_add(1, Ordering::SeqCst);
 }
 
-/// How many forks separate this process from the one that started counting; counting starts
-/// with the first pool, before its workers.
+/// [`FORKS`], after registering the handler that counts them (once, when the first pool
+/// starts, before its workers).
 fn forks() -> u64 {
     #[cfg(unix)]
     {
