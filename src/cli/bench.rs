@@ -35,7 +35,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 3)]
     pub repeat: usize,
     /// Vehicle counts from which the cheap stages, the lower-layer MPCs and the planner run
-    /// in parallel, as CHEAP,MPC[,PLANNER] (default: the measured thresholds, 32,32,8).
+    /// in parallel, as CHEAP,MPC[,PLANNER] (default: the measured thresholds, 24,24,8).
     #[arg(long, value_delimiter = ',', value_name = "CHEAP,MPC[,PLANNER]")]
     pub parallel_min: Vec<usize>,
     /// Print the scaling scenario for this many vehicles as TOML and exit.

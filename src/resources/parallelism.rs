@@ -3,10 +3,10 @@
 use bevy_ecs::prelude::*;
 
 /// Default of [`Parallelism::cheap_min`].
-pub const CHEAP_MIN: usize = 32;
+pub const CHEAP_MIN: usize = 24;
 
 /// Default of [`Parallelism::mpc_min`].
-pub const MPC_MIN: usize = 32;
+pub const MPC_MIN: usize = 24;
 
 /// Default of [`Parallelism::planner_min`].
 pub const PLANNER_MIN: usize = 8;
@@ -19,12 +19,12 @@ pub const PLANNER_MIN: usize = 8;
 /// The defaults are measured (`quadswarm bench --scaling N --parallel-min CHEAP,MPC`,
 /// alternating configurations, median per-round ratios, tables in BENCHMARKS.md) on the
 /// project's 2-core machine with the claiming pool, whose split costs ~220 ns there. Both
-/// kinds of stage gain from ~32 vehicles: the cheap ones split across the two cores
-/// +6 % at 32, +7 to +14 % at 50, +6 to +7 % at 64; the MPCs +1 to +11 % at 32, +5 to +8 % at
-/// 50, +8 to +9 % at 64. At 16 and 24 the measurements fall on both sides of zero (−7 % to
-/// +11 %, runs of a fifth of a second), so nothing splits there. The planner (tens of µs a
-/// vehicle, every 175 ticks) splits from [`PLANNER_MIN`] vehicles. Machines with more cores
-/// may gain earlier: measure with `--parallel-min`.
+/// kinds of stage gain from ~24 vehicles. Splitting both against neither: +6 to +11 % at
+/// 24 in three of four measurements (−5 % in the fourth), +15 % at 32, +7 to +23 % at 50,
+/// +6 to +7 % at 64 (the cheap stages); at 16 it loses in four of five (−7 % to +4 %), so
+/// nothing splits there. The planner (tens of µs a vehicle, every 175 ticks) splits from
+/// [`PLANNER_MIN`] vehicles. Machines with more cores may gain earlier: measure with
+/// `--parallel-min`.
 #[derive(Resource, Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Parallelism {
     /// Rotor map, rigid-body integration and tracking references.
