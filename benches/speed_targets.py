@@ -119,9 +119,13 @@ def main():
         ro, rn = med(old, "rtf"), med(new, "rtf")
         # Per round, new's RTF over old's: the VM's phase moves both runs of a round alike.
         ratio = statistics.median(n["rtf"] / o["rtf"] for o, n in zip(old, new))
-        p99_ratio = statistics.median(n["p99"] / o["p99"] for o, n in zip(old, new))
+        p99_ratio = statistics.median(n["p99"] / o["p99"] if o["p99"] else float("nan")
+                                      for o, n in zip(old, new))
         results[name] = {"rtf": rn, "p99": med(new, "p99"), "rtf_ratio": ratio,
-                         "p99_ratio": p99_ratio, "new": new}
+                         "p99_ratio": p99_ratio}
+        if "us_per_veh_s" in new[0]:
+            results[name]["us_per_veh_s"] = med(new, "us_per_veh_s")
+            results[name]["rss"] = max(r["rss"] or 0.0 for r in new)
         per = f"{med(new, 'us_per_veh_s'):.1f}" if "us_per_veh_s" in new[0] else "-"
         rss = f"{max(r['rss'] for r in new):.0f}" if new[0].get("rss") else "-"
         print(f"| {name} | {ro:.1f} | {rn:.1f} | {ratio:.2f} | {med(old, 'p99'):.1f} "
@@ -158,9 +162,8 @@ def print_verdicts(results, issue):
         print(row)
     small, large = results.get("scaling 50"), results.get("scaling 1000")
     if small and large:
-        cost = lambda r: statistics.median(x["us_per_veh_s"] for x in r["new"])
-        per = cost(large) / cost(small)
-        rss = max(x["rss"] or 0.0 for x in large["new"])
+        per = large["us_per_veh_s"] / small["us_per_veh_s"]
+        rss = large["rss"]
         row = f"| per-vehicle cost at 1000 / at 50 <= 1.2 | {per:.2f} | {verdict(per, 1.2, 'max')} |"
         print(row + (" | | | |" if issue else ""))
         row = f"| peak RSS at 1000 <= 150 MB | {rss:.0f} | {verdict(rss, 150.0, 'max')} |"
