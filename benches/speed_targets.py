@@ -121,15 +121,16 @@ def main():
         ratio = statistics.median(n["rtf"] / o["rtf"] for o, n in zip(old, new))
         p99_ratio = statistics.median(n["p99"] / o["p99"] if o["p99"] else float("nan")
                                       for o, n in zip(old, new))
-        results[name] = {"rtf": rn, "p99": med(new, "p99"), "rtf_ratio": ratio,
-                         "p99_ratio": p99_ratio}
+        r = results[name] = {"rtf": rn, "p99": med(new, "p99"), "rtf_ratio": ratio,
+                             "p99_ratio": p99_ratio}
+        per, rss = "-", "-"
         if "us_per_veh_s" in new[0]:
-            results[name]["us_per_veh_s"] = med(new, "us_per_veh_s")
-            results[name]["rss"] = max(r["rss"] or 0.0 for r in new)
-        per = f"{med(new, 'us_per_veh_s'):.1f}" if "us_per_veh_s" in new[0] else "-"
-        rss = f"{max(r['rss'] for r in new):.0f}" if new[0].get("rss") else "-"
+            r["us_per_veh_s"] = med(new, "us_per_veh_s")
+            r["rss"] = max(x["rss"] or 0.0 for x in new)
+            per = f"{r['us_per_veh_s']:.1f}"
+            rss = f"{r['rss']:.0f}" if r["rss"] else "-"
         print(f"| {name} | {ro:.1f} | {rn:.1f} | {ratio:.2f} | {med(old, 'p99'):.1f} "
-              f"| {med(new, 'p99'):.1f} | {per} | {rss} | {old[0]['contacts']}/{new[0]['contacts']} |",
+              f"| {r['p99']:.1f} | {per} | {rss} | {old[0]['contacts']}/{new[0]['contacts']} |",
               flush=True)
     print_verdicts(results, a.issue)
 
